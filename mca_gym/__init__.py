@@ -1,0 +1,65 @@
+"""mca-gym: limit-cycle Multi-Controller Architecture navigation as a Gymnasium environment.
+
+Importing the package registers its env ids (Gymnasium 1.x does not load entry points)::
+
+    import gymnasium as gym
+    import mca_gym
+
+    env = gym.make("MCA-LimitCycle-v0")
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from gymnasium.envs.registration import register, registry
+
+from mca_gym.config import EnvConfig, make_env_config
+from mca_gym.scenarios import NAMED_SCENARIOS, Scenario, load_scenarios, sample_scenario, save_scenarios
+from mca_gym.sensors import ObservationLayout
+
+__version__ = "0.1.0"
+
+MAX_EPISODE_STEPS = 600
+"""Time limit of the registered ids [steps] (60 s at dt = 0.1 s)."""
+
+ENV_IDS = {
+    "MCA-LimitCycle-v0": {},
+    "MCA-LimitCycle-Dense-v0": {"density": "dense"},
+}
+"""Registered ids and their kwargs; variants differ only in kwargs."""
+
+
+def register_envs() -> None:
+    """Register every id once (idempotent: a second import or call is a no-op)."""
+    for env_id, kwargs in ENV_IDS.items():
+        if env_id not in registry:
+            register(
+                id=env_id,
+                entry_point="mca_gym.envs:MCALimitCycleEnv",
+                max_episode_steps=MAX_EPISODE_STEPS,
+                kwargs=kwargs,
+            )
+
+
+def observation_layout(env: Any) -> ObservationLayout:
+    """The observation layout of an env (wrapped or not): field slices and an SI-unit decoder."""
+    return env.unwrapped.layout
+
+
+register_envs()
+
+__all__ = [
+    "ENV_IDS",
+    "NAMED_SCENARIOS",
+    "EnvConfig",
+    "ObservationLayout",
+    "Scenario",
+    "__version__",
+    "load_scenarios",
+    "make_env_config",
+    "observation_layout",
+    "register_envs",
+    "sample_scenario",
+    "save_scenarios",
+]

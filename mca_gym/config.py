@@ -1,0 +1,226 @@
+"""Typed, frozen configuration of the environment, with units.
+
+The dataclass defaults are the single source of truth. Override from plain dicts with
+:func:`from_dict`, which rejects unknown keys with the path of the offending key::
+
+    cfg = from_dict(EnvConfig, {"sensor": {"n_beams": 64}, "reward": {"collision": -20.0}})
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import typing
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, TypeVar
+
+T = TypeVar("T")
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """Unicycle limits, applied identically to every policy."""
+
+    v_max: float = 0.5
+    """Maximum forward speed [m/s]; the command range is [0, v_max] (no reversing)."""
+    w_max: float = 2.0
+    """Maximum angular speed magnitude [rad/s]."""
+    a_max: float = 1.0
+    """Maximum linear acceleration [m/s^2] (the teaching code's declared limit)."""
+    alpha_max: float = 4.0
+    """Maximum angular acceleration [rad/s^2]."""
+
+    def __post_init__(self) -> None:
+        _require_positive(self, ("v_max", "w_max", "a_max", "alpha_max"))
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """Observation builder settings (see ``mca_gym.sensors``)."""
+
+    n_obstacles: int = 5
+    """Number k of nearest obstacle slots, sorted by surface distance, zero-padded."""
+    n_beams: int = 32
+    """Number of lidar beams, evenly spaced counter-clockwise from the heading."""
+    lidar_range: float = 5.0
+    """Lidar maximum range [m]; also the range within which obstacles fill a slot."""
+    goal_range: float = 15.0
+    """Goal distance normalisation [m]; farther goals read 1.0 (bearing stays exact)."""
+    radius_scale: float = 2.0
+    """Largest representable obstacle or robot radius [m] (normalisation)."""
+
+    def __post_init__(self) -> None:
+        _require_positive(self, ("lidar_range", "goal_range", "radius_scale"))
+        if self.n_obstacles < 0 or self.n_beams < 0:
+            raise ValueError("SensorConfig: n_obstacles and n_beams must be >= 0")
+
+    @property
+    def position_scale(self) -> float:
+        """Normalisation of obstacle centre coordinates [m]: a centre is at most this far."""
+        return self.lidar_range + self.radius_scale
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Weights of the named reward terms (``info["reward_terms"]``)."""
+
+    progress: float = 1.0
+    """Per metre of goal distance gained in a step [1/m]."""
+    time: float = -0.01
+    """Added every step."""
+    collision: float = -10.0
+    """Added once on touching an obstacle or leaving the arena."""
+    goal: float = 10.0
+    """Added once on reaching the goal."""
+    switch: float = -0.05
+    """Added whenever the active controller changes (supervisor task only)."""
+
+
+@dataclass(frozen=True)
+class GeneratorConfig:
+    """Seeded random scenario generator (``mca_gym.scenarios.sample_scenario``)."""
+
+    bounds: tuple[float, float, float, float] = (0.0, 0.0, 10.0, 10.0)
+    """Arena [xmin, ymin, xmax, ymax] in [m]."""
+    n_obstacles: tuple[int, int] = (3, 8)
+    """Inclusive range of the number of obstacles."""
+    radius: tuple[float, float] = (0.3, 1.0)
+    """Range of obstacle radii [m]."""
+    min_start_goal_distance: float = 6.0
+    """Minimum straight-line start-goal distance [m]."""
+    edge_margin: float = 0.5
+    """Start and goal keep this distance from the arena edges [m]."""
+    path_clearance: float = 0.2
+    """A path keeping this much from every obstacle surface, beyond the robot radius, must exist [m]."""
+    start_goal_clearance: float = 0.4
+    """Free space around start and goal, beyond the robot radius [m]."""
+    cluster_probability: float = 0.0
+    """Probability that an obstacle is placed touching or overlapping an earlier one."""
+    obstruct: bool = True
+    """Require at least one obstacle to obstruct the straight start-goal segment."""
+    robot_radius: float = 0.2
+    """Robot disc radius of generated scenarios [m]."""
+    max_tries: int = 1000
+    """Rejection-sampling budget before giving up with an error."""
+
+    def __post_init__(self) -> None:
+        lo, hi = self.n_obstacles
+        if not 0 <= lo <= hi:
+            raise ValueError(f"GeneratorConfig.n_obstacles must satisfy 0 <= lo <= hi, got {self.n_obstacles}")
+        rlo, rhi = self.radius
+        if not 0 < rlo <= rhi:
+            raise ValueError(f"GeneratorConfig.radius must satisfy 0 < lo <= hi, got {self.radius}")
+        if not 0.0 <= self.cluster_probability <= 1.0:
+            raise ValueError("GeneratorConfig.cluster_probability must lie in [0, 1]")
+        if self.obstruct and hi == 0:
+            raise ValueError("GeneratorConfig.obstruct=True needs at least one obstacle")
+
+
+DENSITIES: dict[str, dict[str, Any]] = {
+    "default": {},
+    "dense": {"n_obstacles": (8, 12), "cluster_probability": 0.5},
+}
+"""Named generator presets, selected by ``EnvConfig.density``."""
+
+
+@dataclass(frozen=True)
+class RenderConfig:
+    """Drawing settings; the margins only decide which circles are drawn."""
+
+    size: int = 512
+    """Image side [px] (square)."""
+    safety_margin: float = 0.2
+    """M_s [m]: limit-cycle radius R_c = r + R_R + M_s (limit_cycle_mca.md section 3.4)."""
+    influence_margin: float = 0.3
+    """xi [m]: influence radius R_I = R_c + xi."""
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Everything that defines an episode's dynamics, observation and reward."""
+
+    dt: float = 0.1
+    """Control step [s] (the report's fixed step)."""
+    substeps: int = 2
+    """pymunk steps per control step; the collision sweep runs along each one."""
+    goal_radius: float = 0.2
+    """Success when the robot centre is this close to the goal [m]."""
+    density: str = "default"
+    """Generator preset name, see ``DENSITIES``."""
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    sensor: SensorConfig = field(default_factory=SensorConfig)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    generator: GeneratorConfig = field(default_factory=GeneratorConfig)
+    render: RenderConfig = field(default_factory=RenderConfig)
+
+    def __post_init__(self) -> None:
+        _require_positive(self, ("dt", "goal_radius"))
+        if self.substeps < 1:
+            raise ValueError(f"EnvConfig.substeps must be >= 1, got {self.substeps}")
+        if self.density not in DENSITIES:
+            raise ValueError(f"EnvConfig.density must be one of {sorted(DENSITIES)}, got {self.density!r}")
+
+
+def make_env_config(config: EnvConfig | Mapping[str, Any] | None = None, **overrides: Any) -> EnvConfig:
+    """Resolve an env config from a dataclass, a nested dict, or None, plus flat overrides.
+
+    The density preset fills generator fields the user did not set explicitly.
+    """
+    if config is None:
+        data: dict[str, Any] = {}
+    elif isinstance(config, EnvConfig):
+        data = _to_nested_dict(config)
+    elif isinstance(config, Mapping):
+        data = {k: v for k, v in config.items()}
+    else:
+        raise TypeError(f"config must be an EnvConfig, a dict or None, got {type(config).__name__}")
+    data.update(overrides)
+    density = data.get("density", EnvConfig.density)
+    if density not in DENSITIES:
+        raise ValueError(f"density must be one of {sorted(DENSITIES)}, got {density!r}")
+    generator = data.get("generator", {})
+    if isinstance(generator, Mapping):  # an explicit GeneratorConfig instance is taken as is
+        data["generator"] = {**DENSITIES[density], **generator}
+    return from_dict(EnvConfig, data)
+
+
+def from_dict(cls: type[T], data: Mapping[str, Any] | T, path: str = "") -> T:
+    """Build dataclass ``cls`` from a (nested) mapping, rejecting unknown keys.
+
+    Raises:
+        ValueError: a key is not a field of ``cls``; the message names the full key path
+            and lists the valid keys.
+    """
+    if isinstance(data, cls):
+        return data
+    if not isinstance(data, Mapping):
+        raise ValueError(f"{path or cls.__name__}: expected a mapping, got {type(data).__name__}")
+    fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        where = f"{path}." if path else ""
+        raise ValueError(
+            f"unknown config key(s) {[where + k for k in unknown]} for {cls.__name__}; valid keys: {sorted(fields)}"
+        )
+    hints = typing.get_type_hints(cls)
+    kwargs = {}
+    for name, value in data.items():
+        hint = hints[name]
+        if dataclasses.is_dataclass(hint):
+            value = from_dict(hint, value, f"{path}.{name}" if path else name)  # type: ignore[arg-type]
+        elif typing.get_origin(hint) is tuple and not isinstance(value, tuple):
+            value = tuple(value)
+        kwargs[name] = value
+    return cls(**kwargs)
+
+
+def _to_nested_dict(obj: Any) -> dict[str, Any]:
+    return {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}
+
+
+def _require_positive(obj: Any, names: tuple[str, ...]) -> None:
+    for name in names:
+        value = getattr(obj, name)
+        if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+            raise ValueError(f"{type(obj).__name__}.{name} must be a finite positive number, got {value!r}")

@@ -1,0 +1,5 @@
+"""Gymnasium env shells: thin compositions of the world, sensors, scenarios and metrics."""
+
+from mca_gym.envs.limit_cycle_env import MCALimitCycleEnv
+
+__all__ = ["MCALimitCycleEnv"]

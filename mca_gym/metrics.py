@@ -1,0 +1,114 @@
+"""Per-step info and per-episode metrics (DESIGN section 6), computed here for every policy.
+
+The env owns one :class:`EpisodeTracker` per episode and builds ``info`` from it, so a PPO
+agent, the MCA expert and a random policy are scored by the same code:
+
+=====================  ==========================================================================
+success                goal reached before the time limit, no collision, never left the arena
+collision              the robot disc touched an obstacle
+path_length            sum over steps of the distance travelled by the robot centre [m]
+path_ratio             path_length / optimal length (clearance = robot radius), successes only
+switches               steps at which the active controller differs from the previous step's
+obstacles_avoided      distinct obstacles that were ever the avoided one of an avoidance mode
+steering_reversals     sign changes of w among steps with abs(w) > 0.1 w_max
+min_clearance          min over the episode of (distance to nearest obstacle surface - robot radius) [m]
+time_to_goal           simulated seconds until success
+=====================  ==========================================================================
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+MODE_UNKNOWN = -1
+"""``info["mode"]`` when the acting policy has no controller modes."""
+MODE_NAMES = {MODE_UNKNOWN: "unknown", 0: "attraction", 1: "avoid-cw", 2: "avoid-ccw"}
+"""Controller ids of the MCA (DESIGN section 3, supervisor action)."""
+STEERING_THRESHOLD = 0.1
+"""Fraction of w_max above which w counts for steering reversals."""
+
+
+@dataclass(frozen=True)
+class EpisodeMetrics:
+    """Outcome of one episode (DESIGN section 6)."""
+
+    success: bool
+    collision: bool
+    out_of_bounds: bool
+    timeout: bool
+    steps: int
+    path_length: float
+    optimal_length: float
+    path_ratio: float
+    switches: int
+    obstacles_avoided: int
+    switches_per_obstacle: float
+    steering_reversals: int
+    min_clearance: float
+    time_to_goal: float
+
+    def to_dict(self) -> dict[str, float | int | bool | None]:
+        """JSON-ready dict; undefined values (NaN) become None."""
+        return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in asdict(self).items()}
+
+
+class EpisodeTracker:
+    """Accumulates one episode's metrics step by step."""
+
+    def __init__(self, dt: float, w_max: float, robot_radius: float) -> None:
+        self.dt = dt
+        self.robot_radius = robot_radius
+        self._w_threshold = STEERING_THRESHOLD * w_max
+        self.steps = 0
+        self.path_length = 0.0
+        self.min_clearance = math.inf
+        self.mode = MODE_UNKNOWN
+        self.switches = 0
+        self.steering_reversals = 0
+        self.avoided: set[int] = set()
+        self.success = self.collision = self.out_of_bounds = False
+        self._last_sign = 0
+
+    def observe_clearance(self, surface_distance: float) -> float:
+        """Fold in the distance [m] from the centre to the nearest obstacle surface; returns clearance [m]."""
+        clearance = surface_distance - self.robot_radius
+        self.min_clearance = min(self.min_clearance, clearance)
+        return clearance
+
+    def step(self, travelled: float, w: float, mode: int = MODE_UNKNOWN, avoided: int | None = None) -> bool:
+        """Record one control step; returns whether the controller switched at this step."""
+        self.steps += 1
+        self.path_length += travelled
+        if abs(w) > self._w_threshold:
+            sign = 1 if w > 0 else -1
+            if self._last_sign and sign != self._last_sign:
+                self.steering_reversals += 1
+            self._last_sign = sign
+        switched = self.steps > 1 and mode != MODE_UNKNOWN and self.mode != MODE_UNKNOWN and mode != self.mode
+        self.switches += switched
+        self.mode = mode
+        if avoided is not None and mode in (1, 2):
+            self.avoided.add(avoided)
+        return switched
+
+    def metrics(self, optimal_length: float = math.nan, truncated: bool = False) -> EpisodeMetrics:
+        """Summary of the episode so far; ``truncated`` marks a time-limit end."""
+        ratio = self.path_length / optimal_length if self.success and optimal_length > 0 else math.nan
+        n_avoided = len(self.avoided)
+        return EpisodeMetrics(
+            success=self.success,
+            collision=self.collision,
+            out_of_bounds=self.out_of_bounds,
+            timeout=truncated and not (self.success or self.collision or self.out_of_bounds),
+            steps=self.steps,
+            path_length=self.path_length,
+            optimal_length=optimal_length,
+            path_ratio=ratio,
+            switches=self.switches,
+            obstacles_avoided=n_avoided,
+            switches_per_obstacle=self.switches / max(1, n_avoided),
+            steering_reversals=self.steering_reversals,
+            min_clearance=self.min_clearance,
+            time_to_goal=self.steps * self.dt if self.success else math.nan,
+        )

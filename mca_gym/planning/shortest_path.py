@@ -1,0 +1,268 @@
+"""Exact shortest collision-free path of a disc robot among circular obstacles.
+
+The robot centre must stay outside every obstacle inflated by ``clearance`` (robot radius plus
+any margin) and inside the arena bounds. In that free space, a shortest path is made of
+straight segments tangent to the inflated circles and arcs along them, so the tangent
+visibility graph is exact:
+
+* nodes: start, goal, the tangent points of start and goal on every circle, and the endpoints
+  of the (up to) four common tangents of every circle pair;
+* segment edges: tangents that cross no inflated circle and whose ends are free;
+* arc edges: between angularly consecutive nodes of one circle, along the boundary, unless the
+  arc enters another circle (overlapping obstacles) or leaves the bounds.
+
+Dijkstra on that graph returns the optimum. Walls never bend a geodesic here: the arena is
+convex, so a segment between two points inside it stays inside.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+_TOL = 1e-7
+"""Geometric tolerance [m]: a tangent touches its own circle at distance exactly R."""
+TWO_PI = 2.0 * math.pi
+
+
+@dataclass(frozen=True)
+class ShortestPath:
+    """Result of :func:`shortest_path`."""
+
+    length: float
+    """Path length [m]; ``inf`` when start and goal are not connected."""
+    points: np.ndarray
+    """(M, 2) polyline [m] from start to goal, arcs sampled; empty when no path exists."""
+
+    @property
+    def feasible(self) -> bool:
+        """Whether a path exists."""
+        return math.isfinite(self.length)
+
+
+def shortest_path(
+    start: np.ndarray | tuple[float, float],
+    goal: np.ndarray | tuple[float, float],
+    obstacles: np.ndarray,
+    clearance: float,
+    bounds: tuple[float, float, float, float] | None = None,
+    arc_step: float = 0.05,
+) -> ShortestPath:
+    """Shortest path for the robot centre among circles ``obstacles`` (N, 3) = [x, y, r] [m].
+
+    Args:
+        start: start position of the centre [m].
+        goal: goal position of the centre [m].
+        obstacles: circles [x, y, r]; each is inflated by ``clearance``.
+        clearance: robot radius plus safety margin [m].
+        bounds: [xmin, ymin, xmax, ymax] the centre must stay within [m], or None.
+        arc_step: sampling step of arcs in the returned polyline [m].
+    """
+    start = np.asarray(start, dtype=float)[:2]
+    goal = np.asarray(goal, dtype=float)[:2]
+    obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 3)
+    centres = obstacles[:, :2]
+    radii = obstacles[:, 2] + clearance
+    graph = _TangentGraph(centres, radii, bounds)
+    if not (graph.point_free(start) and graph.point_free(goal)):
+        return ShortestPath(math.inf, np.empty((0, 2)))
+    if graph.segments_free(start[None], goal[None])[0]:
+        return ShortestPath(float(np.linalg.norm(goal - start)), np.stack([start, goal]))
+    return graph.solve(start, goal, arc_step)
+
+
+def segment_clearance(a: np.ndarray, b: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """Signed distance [m] from segments a->b (S, 2) to circles (N,): (S, N), < 0 means crossing."""
+    ab = b - a
+    denom = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
+    rel = centres[None, :, :] - a[:, None, :]
+    t = np.clip(np.einsum("ijk,ik->ij", rel, ab) / denom[:, None], 0.0, 1.0)
+    nearest = a[:, None, :] + t[..., None] * ab[:, None, :]
+    return np.linalg.norm(nearest - centres[None], axis=2) - radii[None]
+
+
+class _TangentGraph:
+    """Visibility graph over tangent points of inflated circles."""
+
+    def __init__(self, centres: np.ndarray, radii: np.ndarray, bounds: tuple[float, ...] | None) -> None:
+        self.centres = centres
+        self.radii = radii
+        self.bounds = bounds
+
+    # -- feasibility -------------------------------------------------------------------------
+    def points_free(self, pts: np.ndarray) -> np.ndarray:
+        free = np.ones(len(pts), dtype=bool)
+        if len(self.radii):
+            dist = np.linalg.norm(pts[:, None, :] - self.centres[None], axis=2)
+            free &= np.all(dist >= self.radii[None] - _TOL, axis=1)
+        if self.bounds is not None:
+            x0, y0, x1, y1 = self.bounds
+            free &= (pts[:, 0] >= x0 - _TOL) & (pts[:, 0] <= x1 + _TOL)
+            free &= (pts[:, 1] >= y0 - _TOL) & (pts[:, 1] <= y1 + _TOL)
+        return free
+
+    def point_free(self, p: np.ndarray) -> bool:
+        return bool(self.points_free(p[None])[0])
+
+    def segments_free(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        if not len(self.radii):
+            return np.ones(len(a), dtype=bool)
+        return np.all(segment_clearance(a, b, self.centres, self.radii) >= -_TOL, axis=1)
+
+    def arcs_free(self, i: int, a0: np.ndarray, delta: np.ndarray) -> np.ndarray:
+        """Which ccw arcs of circle i (start angles a0, spans delta [rad]) stay free."""
+        c, r = self.centres[i], self.radii[i]
+        free = np.ones(len(a0), dtype=bool)
+        d = np.linalg.norm(self.centres - c, axis=1)
+        crossing = (d < r + self.radii - _TOL) & (d > np.abs(r - self.radii) - _TOL)
+        crossing[i] = False
+        if crossing.any():
+            # Each crossing circle blocks the angular interval gamma +- half of circle i.
+            dj, rj = d[crossing], self.radii[crossing]
+            half = np.arccos(np.clip((r * r + dj * dj - rj * rj) / (2.0 * r * dj), -1.0, 1.0))
+            gamma = np.arctan2(*(self.centres[crossing] - c).T[::-1])
+            gap = (gamma[None, :] - a0[:, None]) % TWO_PI
+            blocked = (gap - half < delta[:, None] - _TOL) | (gap + half > TWO_PI + _TOL)
+            free &= ~blocked.any(axis=1)
+        if self.bounds is not None:
+            x0, y0, x1, y1 = self.bounds
+            # Extreme points of the circle (angles 0, pi/2, pi, 3pi/2) that lie outside the bounds.
+            outside = np.array([c[0] + r > x1 + _TOL, c[1] + r > y1 + _TOL, c[0] - r < x0 - _TOL, c[1] - r < y0 - _TOL])
+            if outside.any():
+                extremes = np.array([0.0, 0.5 * math.pi, math.pi, 1.5 * math.pi])[outside]
+                free &= ~np.any((extremes[None, :] - a0[:, None]) % TWO_PI < delta[:, None], axis=1)
+        return free
+
+    # -- graph ---------------------------------------------------------------------------------
+    def solve(self, start: np.ndarray, goal: np.ndarray, arc_step: float) -> ShortestPath:
+        seg_a, seg_b, seg_ca, seg_cb = self._candidate_tangents(start, goal)
+        keep = self.points_free(seg_a) & self.points_free(seg_b) & self.segments_free(seg_a, seg_b)
+        seg_a, seg_b, seg_ca, seg_cb = seg_a[keep], seg_b[keep], seg_ca[keep], seg_cb[keep]
+
+        # node 0 = start, 1 = goal, then two per kept segment (its ends)
+        n_seg = len(seg_a)
+        points = np.concatenate([start[None], goal[None], seg_a, seg_b]) if n_seg else np.stack([start, goal])
+        circle_of = np.concatenate([[-1, -1], seg_ca, seg_cb]).astype(int)
+        adjacency: list[list[tuple[int, float, tuple]]] = [[] for _ in range(len(points))]
+        lengths = np.linalg.norm(seg_b - seg_a, axis=1)
+        for k in range(n_seg):
+            u, v = _endpoint_node(k, seg_ca[k], 0, n_seg), _endpoint_node(k, seg_cb[k], 1, n_seg)
+            adjacency[u].append((v, float(lengths[k]), ("line",)))
+            adjacency[v].append((u, float(lengths[k]), ("line",)))
+        self._add_arcs(points, circle_of, adjacency)
+        return _dijkstra(points, adjacency, self.centres, self.radii, arc_step)
+
+    def _candidate_tangents(self, start: np.ndarray, goal: np.ndarray):
+        """All tangent segments (a, b, circle of a, circle of b); circle -1 = start, -2 = goal."""
+        n = len(self.radii)
+        parts = [_point_tangents(p, self.centres, self.radii, idx) for idx, p in ((-1, start), (-2, goal))]
+        if n > 1:
+            i, j = np.triu_indices(n, k=1)
+            parts.append(_common_tangents(self.centres, self.radii, i, j))
+        return tuple(np.concatenate(column) for column in zip(*parts, strict=True))
+
+    def _add_arcs(self, points: np.ndarray, circle_of: np.ndarray, adjacency: list) -> None:
+        """Arcs between angularly consecutive nodes of each circle, when free."""
+        for i in range(len(self.radii)):
+            nodes = np.flatnonzero(circle_of == i)
+            if len(nodes) < 2:
+                continue
+            rel = points[nodes] - self.centres[i]
+            angles = np.arctan2(rel[:, 1], rel[:, 0]) % TWO_PI
+            order = np.argsort(angles)
+            nodes, angles = nodes[order], angles[order]
+            nxt = np.roll(np.arange(len(nodes)), -1)
+            delta = (angles[nxt] - angles) % TWO_PI
+            free = self.arcs_free(i, angles, delta)
+            lengths = self.radii[i] * delta
+            for k in np.flatnonzero(free):
+                u, v, a0, span = int(nodes[k]), int(nodes[nxt[k]]), float(angles[k]), float(delta[k])
+                adjacency[u].append((v, float(lengths[k]), ("arc", i, a0, span)))
+                adjacency[v].append((u, float(lengths[k]), ("arc", i, a0 + span, -span)))
+
+
+def _endpoint_node(k: int, circle: int, end: int, n_seg: int) -> int:
+    if circle == -1:
+        return 0
+    if circle == -2:
+        return 1
+    return 2 + k + end * n_seg
+
+
+def _point_tangents(p: np.ndarray, centres: np.ndarray, radii: np.ndarray, label: int):
+    """Segments from point p to its two tangent points on every circle it lies outside of."""
+    rel = p - centres
+    d = np.hypot(rel[:, 0], rel[:, 1])
+    ok = d > radii
+    idx = np.flatnonzero(ok)
+    phi = np.arctan2(rel[ok, 1], rel[ok, 0])
+    beta = np.arccos(radii[ok] / d[ok])
+    angles = np.concatenate([phi + beta, phi - beta])
+    circle = np.concatenate([idx, idx])
+    b = centres[circle] + radii[circle, None] * np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    a = np.broadcast_to(p, b.shape)
+    return a, b, np.full(len(b), label), circle
+
+
+def _common_tangents(centres: np.ndarray, radii: np.ndarray, i: np.ndarray, j: np.ndarray):
+    """Outer (same side) and inner (crossing) common tangents of circle pairs (i, j).
+
+    Tangent points are c_i + r_i n and c_j + sign r_j n with n . (c_j - c_i) = r_i - sign r_j;
+    outer tangents (sign +1) need no containment, inner ones (sign -1) disjoint circles.
+    """
+    rel = centres[j] - centres[i]
+    d = np.maximum(np.hypot(rel[:, 0], rel[:, 1]), 1e-300)
+    base = np.arctan2(rel[:, 1], rel[:, 0])
+    a_out, b_out, ia, ib = [], [], [], []
+    for sign in (1.0, -1.0):
+        cos_value = (radii[i] - sign * radii[j]) / d
+        ok = np.abs(cos_value) < 1.0
+        gamma = np.arccos(cos_value[ok])
+        for side in (1.0, -1.0):
+            ang = base[ok] + side * gamma
+            normal = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+            a_out.append(centres[i[ok]] + radii[i[ok], None] * normal)
+            b_out.append(centres[j[ok]] + sign * radii[j[ok], None] * normal)
+            ia.append(i[ok])
+            ib.append(j[ok])
+    return np.concatenate(a_out), np.concatenate(b_out), np.concatenate(ia), np.concatenate(ib)
+
+
+def _dijkstra(points, adjacency, centres, radii, arc_step) -> ShortestPath:
+    dist = np.full(len(points), math.inf)
+    prev: list[tuple[int, tuple] | None] = [None] * len(points)
+    dist[0] = 0.0
+    heap = [(0.0, 0)]
+    while heap:
+        d, u = heapq.heappop(heap)
+        if d > dist[u]:
+            continue
+        if u == 1:
+            break
+        for v, w, edge in adjacency[u]:
+            nd = d + w
+            if nd < dist[v] - 1e-12:
+                dist[v] = nd
+                prev[v] = (u, edge)
+                heapq.heappush(heap, (nd, v))
+    if not math.isfinite(dist[1]):
+        return ShortestPath(math.inf, np.empty((0, 2)))
+    chain = []
+    node = 1
+    while prev[node] is not None:
+        u, edge = prev[node]  # type: ignore[misc]
+        chain.append((u, node, edge))
+        node = u
+    polyline = [points[0]]
+    for _, v, edge in reversed(chain):
+        if edge[0] == "arc":
+            _, i, a0, delta = edge
+            n = max(2, int(math.ceil(abs(delta) * radii[i] / arc_step)) + 1)
+            ang = a0 + np.linspace(0.0, delta, n)[1:]
+            polyline.extend(centres[i] + radii[i] * np.stack([np.cos(ang), np.sin(ang)], axis=1))
+        else:
+            polyline.append(points[v])
+    return ShortestPath(float(dist[1]), np.array(polyline))

@@ -1,0 +1,316 @@
+"""Scenarios: circular obstacles, a start pose and a goal, in an arena.
+
+A scenario is plain data with a JSON form (DESIGN section 3)::
+
+    {"obstacles": [[x, y, r], ...], "start": [x, y, theta], "goal": [x, y],
+     "robot_radius": 0.2, "bounds": [xmin, ymin, xmax, ymax]}
+
+in metres and radians. It is validated on construction: every problem raises a ``ValueError``
+that says what is wrong. Random scenarios come from :func:`sample_scenario`, which draws only
+from the generator it is given (the env passes its ``np_random``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mca_gym.config import GeneratorConfig
+from mca_gym.io import atomic_write_json
+from mca_gym.planning.shortest_path import segment_clearance, shortest_path
+
+DEFAULT_BOUNDS = (0.0, 0.0, 10.0, 10.0)
+"""Default arena [xmin, ymin, xmax, ymax] [m]."""
+DEFAULT_ROBOT_RADIUS = 0.2
+"""Default robot disc radius [m]."""
+_KEYS = ("obstacles", "start", "goal", "robot_radius", "bounds", "name")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One navigation problem. Immutable; validated in ``__post_init__``."""
+
+    obstacles: tuple[tuple[float, float, float], ...]
+    """Circles (x [m], y [m], r [m]); may touch or overlap."""
+    start: tuple[float, float, float]
+    """Robot start pose (x [m], y [m], theta [rad])."""
+    goal: tuple[float, float]
+    """Goal position (x [m], y [m])."""
+    robot_radius: float = DEFAULT_ROBOT_RADIUS
+    """Robot disc radius [m]."""
+    bounds: tuple[float, float, float, float] = DEFAULT_BOUNDS
+    """Arena [xmin, ymin, xmax, ymax] [m]; the robot centre leaving it ends the episode."""
+    name: str = ""
+    """Label (named scenarios carry their name)."""
+
+    def __post_init__(self) -> None:
+        _validate(self)
+
+    # -- conversions -------------------------------------------------------------------------
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> Scenario:
+        """Build from the JSON form; unknown keys and malformed entries raise ``ValueError``."""
+        if not isinstance(data, Mapping):
+            raise ValueError(f"scenario must be a dict, got {type(data).__name__}")
+        unknown = sorted(set(data) - set(_KEYS))
+        if unknown:
+            raise ValueError(f"unknown scenario key(s) {unknown}; valid keys: {list(_KEYS)}")
+        missing = [k for k in ("obstacles", "start", "goal") if k not in data]
+        if missing:
+            raise ValueError(f"scenario is missing required key(s) {missing}")
+        obstacles = tuple(
+            _floats(o, 3, f"obstacles[{i}] ([x, y, r])") for i, o in enumerate(_seq(data["obstacles"], "obstacles"))
+        )
+        return cls(
+            obstacles=obstacles,  # type: ignore[arg-type]
+            start=_floats(data["start"], 3, "start ([x, y, theta])"),  # type: ignore[arg-type]
+            goal=_floats(data["goal"], 2, "goal ([x, y])"),  # type: ignore[arg-type]
+            robot_radius=_float(data.get("robot_radius", DEFAULT_ROBOT_RADIUS), "robot_radius"),
+            bounds=_floats(data.get("bounds", DEFAULT_BOUNDS), 4, "bounds ([xmin, ymin, xmax, ymax])"),  # type: ignore[arg-type]
+            name=str(data.get("name", "")),
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON form (lists of floats)."""
+        out: dict[str, Any] = {
+            "obstacles": [list(o) for o in self.obstacles],
+            "start": list(self.start),
+            "goal": list(self.goal),
+            "robot_radius": self.robot_radius,
+            "bounds": list(self.bounds),
+        }
+        if self.name:
+            out["name"] = self.name
+        return out
+
+    @property
+    def obstacle_array(self) -> np.ndarray:
+        """Obstacles as an (N, 3) float array [x, y, r]."""
+        return np.array(self.obstacles, dtype=float).reshape(-1, 3)
+
+    def shortest_path_length(self, margin: float = 0.0) -> float:
+        """Exact optimal length [m] keeping ``robot_radius + margin`` from obstacles (DESIGN section 6)."""
+        return shortest_path(
+            self.start[:2], self.goal, self.obstacle_array, self.robot_radius + margin, self.bounds
+        ).length
+
+
+def resolve_scenario(spec: Scenario | Mapping[str, Any] | str) -> Scenario:
+    """A scenario from an instance, its dict form, or a name in ``NAMED_SCENARIOS``."""
+    if isinstance(spec, Scenario):
+        return spec
+    if isinstance(spec, str):
+        if spec not in NAMED_SCENARIOS:
+            raise ValueError(f"unknown scenario name {spec!r}; named scenarios: {sorted(NAMED_SCENARIOS)}")
+        return NAMED_SCENARIOS[spec]
+    if isinstance(spec, Mapping):
+        return Scenario.from_dict(spec)
+    raise ValueError(f"scenario must be a Scenario, a dict or a name, got {type(spec).__name__}")
+
+
+def load_scenarios(path: str | Path) -> list[Scenario]:
+    """Read a JSON list of scenario dicts (or names); errors name the failing entry."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise ValueError(f"scenario file {str(path)!r} does not exist") from None
+    except json.JSONDecodeError as err:
+        raise ValueError(f"scenario file {str(path)!r} is not valid JSON: {err}") from None
+    if not isinstance(data, list):
+        raise ValueError(f"scenario file {str(path)!r} must hold a JSON list of scenarios")
+    scenarios = []
+    for i, item in enumerate(data):
+        try:
+            scenarios.append(resolve_scenario(item))
+        except ValueError as err:
+            raise ValueError(f"{path}: scenario {i}: {err}") from None
+    return scenarios
+
+
+def save_scenarios(path: str | Path, scenarios: Sequence[Scenario]) -> Path:
+    """Atomically write scenarios as a JSON list."""
+    return atomic_write_json(path, [s.to_dict() for s in scenarios])
+
+
+# -- random generation ---------------------------------------------------------------------------
+
+
+def sample_scenario(rng: np.random.Generator, cfg: GeneratorConfig | None = None) -> Scenario:
+    """Draw a feasible scenario using ``rng`` only.
+
+    Guarantees, by rejection sampling:
+
+    * start and goal at least ``min_start_goal_distance`` apart, ``edge_margin`` inside the arena,
+      with ``start_goal_clearance`` of free space beyond the robot disc;
+    * (``obstruct``) the first obstacle is centred near the start-goal segment so that the
+      robot disc cannot drive straight through;
+    * a collision-free path exists that keeps ``path_clearance`` from every obstacle surface
+      beyond the robot radius: the exact tangent-graph shortest path among the obstacles
+      inflated by ``robot_radius + path_clearance`` is finite. This is a proof, not a heuristic.
+
+    With ``cluster_probability`` > 0, obstacles are placed touching or overlapping earlier ones,
+    forming the clusters where reactive methods struggle.
+
+    Raises:
+        RuntimeError: no feasible scenario within ``max_tries`` (the settings are too tight).
+    """
+    cfg = cfg or GeneratorConfig()
+    x0, y0, x1, y1 = cfg.bounds
+    m = cfg.edge_margin
+    free_radius = cfg.robot_radius + cfg.start_goal_clearance
+    for _ in range(cfg.max_tries):
+        start = rng.uniform((x0 + m, y0 + m), (x1 - m, y1 - m))
+        goal = rng.uniform((x0 + m, y0 + m), (x1 - m, y1 - m))
+        theta = float(rng.uniform(-math.pi, math.pi))
+        if np.hypot(*(goal - start)) < cfg.min_start_goal_distance:
+            continue
+        n = int(rng.integers(cfg.n_obstacles[0], cfg.n_obstacles[1] + 1))
+        obstacles: list[np.ndarray] = []
+        for k in range(8 * max(n, 1)):
+            if len(obstacles) == n:
+                break
+            r = float(rng.uniform(*cfg.radius))
+            if k == 0 and cfg.obstruct:
+                t, offset = rng.uniform(0.3, 0.7), rng.uniform(-0.5, 0.5) * r
+                u = (goal - start) / np.hypot(*(goal - start))
+                centre = start + t * (goal - start) + offset * np.array([-u[1], u[0]])
+            elif obstacles and rng.random() < cfg.cluster_probability:
+                anchor = obstacles[int(rng.integers(len(obstacles)))]
+                angle, overlap = rng.uniform(-math.pi, math.pi), rng.uniform(0.6, 1.0)
+                centre = anchor[:2] + (anchor[2] + r) * overlap * np.array([math.cos(angle), math.sin(angle)])
+            else:
+                centre = rng.uniform((x0, y0), (x1, y1))
+            if min(np.hypot(*(centre - start)), np.hypot(*(centre - goal))) < r + free_radius:
+                if k == 0 and cfg.obstruct:
+                    break  # the obstructing obstacle cannot be placed: redraw start and goal
+                continue
+            obstacles.append(np.array([centre[0], centre[1], r]))
+        if len(obstacles) < n:
+            continue
+        obs = np.array(obstacles).reshape(-1, 3)
+        if cfg.obstruct and not _obstructs(start, goal, obs, cfg.robot_radius):
+            continue
+        if _path_exists(start, goal, obs, cfg.robot_radius + cfg.path_clearance, cfg.bounds):
+            return Scenario(
+                obstacles=tuple(tuple(float(v) for v in o) for o in obs),  # type: ignore[misc]
+                start=(float(start[0]), float(start[1]), theta),
+                goal=(float(goal[0]), float(goal[1])),
+                robot_radius=cfg.robot_radius,
+                bounds=tuple(float(b) for b in cfg.bounds),  # type: ignore[arg-type]
+            )
+    raise RuntimeError(
+        f"sample_scenario found no feasible scenario in {cfg.max_tries} tries; loosen the "
+        "generator settings (fewer or smaller obstacles, smaller path_clearance or start-goal distance)"
+    )
+
+
+def _path_exists(
+    start: np.ndarray, goal: np.ndarray, obstacles: np.ndarray, inflation: float, bounds: tuple[float, ...]
+) -> bool:
+    """Exact existence of a path for the centre among obstacles inflated by ``inflation``.
+
+    Shortcut first: the arena minus pairwise-disjoint discs that stay clear of the walls is
+    connected, so no search is needed then (start and goal are already known to be free).
+    Otherwise the tangent-graph shortest path decides.
+    """
+    centres, radii = obstacles[:, :2], obstacles[:, 2] + inflation
+    x0, y0, x1, y1 = bounds
+    inside = np.all((centres[:, 0] - radii > x0) & (centres[:, 0] + radii < x1))
+    inside &= np.all((centres[:, 1] - radii > y0) & (centres[:, 1] + radii < y1))
+    if inside:
+        gaps = np.linalg.norm(centres[:, None] - centres[None], axis=2) - (radii[:, None] + radii[None])
+        np.fill_diagonal(gaps, np.inf)
+        if np.all(gaps > 0.0):
+            return True
+    return shortest_path(start, goal, obstacles, inflation, bounds).feasible
+
+
+def _obstructs(start: np.ndarray, goal: np.ndarray, obstacles: np.ndarray, robot_radius: float) -> bool:
+    """Whether the robot disc driving straight from start to goal would touch an obstacle."""
+    gap = segment_clearance(start[None], goal[None], obstacles[:, :2], obstacles[:, 2] + robot_radius)
+    return bool(np.any(gap < 0.0))
+
+
+# -- validation ------------------------------------------------------------------------------------
+
+
+def _validate(s: Scenario) -> None:
+    if not (math.isfinite(s.robot_radius) and s.robot_radius > 0):
+        raise ValueError(f"robot_radius must be a finite positive number [m], got {s.robot_radius}")
+    x0, y0, x1, y1 = s.bounds
+    if not all(math.isfinite(b) for b in s.bounds) or not (x0 < x1 and y0 < y1):
+        raise ValueError(
+            f"bounds must be finite [xmin, ymin, xmax, ymax] with xmin < xmax, ymin < ymax; got {list(s.bounds)}"
+        )
+    for label, values in (("start", s.start), ("goal", s.goal)):
+        if not all(math.isfinite(v) for v in values):
+            raise ValueError(f"{label} must be finite, got {list(values)}")
+        if not (x0 <= values[0] <= x1 and y0 <= values[1] <= y1):
+            raise ValueError(f"{label} {list(values[:2])} lies outside the bounds {list(s.bounds)}")
+    for i, (x, y, r) in enumerate(s.obstacles):
+        if not all(math.isfinite(v) for v in (x, y, r)):
+            raise ValueError(f"obstacle {i} must be finite [x, y, r], got {[x, y, r]}")
+        if r <= 0:
+            raise ValueError(f"obstacle {i} has radius {r}: radii must be > 0 [m]")
+        for label, p in (("start", s.start), ("goal", s.goal)):
+            gap = math.hypot(p[0] - x, p[1] - y) - r - s.robot_radius
+            if gap < 0:
+                raise ValueError(
+                    f"{label} {list(p[:2])} is inside obstacle {i} ({[x, y, r]}) inflated by the robot "
+                    f"radius {s.robot_radius} m (overlap {-gap:.3f} m); move it or shrink the obstacle"
+                )
+
+
+def _seq(value: Any, label: str) -> Sequence[Any]:
+    if isinstance(value, str | bytes) or not isinstance(value, Sequence | np.ndarray):
+        raise ValueError(f"{label} must be a list, got {type(value).__name__}")
+    return value
+
+
+def _float(value: Any, label: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
+        raise ValueError(f"{label} must be a number, got {value!r}")
+    return float(value)
+
+
+def _floats(value: Any, n: int, label: str) -> tuple[float, ...]:
+    items = _seq(value, label)
+    if len(items) != n:
+        raise ValueError(f"{label} must have {n} numbers, got {len(items)}: {list(items)!r}")
+    return tuple(_float(v, label) for v in items)
+
+
+# -- named scenarios (limit_cycle_mca.md section 6) -----------------------------------------------
+
+_PART_I = {
+    "robot_radius": 0.8,
+    "bounds": (0.0, 15.0, 25.0, 25.0),
+    "start": (5.0, 20.0, math.radians(45.0)),
+    "goal": (15.0, 22.0),
+}
+
+NAMED_SCENARIOS: dict[str, Scenario] = {
+    # Teaching code Part I with one obstacle: R_R = R_O = 0.8 m, margin 0.5 m (R_I = 2.1 m, R_c = 1.8 m).
+    "report-one-obstacle": Scenario(obstacles=((12.0, 20.0, 0.8),), name="report-one-obstacle", **_PART_I),
+    # Part I with two obstacles, the report's Figure 2 setting.
+    "report-two-obstacles": Scenario(
+        obstacles=((12.0, 20.1, 0.8), (14.0, 19.3, 0.8)), name="report-two-obstacles", **_PART_I
+    ),
+    # Part II gLC* map (report Figure 16). The robot radius of that code was not found; 0.1 m makes
+    # R_c = r + R_R + 0.14 span 0.34-0.54 m, the 0.3-0.6 m scale its mu interval [4, 12] implies.
+    "glc-five-obstacles": Scenario(
+        obstacles=((2.0, 2.0, 0.2), (4.1, 2.9, 0.2), (3.0, 2.7, 0.2), (3.7, 1.75, 0.3), (5.0, 2.4, 0.1)),
+        start=(0.5, 1.5, math.radians(45.0)),
+        goal=(5.0, 3.6),
+        robot_radius=0.1,
+        bounds=(0.0, -0.5, 8.0, 5.0),
+        name="glc-five-obstacles",
+    ),
+}
+"""Scenarios of the report and its teaching code, by name."""
