@@ -95,10 +95,24 @@ class Scenario:
         return np.array(self.obstacles, dtype=float).reshape(-1, 3)
 
     def shortest_path_length(self, margin: float = 0.0) -> float:
-        """Exact optimal length [m] keeping ``robot_radius + margin`` from obstacles (DESIGN section 6)."""
-        return shortest_path(
-            self.start[:2], self.goal, self.obstacle_array, self.robot_radius + margin, self.bounds
-        ).length
+        """Exact optimal length [m] to the goal point, keeping ``robot_radius + margin`` from obstacles."""
+        clearance = self.robot_radius + margin
+        return shortest_path(self.start[:2], self.goal, self.obstacle_array, clearance, self.bounds).length
+
+    def optimal_length(self, goal_radius: float) -> float:
+        """Exact optimal length [m] to *reach* the goal (centre within ``goal_radius``), clearance = robot radius.
+
+        When the goal disc is free space (always for generated scenarios), every point b on its
+        rim satisfies d(start, goal) <= d(start, b) + goal_radius, with equality on the optimal
+        path's final segment, so the optimum is the point-to-point length minus goal_radius.
+        Otherwise the point-to-point length is returned (an upper bound of the optimum).
+        """
+        length = self.shortest_path_length()
+        obs = self.obstacle_array
+        gx, gy = self.goal
+        surface = np.hypot(obs[:, 0] - gx, obs[:, 1] - gy) - obs[:, 2] - self.robot_radius
+        goal_disc_free = not len(obs) or surface.min() >= goal_radius
+        return length - goal_radius if goal_disc_free and np.isfinite(length) else length
 
 
 def resolve_scenario(spec: Scenario | Mapping[str, Any] | str) -> Scenario:

@@ -74,8 +74,9 @@ class MCALimitCycleEnv(gym.Env):
     ## Info
     Every step, same keys and types: ``is_success``, ``collision``, ``out_of_bounds`` (bool);
     ``distance_to_goal``, ``path_length``, ``min_clearance`` [m] (float); ``mode``,
-    ``switches`` (int; mode -1 = no controller modes); ``lyapunov`` (float, NaN without a
-    controller); ``reward_terms`` (dict of float).
+    ``switches`` (int; mode -1 = no controller modes); ``lyapunov`` (float: V of the active
+    controller; without one, the attraction function V1 = d^2 / 2 of the centre's goal
+    distance d); ``reward_terms`` (dict of float).
 
     ## Arguments
     ``gym.make("MCA-LimitCycle-v0", config={...}, density="dense", scenario="name")``:
@@ -120,9 +121,13 @@ class MCALimitCycleEnv(gym.Env):
 
     @property
     def optimal_length(self) -> float:
-        """Exact shortest path length [m] of the current scenario, clearance = robot radius (cached)."""
+        """Exact shortest length [m] to reach the goal region, clearance = robot radius (cached).
+
+        See ``Scenario.optimal_length``: paths end within ``goal_radius`` of the goal, so the
+        reference does too and a perfect policy scores path_ratio = 1.
+        """
         if self._optimal_length is None:
-            self._optimal_length = self.scenario.shortest_path_length()
+            self._optimal_length = self.scenario.optimal_length(self.config.goal_radius)
         return self._optimal_length
 
     @property
@@ -161,7 +166,7 @@ class MCALimitCycleEnv(gym.Env):
         if self._world is None:
             raise RuntimeError("call reset() before step()")
         v_cmd, w_cmd = to_command(action, self.config.robot)
-        return self._advance(v_cmd, w_cmd, MODE_UNKNOWN, math.nan, None)
+        return self._advance(v_cmd, w_cmd, MODE_UNKNOWN, None, None)
 
     def render(self):
         if self.render_mode is None:
@@ -190,9 +195,9 @@ class MCALimitCycleEnv(gym.Env):
         self._v = self._w = 0.0
         self._trajectory = [scenario.start[:2]]
         self._distance = math.hypot(scenario.goal[0] - scenario.start[0], scenario.goal[1] - scenario.start[1])
-        self._lyapunov = math.nan
+        self._lyapunov: float | None = None
 
-    def _advance(self, v_cmd: float, w_cmd: float, mode: int, lyapunov: float, avoided: int | None):
+    def _advance(self, v_cmd: float, w_cmd: float, mode: int, lyapunov: float | None, avoided: int | None):
         """Apply a command, step the world, and return the gym step tuple."""
         cfg, robot = self.config, self.config.robot
         self._v, self._w = limit_command(
@@ -237,6 +242,6 @@ class MCALimitCycleEnv(gym.Env):
             "min_clearance": t.min_clearance,
             "mode": t.mode,
             "switches": t.switches,
-            "lyapunov": self._lyapunov,
+            "lyapunov": 0.5 * self._distance**2 if self._lyapunov is None else self._lyapunov,
             "reward_terms": terms,
         }

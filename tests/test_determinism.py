@@ -1,0 +1,51 @@
+import gymnasium as gym
+import numpy as np
+from gymnasium.utils.env_checker import data_equivalence
+
+import mca_gym
+
+
+def _rollout(env_id, seed, steps=200):
+    env = gym.make(env_id)
+    actions = np.random.default_rng(seed + 1000).uniform(-1, 1, (steps, 2)).astype(np.float32)
+    records = [env.reset(seed=seed)]
+    for action in actions:
+        obs, reward, terminated, truncated, info = env.step(action)
+        records.append((obs, reward, terminated, truncated, info))
+        if terminated or truncated:
+            records.append(env.reset())
+    return records
+
+
+def test_same_seed_same_rollout_bit_for_bit(spec):
+    a, b = _rollout(spec.id, 7), _rollout(spec.id, 7)
+    assert len(a) == len(b)
+    for ra, rb in zip(a, b, strict=True):
+        assert data_equivalence(ra, rb, exact=True)
+
+
+def test_different_seeds_give_different_scenarios(spec):
+    env = gym.make(spec.id)
+    scenarios = set()
+    for seed in range(20):
+        env.reset(seed=seed)
+        scenarios.add(env.unwrapped.scenario)
+    assert len(scenarios) == 20
+
+
+def test_same_seed_same_scenario_across_envs():
+    s1 = gym.make("MCA-LimitCycle-v0")
+    s2 = gym.make("MCA-LimitCycle-v0")
+    s1.reset(seed=123)
+    s2.reset(seed=123)
+    assert s1.unwrapped.scenario == s2.unwrapped.scenario
+
+
+def test_generator_uses_only_the_given_rng():
+    rng_state = np.random.get_state()
+    g1 = mca_gym.sample_scenario(np.random.default_rng(5))
+    np.random.seed(0)  # a global draw must not change anything
+    np.random.random(10)
+    g2 = mca_gym.sample_scenario(np.random.default_rng(5))
+    np.random.set_state(rng_state)
+    assert g1 == g2

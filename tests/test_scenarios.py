@@ -1,0 +1,81 @@
+import math
+
+import numpy as np
+import pytest
+
+from mca_gym import NAMED_SCENARIOS, Scenario, load_scenarios, make_env_config, sample_scenario, save_scenarios
+from mca_gym.config import GeneratorConfig
+from mca_gym.planning.shortest_path import segment_clearance, shortest_path
+
+DEFAULT = GeneratorConfig()
+DENSE = make_env_config(density="dense").generator
+
+
+def _segment_blocked(s: Scenario) -> bool:
+    obs = s.obstacle_array
+    gap = segment_clearance(np.array([s.start[:2]]), np.array([s.goal]), obs[:, :2], obs[:, 2] + s.robot_radius)
+    return bool((gap < 0).any())
+
+
+@pytest.mark.parametrize("cfg", [DEFAULT, DENSE], ids=["default", "dense"])
+def test_generator_guarantees(cfg):
+    for seed in range(100):
+        s = sample_scenario(np.random.default_rng(seed), cfg)
+        obs = s.obstacle_array
+        assert cfg.n_obstacles[0] <= len(obs) <= cfg.n_obstacles[1]
+        assert np.all((obs[:, 2] >= cfg.radius[0]) & (obs[:, 2] <= cfg.radius[1]))
+        assert math.dist(s.start[:2], s.goal) >= cfg.min_start_goal_distance
+        assert s.bounds == cfg.bounds and s.robot_radius == cfg.robot_radius
+        for p in (s.start[:2], s.goal):
+            assert cfg.edge_margin <= p[0] <= 10 - cfg.edge_margin and cfg.edge_margin <= p[1] <= 10 - cfg.edge_margin
+            surface = np.hypot(obs[:, 0] - p[0], obs[:, 1] - p[1]) - obs[:, 2]
+            assert surface.min() >= cfg.robot_radius + cfg.start_goal_clearance
+        assert _segment_blocked(s), f"seed {seed}: nothing obstructs the straight line"
+        path = shortest_path(s.start[:2], s.goal, obs, cfg.robot_radius + cfg.path_clearance, s.bounds)
+        assert path.feasible, f"seed {seed}: no path with the promised clearance"
+
+
+def test_dense_variant_has_clusters():
+    clustered = 0
+    for seed in range(50):
+        obs = sample_scenario(np.random.default_rng(seed), DENSE).obstacle_array
+        d = np.hypot(*(obs[:, None, :2] - obs[None, :, :2]).transpose(2, 0, 1))
+        gaps = d - (obs[:, None, 2] + obs[None, :, 2])
+        np.fill_diagonal(gaps, np.inf)
+        clustered += bool((gaps <= 0).any())  # some obstacles touch or overlap
+    assert clustered >= 40
+
+
+def test_json_round_trip(tmp_path):
+    scenarios = [sample_scenario(np.random.default_rng(k)) for k in range(3)] + list(NAMED_SCENARIOS.values())
+    path = save_scenarios(tmp_path / "suite.json", scenarios)
+    assert load_scenarios(path) == scenarios
+    assert [Scenario.from_dict(s.to_dict()) for s in scenarios] == scenarios
+
+
+def test_load_accepts_names(tmp_path):
+    f = tmp_path / "named.json"
+    f.write_text('["glc-five-obstacles", {"obstacles": [], "start": [1, 1, 0], "goal": [8, 8]}]')
+    loaded = load_scenarios(f)
+    assert loaded[0] is NAMED_SCENARIOS["glc-five-obstacles"] and loaded[1].goal == (8.0, 8.0)
+
+
+@pytest.mark.parametrize("name", sorted(NAMED_SCENARIOS))
+def test_named_scenarios_are_obstructed_and_feasible(name):
+    s = NAMED_SCENARIOS[name]
+    assert s.name == name
+    assert _segment_blocked(s)
+    assert math.isfinite(s.shortest_path_length())
+
+
+def test_report_geometry():
+    s = NAMED_SCENARIOS["report-one-obstacle"]
+    assert s.robot_radius == 0.8 and s.obstacles == ((12.0, 20.0, 0.8),)
+    assert s.start == pytest.approx((5.0, 20.0, math.pi / 4)) and s.goal == (15.0, 22.0)
+    assert len(NAMED_SCENARIOS["glc-five-obstacles"].obstacles) == 5
+
+
+def test_generator_gives_up_with_clear_error():
+    impossible = GeneratorConfig(n_obstacles=(8, 8), radius=(3.0, 3.0), max_tries=20)
+    with pytest.raises(RuntimeError, match="no feasible scenario"):
+        sample_scenario(np.random.default_rng(0), impossible)

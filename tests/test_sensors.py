@@ -1,0 +1,99 @@
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from mca_gym import Scenario, make_env_config, observation_layout, sample_scenario
+from mca_gym.config import RobotConfig, SensorConfig
+from mca_gym.sensors import Sensors
+
+
+def _first_hit(p, direction, obstacles, bounds, max_range):
+    """Independent ray cast: march in 1 cm steps, then bisect the first boundary crossing."""
+
+    def blocked(t):
+        q = p + t * direction
+        x0, y0, x1, y1 = bounds
+        inside_obstacle = any(math.hypot(q[0] - ox, q[1] - oy) <= r for ox, oy, r in obstacles)
+        return inside_obstacle or not (x0 <= q[0] <= x1 and y0 <= q[1] <= y1)
+
+    t = 0.0
+    while t < max_range:
+        if blocked(t + 0.01):
+            lo, hi = t, t + 0.01
+            for _ in range(40):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (lo, mid) if blocked(mid) else (mid, hi)
+            return hi
+        t += 0.01
+    return max_range
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_lidar_matches_independent_ray_cast(seed):
+    rng = np.random.default_rng(seed)
+    scenario = sample_scenario(rng)
+    sensors = Sensors(SensorConfig(), RobotConfig())
+    sensors.set_scene(scenario.obstacle_array, scenario.goal, scenario.bounds, scenario.robot_radius)
+    x, y, theta = scenario.start
+    obs, _ = sensors.observe(x, y, theta, 0.0, 0.0)
+    ranges = sensors.layout.decode(obs)["lidar"]
+    for j, angle in enumerate(sensors.layout.beam_angles):
+        direction = np.array([math.cos(theta + angle), math.sin(theta + angle)])
+        expected = _first_hit(np.array([x, y]), direction, scenario.obstacles, scenario.bounds, 5.0)
+        assert ranges[j] == pytest.approx(expected, abs=1e-5), f"beam {j}"
+
+
+def test_obstacle_slots_sorted_masked_and_padded():
+    scenario = Scenario(
+        obstacles=((3.0, 5.0, 0.5), (8.0, 5.0, 1.0), (5.0, 7.0, 0.3), (9.5, 9.5, 0.2)),
+        start=(5.0, 5.0, math.pi / 2),
+        goal=(1.0, 1.0),
+    )
+    sensors = Sensors(SensorConfig(n_obstacles=5, lidar_range=5.0), RobotConfig())
+    sensors.set_scene(scenario.obstacle_array, scenario.goal, scenario.bounds, scenario.robot_radius)
+    obs, nearest = sensors.observe(5.0, 5.0, math.pi / 2, 0.0, 0.0)
+    d = sensors.layout.decode(obs)
+    # surface distances: 1.5, 2.0, 1.7, ~5.86 (beyond 5 m: not reported)
+    assert nearest == pytest.approx(1.5)
+    assert d["obstacle_mask"].tolist() == [True, True, True, False, False]
+    # robot faces +y: world (3, 5) is 2 m to the left -> robot frame (0, 2)
+    np.testing.assert_allclose(d["obstacles"][:3], [[0.0, 2.0, 0.5], [2.0, 0.0, 0.3], [0.0, -3.0, 1.0]], atol=1e-5)
+    assert np.all(obs[6 + 4 * 3 : 6 + 4 * 5] == 0.0)
+    # goal (1, 1) seen from (5, 5) facing +y: behind-left
+    np.testing.assert_allclose(d["goal"], [-4.0, 4.0], atol=1e-5)
+
+
+def test_observations_stay_in_bounds_over_random_rollouts():
+    env = gym.make("MCA-LimitCycle-Dense-v0")
+    layout = observation_layout(env)
+    assert layout.size == env.observation_space.shape[0] == 58
+    obs, _ = env.reset(seed=0)
+    for _ in range(3000):
+        obs, _, terminated, truncated, _ = env.step(env.action_space.sample())
+        assert obs.dtype == np.float32 and np.all(np.isfinite(obs)) and np.all(np.abs(obs) <= 1.0)
+        if terminated or truncated:
+            obs, _ = env.reset()
+
+
+def test_custom_sensor_sizes():
+    env = gym.make("MCA-LimitCycle-v0", config={"sensor": {"n_obstacles": 2, "n_beams": 8}})
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (6 + 8 + 8,)
+    assert set(observation_layout(env).slices) == {
+        "goal_distance",
+        "goal_bearing",
+        "v",
+        "w",
+        "robot_radius",
+        "obstacles",
+        "lidar",
+    }
+
+
+def test_density_kwarg_and_config_agree():
+    assert make_env_config(density="dense").generator.n_obstacles == (8, 12)
+    env = gym.make("MCA-LimitCycle-Dense-v0")
+    env.reset(seed=0)
+    assert 8 <= len(env.unwrapped.scenario.obstacles) <= 12
