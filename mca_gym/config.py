@@ -142,8 +142,10 @@ class EnvConfig:
 
     dt: float = 0.1
     """Control step [s] (the report's fixed step)."""
-    substeps: int = 2
-    """pymunk steps per control step; the collision sweep runs along each one."""
+    substeps: int = 1
+    """pymunk steps per control step. Each follows the chord of the exact unicycle arc and is
+    swept for collisions; at dt = 0.1 s one chord lies within v w dt^2 / 8 = 1.25 mm of the arc
+    and is 0.17% shorter at full turn rate, so more substeps buy nothing measurable."""
     goal_radius: float = 0.2
     """Success when the robot centre is this close to the goal [m]."""
     density: str = "default"

@@ -23,7 +23,7 @@ import numpy as np
 
 from mca_gym.config import GeneratorConfig
 from mca_gym.io import atomic_write_json
-from mca_gym.planning.shortest_path import segment_clearance, shortest_path
+from mca_gym.planning.shortest_path import free_space_provably_connected, segment_clearance, shortest_path
 
 DEFAULT_BOUNDS = (0.0, 0.0, 10.0, 10.0)
 """Default arena [xmin, ymin, xmax, ymax] [m]."""
@@ -229,19 +229,12 @@ def _path_exists(
 ) -> bool:
     """Exact existence of a path for the centre among obstacles inflated by ``inflation``.
 
-    Shortcut first: the arena minus pairwise-disjoint discs that stay clear of the walls is
-    connected, so no search is needed then (start and goal are already known to be free).
-    Otherwise the tangent-graph shortest path decides.
+    Start and goal are known to be free. A cheap topological proof of connectivity comes first;
+    when it does not apply, the exact tangent-graph shortest path decides.
     """
-    centres, radii = obstacles[:, :2], obstacles[:, 2] + inflation
-    x0, y0, x1, y1 = bounds
-    inside = np.all((centres[:, 0] - radii > x0) & (centres[:, 0] + radii < x1))
-    inside &= np.all((centres[:, 1] - radii > y0) & (centres[:, 1] + radii < y1))
-    if inside:
-        gaps = np.linalg.norm(centres[:, None] - centres[None], axis=2) - (radii[:, None] + radii[None])
-        np.fill_diagonal(gaps, np.inf)
-        if np.all(gaps > 0.0):
-            return True
+    radii = obstacles[:, 2] + inflation
+    if free_space_provably_connected(obstacles[:, :2], radii, bounds):  # type: ignore[arg-type]
+        return True
     return shortest_path(start, goal, obstacles, inflation, bounds).feasible
 
 

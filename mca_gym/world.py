@@ -10,7 +10,7 @@ the new position is tested with ``Space.segment_query_first`` with the robot rad
 catches thin obstacles a discrete overlap test would step over at high speed or long dt. The
 velocity given to pymunk is the chord of the exact unicycle arc over the substep, so the body
 lands exactly on the unicycle's solution; the swept test follows that chord, which lies at most
-``v w dt^2 / 8`` from the arc (0.3 mm at the defaults).
+``v w dt^2 / 8`` from the arc (1.25 mm at the defaults, one substep).
 """
 
 from __future__ import annotations

@@ -95,3 +95,27 @@ def _assert_collision_free(points, obstacles, clearance, bounds):
         & (dense[:, 1] >= y0 - 1e-9)
         & (dense[:, 1] <= y1 + 1e-9)
     )
+
+
+def test_connectivity_shortcut_never_contradicts_the_exact_solver():
+    from mca_gym.planning.shortest_path import free_space_provably_connected
+
+    rng = np.random.default_rng(0)
+    proven = 0
+    for _ in range(1500):
+        obstacles = np.c_[rng.uniform(0, 10, (6, 2)), rng.uniform(0.3, 1.6, 6)]
+        start, goal = rng.uniform(0, 10, 2), rng.uniform(0, 10, 2)
+        free = [np.min(np.hypot(*(obstacles[:, :2] - p).T) - obstacles[:, 2]) > 0 for p in (start, goal)]
+        if all(free) and free_space_provably_connected(obstacles[:, :2], obstacles[:, 2], (0, 0, 10, 10)):
+            proven += 1
+            assert shortest_path(start, goal, obstacles, 0.0, (0, 0, 10, 10)).feasible
+    assert proven > 300
+
+
+def test_connectivity_shortcut_sees_a_cut_off_corner():
+    from mca_gym.planning.shortest_path import free_space_provably_connected
+
+    # crosses the left and bottom walls but leaves the corner (0, 0) outside: a pocket is cut off
+    corner_cut = np.array([[1.0, 1.0, 1.2]])
+    assert not free_space_provably_connected(corner_cut[:, :2], corner_cut[:, 2], (0, 0, 10, 10))
+    assert not shortest_path((0.1, 0.1), (5.0, 5.0), corner_cut, 0.0, (0, 0, 10, 10)).feasible

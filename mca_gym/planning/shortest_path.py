@@ -74,6 +74,52 @@ def shortest_path(
     return graph.solve(start, goal, arc_step)
 
 
+def free_space_provably_connected(
+    centres: np.ndarray, radii: np.ndarray, bounds: tuple[float, float, float, float]
+) -> bool:
+    """Sufficient test that the arena minus the discs is connected (no search).
+
+    Take the contact graph whose nodes are the discs and the region outside the arena, with an
+    edge per connected piece of each pairwise intersection. If it is a forest, the union of the
+    obstacles with the outside is simply connected piece by piece, so (Alexander duality) its
+    complement, the free space, is connected. A disc crossing two adjacent walls without
+    covering their corner meets the outside in two pieces: two edges, a cycle, and indeed it
+    cuts off the corner. Discs at least as wide as the arena are refused (they could touch
+    opposite walls). ``False`` means "not proven", not "disconnected".
+    """
+    x0, y0, x1, y1 = bounds
+    n = len(radii)
+    if n == 0:
+        return True
+    if np.any(2.0 * radii >= min(x1 - x0, y1 - y0)):
+        return False
+    parent = list(range(n + 1))  # node n: outside of the arena
+
+    def join(a: int, b: int) -> bool:
+        while parent[a] != a:
+            a = parent[a]
+        while parent[b] != b:
+            b = parent[b]
+        parent[a] = b
+        return a != b  # False: this edge closes a cycle
+
+    d = np.hypot(centres[:, None, 0] - centres[None, :, 0], centres[:, None, 1] - centres[None, :, 1])
+    for a, b in zip(*np.nonzero(np.triu(d <= radii[:, None] + radii[None, :], k=1)), strict=True):
+        if not join(int(a), int(b)):
+            return False
+    corners = ((0, 1, x0, y0), (1, 2, x1, y0), (2, 3, x1, y1), (3, 0, x0, y1))
+    for k in range(n):
+        (cx, cy), r = centres[k], radii[k]
+        walls = (cx - r <= x0, cy - r <= y0, cx + r >= x1, cy + r >= y1)  # left, bottom, right, top
+        pieces = sum(walls) - sum(
+            walls[a] and walls[b] and math.hypot(px - cx, py - cy) < r for a, b, px, py in corners
+        )
+        for _ in range(pieces):
+            if not join(k, n):
+                return False
+    return True
+
+
 def segment_clearance(a: np.ndarray, b: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
     """Signed distance [m] from segments a->b (S, 2) to circles (N,): (S, N), < 0 means crossing."""
     ab = b - a
