@@ -12,13 +12,14 @@ from gymnasium import spaces
 
 from mca_gym.actions import to_command
 from mca_gym.config import EnvConfig, make_env_config
-from mca_gym.metrics import MODE_UNKNOWN, EpisodeMetrics, EpisodeTracker
+from mca_gym.metrics import MODE_NAMES, MODE_UNKNOWN, EpisodeMetrics, EpisodeTracker
 from mca_gym.robot import limit_command
 from mca_gym.scenarios import Scenario, resolve_scenario, sample_scenario
 from mca_gym.sensors import ObservationLayout, Sensors
 from mca_gym.world import World
 
 _RESET_OPTIONS = ("scenario",)
+_NO_REPORT: tuple[int, float | None, int | None] = (MODE_UNKNOWN, None, None)
 
 
 class MCALimitCycleEnv(gym.Env):
@@ -110,6 +111,7 @@ class MCALimitCycleEnv(gym.Env):
         self._world: World | None = None
         self._renderer: Any = None
         self._optimal_length: float | None = None
+        self._report = _NO_REPORT
 
     # -- public, documented accessors ---------------------------------------------------------
     @property
@@ -142,6 +144,17 @@ class MCALimitCycleEnv(gym.Env):
         """Robot centre positions [m] of the episode so far, start included."""
         return self._trajectory
 
+    def report_controller(self, mode: int, lyapunov: float | None = None, avoided: int | None = None) -> None:
+        """Declare the controller the acting policy runs for the next ``step`` (policies with modes).
+
+        Sets ``info["mode"]``, ``info["lyapunov"]`` and the switch / obstacles-avoided counts of
+        that step; without a report a step counts as mode -1 (no modes). ``avoided`` is the
+        policy's own id of the avoided obstacle. Through a vector env: ``env_method``.
+        """
+        if mode not in MODE_NAMES:
+            raise ValueError(f"mode must be one of {sorted(MODE_NAMES)}, got {mode!r}")
+        self._report = (int(mode), None if lyapunov is None else float(lyapunov), avoided)
+
     def episode_metrics(self, truncated: bool = False) -> EpisodeMetrics:
         """DESIGN section 6 metrics of the current episode."""
         return self._tracker.metrics(self.optimal_length, truncated)
@@ -166,7 +179,9 @@ class MCALimitCycleEnv(gym.Env):
         if self._world is None:
             raise RuntimeError("call reset() before step()")
         v_cmd, w_cmd = to_command(action, self.config.robot)
-        return self._advance(v_cmd, w_cmd, MODE_UNKNOWN, None, None)
+        mode, lyapunov, avoided = self._report
+        self._report = _NO_REPORT
+        return self._advance(v_cmd, w_cmd, mode, lyapunov, avoided)
 
     def render(self):
         if self.render_mode is None:
@@ -196,6 +211,7 @@ class MCALimitCycleEnv(gym.Env):
         self._trajectory = [scenario.start[:2]]
         self._distance = math.hypot(scenario.goal[0] - scenario.start[0], scenario.goal[1] - scenario.start[1])
         self._lyapunov: float | None = None
+        self._report = _NO_REPORT
 
     def _advance(self, v_cmd: float, w_cmd: float, mode: int, lyapunov: float | None, avoided: int | None):
         """Apply a command, step the world, and return the gym step tuple."""

@@ -1,0 +1,318 @@
+"""The supervisor of the Multi-Controller Architecture: which controller acts, around which obstacle.
+
+Works in any fixed frame (the expert uses its odometry frame). Each rule names its source in
+``limit_cycle_mca.md``; where the project departs from it, the docstring says why.
+
+1. **Memory of obstacles.** Obstacles are static, so every one ever observed is kept (matched by
+   radius and position); clusters and the conflict rule need the neighbours that left the
+   sensor's k nearest slots.
+2. **Obstruction** (spec 4.1 proposal, with R_c for the line test): obstacle j obstructs iff the
+   robot is inside its influence circle (D_j <= R_I) and the straight segment robot -> goal
+   enters its limit-cycle disc (0 < t_j < |T - R| and d_perp,j < R_c). R_c rather than the
+   spec's R_I in the line test: the robot only leaves the straight line when holding it would
+   bring it inside the safety circle, which keeps paths short.
+3. **Which obstacle** (spec 4.2, with anticipation): (a) if the current heading would enter the
+   safety (R_c) disc of an obstacle inside its influence circle within ``lookahead``, the first
+   such disc is avoided: this is how the robot hands over from one circle to the next at a
+   cluster's concave corner before it is inside the next one, and how it reacts to an obstacle
+   its orbit swings toward; (b) otherwise, among the obstructing ones and the active one, the
+   smallest D_j - R_c,j (nearest safety circle; spec: closest). The active one is kept unless
+   another is 2 cm nearer (hysteresis).
+4. **Direction** (spec 4.3, 4.5): decided once per *cluster* (obstacles whose R_c circles overlap,
+   taken transitively: the robot cannot pass between them) and kept while the robot stays in
+   the cluster's influence. For a single obstacle it is Adouane's sign(y'); for a cluster, the
+   side with the smaller angular extent seen from the robot ("visible extent"), which reduces to
+   sign(y') for one circle. This is the conflict rule (same direction between overlapping
+   circles) made transitive.
+5. **Phases** (spec 3.5): approach with R_c while x' <= 0; once past (x' > 0) R_c grows at
+   ``escape_rate``.
+6. **Leaving** (spec 4.4 item 4, made explicit): the active obstacle is dropped as soon as the goal
+   direction no longer enters its disc (t <= 0 or d_perp >= R_c), i.e. at the tangent point
+   where a taut string would leave the circle, or when the robot is beyond R_I + h (spec 4.5
+   hysteresis). Candidates are re-evaluated in the same step, so passing from one cluster member
+   to the next never blips through attraction.
+7. **Blocked side** (spec 4.5, dead ends): returns of the range sensor that no known circle
+   explains (the arena walls, or obstacles outside the observed slots) are remembered as
+   points. If, while avoiding, the heading would come within R_R + M_s of such a point within
+   ``lookahead``, the orbit on this side is blocked: the cluster's direction is flipped, once.
+   These are Kim & Kim's virtual obstacles, used only to pick the side.
+8. **Stuck** (spec 4.5): if avoidance makes no progress toward the goal (``stuck_progress``) for
+   ``stuck_time``, the current cluster's direction is flipped, once.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mca_gym.controllers.attraction import AttractionConfig, lyapunov_attraction_command
+from mca_gym.controllers.limit_cycle import (
+    CLOCKWISE,
+    COUNTER_CLOCKWISE,
+    LimitCycleConfig,
+    avoidance_direction,
+    circle_radii,
+    limit_cycle_command,
+    obstacle_frame,
+)
+from mca_gym.robot import Pose, wrap_angle
+
+MODE_ATTRACTION = 0
+MODE_AVOID_CW = 1
+MODE_AVOID_CCW = 2
+_MODE_OF_DIRECTION = {CLOCKWISE: MODE_AVOID_CW, COUNTER_CLOCKWISE: MODE_AVOID_CCW}
+
+
+@dataclass(frozen=True)
+class SupervisorConfig:
+    """Parameters of the MCA supervisor and its controllers."""
+
+    attraction: AttractionConfig = field(default_factory=AttractionConfig)
+    limit_cycle: LimitCycleConfig = field(default_factory=LimitCycleConfig)
+    exit_hysteresis: float = 0.1
+    """h [m]: an active obstacle is dropped beyond R_I + h (spec 4.5)."""
+    switch_hysteresis: float = 0.02
+    """Another obstacle replaces the active one only if its safety circle is this much nearer [m]."""
+    stuck_time: float = 10.0
+    """Avoidance without progress for this long flips the direction once [s]."""
+    stuck_progress: float = 0.25
+    """Progress toward the goal that resets the stuck timer [m]."""
+    lookahead: float = 0.3
+    """An obstacle becomes the avoided one when the heading would enter its R_c disc within this [m]."""
+    match_tolerance: float = 0.05
+    """An observed obstacle within this distance [m] and radius of a remembered one is the same."""
+
+
+@dataclass
+class SupervisorMemory:
+    """Per-episode memory of the supervisor."""
+
+    obstacles: list[tuple[float, float, float]] = field(default_factory=list)
+    """Every obstacle observed so far (x, y, r) [m] in the supervisor's frame."""
+    blocked_points: np.ndarray = field(default_factory=lambda: np.empty((0, 2)))
+    """Unexplained range returns (x, y) [m] (rule 7), one per 10 cm cell."""
+    _blocked_cells: set[tuple[int, int]] = field(default_factory=set)
+    active: int | None = None
+    """Index in ``obstacles`` of the avoided obstacle, None in attraction."""
+    r_c: float = 0.0
+    """Current limit-cycle radius of the active obstacle [m] (grows in the escape phase)."""
+    cluster_direction: dict[int, int] = field(default_factory=dict)
+    """Direction s decided for each obstacle's cluster."""
+    flipped: set[int] = field(default_factory=set)
+    """Obstacles whose cluster direction was already flipped (rules 7, 8: once per cluster)."""
+    best_distance: float = math.inf
+    """Smallest goal distance so far [m]."""
+    stalled_for: float = 0.0
+    """Time in avoidance since the last progress [s]."""
+    mode: int = MODE_ATTRACTION
+    lyapunov: float = 0.0
+
+
+def remember_obstacles(memory: SupervisorMemory, seen: list[tuple[float, float, float]], tolerance: float) -> None:
+    """Add observed obstacles (x, y, r) not yet in memory (rule 1); forget range returns they explain."""
+    for x, y, r in seen:
+        if not any(abs(r - mr) < 1e-3 and math.hypot(x - mx, y - my) < tolerance for mx, my, mr in memory.obstacles):
+            memory.obstacles.append((x, y, r))
+            if len(memory.blocked_points):
+                pts = memory.blocked_points
+                memory.blocked_points = pts[np.abs(np.hypot(pts[:, 0] - x, pts[:, 1] - y) - r) > 0.02]
+
+
+def remember_blocked_points(memory: SupervisorMemory, points: np.ndarray, cell: float = 0.1) -> None:
+    """Add unexplained range returns (N, 2) [m], deduplicated on a grid of ``cell`` [m] (rule 7)."""
+    fresh = []
+    for px, py in points:
+        key = (int(math.floor(px / cell)), int(math.floor(py / cell)))
+        if key not in memory._blocked_cells:
+            memory._blocked_cells.add(key)
+            fresh.append((px, py))
+    if fresh:
+        memory.blocked_points = np.concatenate([memory.blocked_points, np.array(fresh)])
+
+
+def supervise(
+    pose: Pose,
+    goal: tuple[float, float],
+    robot_radius: float,
+    memory: SupervisorMemory,
+    dt: float,
+    v_max: float,
+    w_max: float,
+    cfg: SupervisorConfig,
+) -> tuple[float, float]:
+    """One MCA control step: update ``memory`` (mode, active obstacle, ...) and return (v, w)."""
+    x, y, _ = pose
+    lc = cfg.limit_cycle
+    obstacles = memory.obstacles
+    radii = [circle_radii(r, robot_radius, lc) for _, _, r in obstacles]
+    gx, gy = goal
+    goal_distance = math.hypot(gx - x, gy - y)
+    ux, uy = ((gx - x) / goal_distance, (gy - y) / goal_distance) if goal_distance > 0 else (1.0, 0.0)
+
+    def line_test(j: int) -> tuple[bool, float]:
+        """(goal segment enters R_c disc of j, distance from the robot to j's centre)."""
+        ox, oy, _ = obstacles[j]
+        rx, ry = ox - x, oy - y
+        t = rx * ux + ry * uy
+        d_perp = abs(rx * uy - ry * ux)
+        return (0.0 < t < goal_distance and d_perp < radii[j][0]), math.hypot(rx, ry)
+
+    tests = [line_test(j) for j in range(len(obstacles))]
+    active = memory.active
+    if active is not None:  # rule 6: leave at the tangent point or beyond R_I + h
+        enters, dist = tests[active]
+        if not enters or dist > radii[active][1] + cfg.exit_hysteresis:
+            active = None
+    clusters = _clusters(obstacles, radii)
+
+    # rule 3a: the heading would enter a safety circle within the lookahead
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    entry = {}
+    for j, (_, dist) in enumerate(tests):
+        if dist <= radii[j][1]:
+            e = _ray_entry(obstacles[j][0] - x, obstacles[j][1] - y, c, s, radii[j][0])
+            if e <= cfg.lookahead:
+                entry[j] = e
+    if entry:
+        chosen = min(entry, key=entry.__getitem__)
+        if memory.active in entry and entry[memory.active] <= entry[chosen] + cfg.switch_hysteresis:
+            chosen = memory.active
+    else:  # rule 3b: the goal line is obstructed
+        candidates = [j for j, (enters, dist) in enumerate(tests) if enters and dist <= radii[j][1]]
+        if active is not None and active not in candidates:
+            candidates.append(active)
+        chosen = None
+        if candidates:
+            gap = {j: tests[j][1] - radii[j][0] for j in candidates}
+            chosen = min(candidates, key=gap.__getitem__)
+            if active is not None and gap[active] <= gap[chosen] + cfg.switch_hysteresis:
+                chosen = active
+
+    _forget_left_clusters(memory, tests, radii, clusters, cfg.exit_hysteresis)
+    if chosen is None:
+        memory.active = None
+        memory.stalled_for = 0.0
+        v, w, memory.lyapunov = lyapunov_attraction_command(pose, goal, v_max, w_max, cfg.attraction)
+        memory.mode = MODE_ATTRACTION
+        memory.best_distance = min(memory.best_distance, goal_distance)
+        return v, w
+
+    if chosen != memory.active:
+        memory.r_c = radii[chosen][0]
+    memory.active = chosen
+    if chosen not in memory.cluster_direction:  # rule 4: one direction per cluster
+        s = _cluster_direction((x, y), goal, [obstacles[j] for j in clusters[chosen]], [radii[j][0] for j in clusters[chosen]])
+        for j in clusters[chosen]:
+            memory.cluster_direction[j] = s
+    _stuck_rule(memory, goal_distance, dt, clusters[chosen], cfg)
+
+    if _side_blocked(memory.blocked_points, pose, robot_radius + lc.safety_margin, cfg.lookahead):
+        if _flip_once(memory, clusters[chosen]):  # rule 7
+            memory.r_c = radii[chosen][0]
+
+    ox, oy, _ = obstacles[chosen]
+    x_prime, _ = obstacle_frame((x, y), (ox, oy), goal)
+    if x_prime > 0.0:  # rule 5: escape phase
+        memory.r_c += lc.escape_rate * dt
+    s = memory.cluster_direction[chosen]
+    v, w, memory.lyapunov = limit_cycle_command(pose, (ox, oy), memory.r_c, s, v_max, w_max, lc)
+    memory.mode = _MODE_OF_DIRECTION[s]
+    return v, w
+
+
+def _side_blocked(points: np.ndarray, pose: Pose, clearance: float, lookahead: float) -> bool:
+    """Rule 7: would the heading come within ``clearance`` of an unexplained return within ``lookahead``?"""
+    if not len(points):
+        return False
+    x, y, theta = pose
+    rel = points - (x, y)
+    t = rel[:, 0] * math.cos(theta) + rel[:, 1] * math.sin(theta)
+    d_perp_sq = np.einsum("ij,ij->i", rel, rel) - t * t
+    near = (t > 0.0) & (d_perp_sq < clearance * clearance)
+    if not near.any():
+        return False
+    return bool(np.min(t[near] - np.sqrt(clearance * clearance - d_perp_sq[near])) <= lookahead)
+
+
+def _ray_entry(rx: float, ry: float, c: float, s: float, r_c: float) -> float:
+    """Distance [m] along the heading (c, s) at which the robot enters the disc of radius r_c centred
+    at (rx, ry) relative to it: 0 if inside and closing in, inf if never."""
+    t = rx * c + ry * s
+    if t <= 0.0:
+        return math.inf  # the centre is behind: moving away
+    d_perp_sq = (rx * s - ry * c) ** 2
+    if d_perp_sq >= r_c * r_c:
+        return math.inf
+    return max(0.0, t - math.sqrt(r_c * r_c - d_perp_sq))
+
+
+def _clusters(obstacles: list[tuple[float, float, float]], radii: list[tuple[float, float]]) -> list[list[int]]:
+    """For each obstacle, the members of its cluster: transitively overlapping R_c circles."""
+    n = len(obstacles)
+    label = list(range(n))
+
+    def root(i: int) -> int:
+        while label[i] != i:
+            i = label[i]
+        return i
+
+    for i in range(n):
+        for j in range(i + 1, n):
+            (xi, yi, _), (xj, yj, _) = obstacles[i], obstacles[j]
+            if math.hypot(xi - xj, yi - yj) < radii[i][0] + radii[j][0]:
+                label[root(i)] = root(j)
+    groups: dict[int, list[int]] = {}
+    for i in range(n):
+        groups.setdefault(root(i), []).append(i)
+    return [groups[root(i)] for i in range(n)]
+
+
+def _cluster_direction(
+    robot: tuple[float, float], goal: tuple[float, float], members: list[tuple[float, float, float]], r_cs: list[float]
+) -> int:
+    """Rule 4: pass on the side where the cluster's safety circles extend less from the goal line."""
+    if len(members) == 1:
+        ox, oy, _ = members[0]
+        return avoidance_direction(robot, (ox, oy), goal)
+    base = math.atan2(goal[1] - robot[1], goal[0] - robot[0])
+    left = right = -math.inf
+    for (ox, oy, _), r_c in zip(members, r_cs, strict=True):
+        d = math.hypot(ox - robot[0], oy - robot[1])
+        bearing = wrap_angle(math.atan2(oy - robot[1], ox - robot[0]) - base)
+        half = math.pi / 2 if d <= r_c else math.asin(r_c / d)
+        left, right = max(left, bearing + half), max(right, half - bearing)
+    # passing left of the cluster means turning around it clockwise
+    return CLOCKWISE if left <= right else COUNTER_CLOCKWISE
+
+
+def _forget_left_clusters(memory: SupervisorMemory, tests, radii, clusters, hysteresis: float) -> None:
+    """Drop a cluster's direction once the robot is outside the influence of all its members."""
+    for j in list(memory.cluster_direction):
+        if j == memory.active:
+            continue
+        if all(tests[k][1] > radii[k][1] + hysteresis for k in clusters[j]):
+            memory.cluster_direction.pop(j, None)
+
+
+def _stuck_rule(memory: SupervisorMemory, goal_distance: float, dt: float, cluster: list[int], cfg: SupervisorConfig) -> None:
+    """Rule 7: flip the cluster's direction once after ``stuck_time`` without progress."""
+    if goal_distance < memory.best_distance - cfg.stuck_progress:
+        memory.best_distance = goal_distance
+        memory.stalled_for = 0.0
+        return
+    memory.stalled_for += dt
+    if memory.stalled_for >= cfg.stuck_time:
+        _flip_once(memory, cluster)
+        memory.stalled_for = 0.0
+
+
+def _flip_once(memory: SupervisorMemory, cluster: list[int]) -> bool:
+    """Reverse a cluster's direction unless it was reversed before; returns whether it was."""
+    if memory.flipped.intersection(cluster):
+        return False
+    for j in cluster:
+        memory.cluster_direction[j] = -memory.cluster_direction.get(j, CLOCKWISE)
+        memory.flipped.add(j)
+    return True
