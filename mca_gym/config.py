@@ -91,8 +91,10 @@ class GeneratorConfig:
     """Minimum straight-line start-goal distance [m]."""
     edge_margin: float = 0.5
     """Start and goal keep this distance from the arena edges [m]."""
-    path_clearance: float = 0.2
-    """A path keeping this much from every obstacle surface, beyond the robot radius, must exist [m]."""
+    path_clearance: float = 0.3
+    """A path keeping this much from every obstacle surface, beyond the robot radius, must exist [m].
+    Above the default safety margin of the limit cycles (0.2 m), so a gap the generator counts as
+    open is one a reactive method with that margin can use."""
     start_goal_clearance: float = 0.4
     """Free space around start and goal, beyond the robot radius [m]."""
     cluster_probability: float = 0.0

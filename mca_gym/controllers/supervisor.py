@@ -11,19 +11,23 @@ Works in any fixed frame (the expert uses its odometry frame). Each rule names i
    enters its limit-cycle disc (0 < t_j < |T - R| and d_perp,j < R_c). R_c rather than the
    spec's R_I in the line test: the robot only leaves the straight line when holding it would
    bring it inside the safety circle, which keeps paths short.
-3. **Which obstacle** (spec 4.2, with anticipation): (a) if the current heading would enter the
-   safety (R_c) disc of an obstacle inside its influence circle within ``lookahead``, the first
-   such disc is avoided: this is how the robot hands over from one circle to the next at a
-   cluster's concave corner before it is inside the next one, and how it reacts to an obstacle
-   its orbit swings toward; (b) otherwise, among the obstructing ones and the active one, the
+3. **Which obstacle** (spec 4.2, with anticipation): (a) if the next ``lookahead`` metres along
+   the current heading intrude into the safety (R_c) disc of obstacles inside their influence
+   circle, the deepest intrusion is avoided: this is how the robot hands over from one circle
+   to the next at a cluster's concave corner before it is inside the next one, and how it
+   reacts to an obstacle its orbit swings toward; (b) otherwise, among the obstructing ones and the active one, the
    smallest D_j - R_c,j (nearest safety circle; spec: closest). The active one is kept unless
    another is 2 cm nearer (hysteresis).
 4. **Direction** (spec 4.3, 4.5): decided once per *cluster* (obstacles whose R_c circles overlap,
    taken transitively: the robot cannot pass between them) and kept while the robot stays in
-   the cluster's influence. For a single obstacle it is Adouane's sign(y'); for a cluster, the
-   side with the smaller angular extent seen from the robot ("visible extent"), which reduces to
-   sign(y') for one circle. This is the conflict rule (same direction between overlapping
-   circles) made transitive.
+   the cluster's influence: the conflict rule (same direction between overlapping circles) made
+   transitive. Which side: ``direction_rule="shortest-side"`` (default) takes the side on which
+   the shortest path among everything sensed so far passes the obstacle; for one isolated
+   obstacle this is Adouane's sign(y'), and in clutter it sees the dead ends (walls, pockets)
+   that a local sign cannot, which is where the report says the reactive paths fail.
+   ``"visible-extent"`` is the purely local alternative: the side where the cluster extends less
+   from the goal line seen from the robot (sign(y') for one circle); it is also the fallback
+   when the sensed map shows no way through.
 5. **Phases** (spec 3.5): approach with R_c while x' <= 0; once past (x' > 0) R_c grows at
    ``escape_rate``.
 6. **Leaving** (spec 4.4 item 4, made explicit): the active obstacle is dropped as soon as the goal
@@ -57,6 +61,7 @@ from mca_gym.controllers.limit_cycle import (
     limit_cycle_command,
     obstacle_frame,
 )
+from mca_gym.planning.shortest_path import shortest_path
 from mca_gym.robot import Pose, wrap_angle
 
 MODE_ATTRACTION = 0
@@ -80,7 +85,9 @@ class SupervisorConfig:
     stuck_progress: float = 0.25
     """Progress toward the goal that resets the stuck timer [m]."""
     lookahead: float = 0.3
-    """An obstacle becomes the avoided one when the heading would enter its R_c disc within this [m]."""
+    """Distance along the heading [m] checked for intrusion into safety discs (rules 3a, 7)."""
+    direction_rule: str = "shortest-side"
+    """Rule 4: ``"shortest-side"`` or ``"visible-extent"`` (the purely local rule)."""
     match_tolerance: float = 0.05
     """An observed obstacle within this distance [m] and radius of a remembered one is the same."""
 
@@ -167,17 +174,17 @@ def supervise(
             active = None
     clusters = _clusters(obstacles, radii)
 
-    # rule 3a: the heading would enter a safety circle within the lookahead
+    # rule 3a: the next ``lookahead`` metres along the heading would intrude into a safety disc
     c, s = math.cos(pose[2]), math.sin(pose[2])
-    entry = {}
+    depth = {}
     for j, (_, dist) in enumerate(tests):
         if dist <= radii[j][1]:
-            e = _ray_entry(obstacles[j][0] - x, obstacles[j][1] - y, c, s, radii[j][0])
-            if e <= cfg.lookahead:
-                entry[j] = e
-    if entry:
-        chosen = min(entry, key=entry.__getitem__)
-        if memory.active in entry and entry[memory.active] <= entry[chosen] + cfg.switch_hysteresis:
+            d = _intrusion(obstacles[j][0] - x, obstacles[j][1] - y, c, s, radii[j][0], cfg.lookahead)
+            if d > 0.0:
+                depth[j] = d
+    if depth:
+        chosen = max(depth, key=depth.__getitem__)
+        if memory.active in depth and depth[memory.active] >= depth[chosen] - cfg.switch_hysteresis:
             chosen = memory.active
     else:  # rule 3b: the goal line is obstructed
         candidates = [j for j, (enters, dist) in enumerate(tests) if enters and dist <= radii[j][1]]
@@ -203,8 +210,13 @@ def supervise(
         memory.r_c = radii[chosen][0]
     memory.active = chosen
     if chosen not in memory.cluster_direction:  # rule 4: one direction per cluster
-        s = _cluster_direction((x, y), goal, [obstacles[j] for j in clusters[chosen]], [radii[j][0] for j in clusters[chosen]])
-        for j in clusters[chosen]:
+        members = clusters[chosen]
+        s = None
+        if cfg.direction_rule == "shortest-side":
+            s = _shortest_side((x, y), goal, chosen, obstacles, radii, memory.blocked_points, robot_radius + lc.safety_margin)
+        if s is None:
+            s = _cluster_direction((x, y), goal, [obstacles[j] for j in members], [radii[j][0] for j in members])
+        for j in members:
             memory.cluster_direction[j] = s
     _stuck_rule(memory, goal_distance, dt, clusters[chosen], cfg)
 
@@ -236,16 +248,11 @@ def _side_blocked(points: np.ndarray, pose: Pose, clearance: float, lookahead: f
     return bool(np.min(t[near] - np.sqrt(clearance * clearance - d_perp_sq[near])) <= lookahead)
 
 
-def _ray_entry(rx: float, ry: float, c: float, s: float, r_c: float) -> float:
-    """Distance [m] along the heading (c, s) at which the robot enters the disc of radius r_c centred
-    at (rx, ry) relative to it: 0 if inside and closing in, inf if never."""
-    t = rx * c + ry * s
-    if t <= 0.0:
-        return math.inf  # the centre is behind: moving away
-    d_perp_sq = (rx * s - ry * c) ** 2
-    if d_perp_sq >= r_c * r_c:
-        return math.inf
-    return max(0.0, t - math.sqrt(r_c * r_c - d_perp_sq))
+def _intrusion(rx: float, ry: float, c: float, s: float, r_c: float, lookahead: float) -> float:
+    """How deep [m] the next ``lookahead`` metres along the heading (c, s) go into the disc of
+    radius r_c centred at (rx, ry) relative to the robot: r_c minus the closest approach."""
+    t = min(max(rx * c + ry * s, 0.0), lookahead)
+    return r_c - math.hypot(rx - t * c, ry - t * s)
 
 
 def _clusters(obstacles: list[tuple[float, float, float]], radii: list[tuple[float, float]]) -> list[list[int]]:
@@ -267,6 +274,41 @@ def _clusters(obstacles: list[tuple[float, float, float]], radii: list[tuple[flo
     for i in range(n):
         groups.setdefault(root(i), []).append(i)
     return [groups[root(i)] for i in range(n)]
+
+
+def _shortest_side(
+    robot: tuple[float, float],
+    goal: tuple[float, float],
+    chosen: int,
+    obstacles: list[tuple[float, float, float]],
+    radii: list[tuple[float, float]],
+    blocked: np.ndarray,
+    point_clearance: float,
+) -> int | None:
+    """Rule 4, ``shortest-side``: the side on which the shortest path among everything seen so far
+    (safety discs of the remembered obstacles, unexplained returns inflated by R_R + M_s) passes
+    the chosen obstacle. None if that map shows no way through."""
+    circles = [(ox, oy, r_c) for (ox, oy, _), (r_c, _) in zip(obstacles, radii, strict=True)]
+    if len(blocked):
+        near = blocked[np.hypot(blocked[:, 0] - robot[0], blocked[:, 1] - robot[1]) < 6.0]
+        cells = np.unique(np.round(near / 0.25), axis=0) * 0.25  # thin the wall points for the query
+        circles += [(px, py, point_clearance) for px, py in cells]
+    arr = np.array(circles, dtype=float)
+    # a disc the robot or the goal already stands in is shrunk to exclude it: the query stays posed
+    reach = np.minimum(
+        np.hypot(arr[:, 0] - robot[0], arr[:, 1] - robot[1]), np.hypot(arr[:, 0] - goal[0], arr[:, 1] - goal[1])
+    )
+    arr[:, 2] = np.maximum(np.minimum(arr[:, 2], reach - 1e-3), 1e-3)
+    path = shortest_path(robot, goal, arr, 0.0)
+    if not path.feasible or len(path.points) < 2:
+        return None
+    pts = path.points
+    ox, oy, _ = obstacles[chosen]
+    k = int(np.argmin(np.hypot(pts[:, 0] - ox, pts[:, 1] - oy)))
+    a, b = (pts[k], pts[k + 1]) if k + 1 < len(pts) else (pts[k - 1], pts[k])
+    cross = (b[0] - a[0]) * (oy - a[1]) - (b[1] - a[1]) * (ox - a[0])
+    # obstacle on the right of the path: it is passed clockwise
+    return CLOCKWISE if cross < 0.0 else COUNTER_CLOCKWISE
 
 
 def _cluster_direction(
