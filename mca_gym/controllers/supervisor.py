@@ -30,15 +30,19 @@ Works in any fixed frame (the expert uses its odometry frame). Each rule names i
    when the sensed map shows no way through.
 5. **Phases** (spec 3.5): approach with R_c while x' <= 0; once past (x' > 0) R_c grows at
    ``escape_rate``.
-6. **Leaving** (spec 4.4 item 4, made explicit): the active obstacle is dropped as soon as the goal
-   direction no longer enters its disc (t <= 0 or d_perp >= R_c), i.e. at the tangent point
-   where a taut string would leave the circle, or when the robot is beyond R_I + h (spec 4.5
-   hysteresis). Candidates are re-evaluated in the same step, so passing from one cluster member
-   to the next never blips through attraction.
+6. **Leaving** (spec 4.4 item 4, made explicit): the avoided cluster is left as soon as the goal
+   direction enters none of its members' discs (t <= 0 or d_perp >= R_c for each), i.e. at the
+   tangent point where a taut string would leave the cluster's envelope, or when the robot is
+   beyond R_I + h of the active member (spec 4.5 hysteresis). Until then the active member
+   changes only by rule 3a, so the robot follows the envelope forward and never jumps back to a
+   member it has passed (the oscillation in a concave corner that a per-obstacle exit causes).
+   Candidates are re-evaluated in the same step, so the next cluster takes over without a blip
+   through attraction.
 7. **Blocked side** (spec 4.5, dead ends): returns of the range sensor that no known circle
    explains (the arena walls, or obstacles outside the observed slots) are remembered as
-   points. If, while avoiding, the heading would come within R_R + M_s of such a point within
+   points. If, while avoiding, the heading would come within M_s of such a point within
    ``lookahead``, the orbit on this side is blocked: the cluster's direction is flipped, once.
+   M_s, not R_R + M_s: the arena ends where the robot *centre* leaves it.
    These are Kim & Kim's virtual obstacles, used only to pick the side.
 8. **Stuck** (spec 4.5): if avoidance makes no progress toward the goal (``stuck_progress``) for
    ``stuck_time``, the current cluster's direction is flipped, once.
@@ -167,12 +171,12 @@ def supervise(
         return (0.0 < t < goal_distance and d_perp < radii[j][0]), math.hypot(rx, ry)
 
     tests = [line_test(j) for j in range(len(obstacles))]
-    active = memory.active
-    if active is not None:  # rule 6: leave at the tangent point or beyond R_I + h
-        enters, dist = tests[active]
-        if not enters or dist > radii[active][1] + cfg.exit_hysteresis:
-            active = None
     clusters = _clusters(obstacles, radii)
+    active = memory.active
+    if active is not None:  # rule 6: leave the cluster at its tangent point, or beyond R_I + h
+        cluster_obstructs = any(tests[j][0] for j in clusters[active])
+        if not cluster_obstructs or tests[active][1] > radii[active][1] + cfg.exit_hysteresis:
+            active = None
 
     # rule 3a: the next ``lookahead`` metres along the heading would intrude into a safety disc
     c, s = math.cos(pose[2]), math.sin(pose[2])
@@ -186,16 +190,12 @@ def supervise(
         chosen = max(depth, key=depth.__getitem__)
         if memory.active in depth and depth[memory.active] >= depth[chosen] - cfg.switch_hysteresis:
             chosen = memory.active
+    elif active is not None:  # inside a cluster, members take over only through rule 3a
+        chosen = active
     else:  # rule 3b: the goal line is obstructed
         candidates = [j for j, (enters, dist) in enumerate(tests) if enters and dist <= radii[j][1]]
-        if active is not None and active not in candidates:
-            candidates.append(active)
-        chosen = None
-        if candidates:
-            gap = {j: tests[j][1] - radii[j][0] for j in candidates}
-            chosen = min(candidates, key=gap.__getitem__)
-            if active is not None and gap[active] <= gap[chosen] + cfg.switch_hysteresis:
-                chosen = active
+        gap = {j: tests[j][1] - radii[j][0] for j in candidates}
+        chosen = min(candidates, key=gap.__getitem__) if candidates else None
 
     _forget_left_clusters(memory, tests, radii, clusters, cfg.exit_hysteresis)
     if chosen is None:
@@ -209,18 +209,22 @@ def supervise(
     if chosen != memory.active:
         memory.r_c = radii[chosen][0]
     memory.active = chosen
-    if chosen not in memory.cluster_direction:  # rule 4: one direction per cluster
-        members = clusters[chosen]
+    members = clusters[chosen]
+    decided = [memory.cluster_direction[j] for j in members if j in memory.cluster_direction]
+    if decided:  # rule 4: a cluster keeps its direction when it grows by newly seen members
+        for j in members:
+            memory.cluster_direction.setdefault(j, decided[0])
+    else:
         s = None
         if cfg.direction_rule == "shortest-side":
-            s = _shortest_side((x, y), goal, chosen, obstacles, radii, memory.blocked_points, robot_radius + lc.safety_margin)
+            s = _shortest_side((x, y), goal, chosen, obstacles, radii, memory.blocked_points, lc.safety_margin)
         if s is None:
             s = _cluster_direction((x, y), goal, [obstacles[j] for j in members], [radii[j][0] for j in members])
         for j in members:
             memory.cluster_direction[j] = s
     _stuck_rule(memory, goal_distance, dt, clusters[chosen], cfg)
 
-    if _side_blocked(memory.blocked_points, pose, robot_radius + lc.safety_margin, cfg.lookahead):
+    if _side_blocked(memory.blocked_points, pose, lc.safety_margin, cfg.lookahead):
         if _flip_once(memory, clusters[chosen]):  # rule 7
             memory.r_c = radii[chosen][0]
 
