@@ -134,7 +134,9 @@ class ExpertPolicy:
             return x + c * px - s * py, y + s * px + c * py
 
         goal = to_frame(*obs["goal"])
-        seen = [(*to_frame(ox, oy), r) for (ox, oy, r), m in zip(obs["obstacles"], obs["obstacle_mask"], strict=True) if m]
+        seen = [
+            (*to_frame(ox, oy), r) for (ox, oy, r), m in zip(obs["obstacles"], obs["obstacle_mask"], strict=True) if m
+        ]
         sup = memory.supervisor
         remember_obstacles(sup, seen, self.config.match_tolerance)
         remember_blocked_points(sup, self._unexplained_returns(obs["lidar"], memory.pose, sup.obstacles))
@@ -159,6 +161,8 @@ class ExpertPolicy:
         points = np.stack([x + ranges[hit] * np.cos(angles), y + ranges[hit] * np.sin(angles)], axis=1)
         if obstacles:
             circles = np.array(obstacles)
-            gap = np.abs(np.hypot(*(points[:, None, :] - circles[None, :, :2]).transpose(2, 0, 1)) - circles[None, :, 2])
+            gap = np.abs(
+                np.hypot(*(points[:, None, :] - circles[None, :, :2]).transpose(2, 0, 1)) - circles[None, :, 2]
+            )
             points = points[gap.min(axis=1) > 0.02]
         return points

@@ -253,8 +253,11 @@ def _side_blocked(points: np.ndarray, pose: Pose, clearance: float, lookahead: f
 
 
 def _intrusion(rx: float, ry: float, c: float, s: float, r_c: float, lookahead: float) -> float:
-    """How deep [m] the next ``lookahead`` metres along the heading (c, s) go into the disc of
-    radius r_c centred at (rx, ry) relative to the robot: r_c minus the closest approach."""
+    """Intrusion [m] of the next ``lookahead`` metres of heading (c, s) into a disc.
+
+    The disc has radius r_c and centre (rx, ry) relative to the robot; the intrusion is r_c
+    minus the closest approach (negative: no intrusion).
+    """
     t = min(max(rx * c + ry * s, 0.0), lookahead)
     return r_c - math.hypot(rx - t * c, ry - t * s)
 
@@ -289,9 +292,11 @@ def _shortest_side(
     blocked: np.ndarray,
     point_clearance: float,
 ) -> int | None:
-    """Rule 4, ``shortest-side``: the side on which the shortest path among everything seen so far
-    (safety discs of the remembered obstacles, unexplained returns inflated by R_R + M_s) passes
-    the chosen obstacle. None if that map shows no way through."""
+    """Rule 4, ``shortest-side``: the side on which the shortest sensed-map path passes ``chosen``.
+
+    The map is everything seen so far: the safety discs of the remembered obstacles and the
+    unexplained returns inflated by M_s. None if that map shows no way through.
+    """
     circles = [(ox, oy, r_c) for (ox, oy, _), (r_c, _) in zip(obstacles, radii, strict=True)]
     if len(blocked):
         near = blocked[np.hypot(blocked[:, 0] - robot[0], blocked[:, 1] - robot[1]) < 6.0]
@@ -342,7 +347,9 @@ def _forget_left_clusters(memory: SupervisorMemory, tests, radii, clusters, hyst
             memory.cluster_direction.pop(j, None)
 
 
-def _stuck_rule(memory: SupervisorMemory, goal_distance: float, dt: float, cluster: list[int], cfg: SupervisorConfig) -> None:
+def _stuck_rule(
+    memory: SupervisorMemory, goal_distance: float, dt: float, cluster: list[int], cfg: SupervisorConfig
+) -> None:
     """Rule 7: flip the cluster's direction once after ``stuck_time`` without progress."""
     if goal_distance < memory.best_distance - cfg.stuck_progress:
         memory.best_distance = goal_distance

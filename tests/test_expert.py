@@ -1,0 +1,88 @@
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from mca_gym.evaluation import run_episode
+from mca_gym.policies import ExpertPolicy
+
+
+@pytest.fixture(scope="module")
+def env():
+    return gym.make("MCA-LimitCycle-v0")
+
+
+def test_predict_unbatched_and_batched(env):
+    policy = ExpertPolicy.for_env(env)
+    obs, _ = env.reset(seed=0)
+    action, state = policy.predict(obs)
+    assert action.shape == (2,) and action.dtype == np.float32 and env.action_space.contains(action)
+    batch = np.stack([obs, obs, obs])
+    actions, state = policy.predict(batch, state=None, episode_start=np.ones(3, bool))
+    assert actions.shape == (3, 2) and all(env.action_space.contains(a) for a in actions)
+    np.testing.assert_array_equal(actions[0], action)
+    assert state.modes.shape == (3,) and set(state.modes) <= {0, 1, 2}
+
+
+def test_episode_start_resets_memory(env):
+    policy = ExpertPolicy.for_env(env)
+    obs, _ = env.reset(seed=1)
+    _, state = policy.predict(obs)
+    for _ in range(20):
+        obs, *_ = env.step(policy.predict(obs, state, np.zeros(1, bool))[0])
+    assert state.episodes[0].pose != (0.0, 0.0, 0.0)
+    _, state = policy.predict(obs, state, np.ones(1, bool))
+    assert state.episodes[0].pose == (0.0, 0.0, 0.0)
+
+
+def test_expert_is_deterministic(env):
+    policy = ExpertPolicy.for_env(env)
+    a = run_episode(env, policy, seed=5)
+    b = run_episode(env, policy, seed=5)
+    np.testing.assert_array_equal(a.trajectory, b.trajectory)
+    assert a.metrics == b.metrics
+
+
+def test_bad_observation_is_rejected(env):
+    policy = ExpertPolicy.for_env(env)
+    with pytest.raises(ValueError, match="observation"):
+        policy.predict(np.zeros(10))
+    obs, _ = env.reset(seed=0)
+    obs[3] = np.nan
+    with pytest.raises(ValueError, match="finite"):
+        policy.predict(obs)
+
+
+def test_expert_solves_the_default_env():
+    """Minigrid-style: success on >= 98% of 100 seeded episodes, no collision."""
+    env = gym.make("MCA-LimitCycle-v0")
+    policy = ExpertPolicy.for_env(env)
+    results = [run_episode(env, policy, seed=seed).metrics for seed in range(100)]
+    assert sum(m.collision for m in results) == 0
+    assert sum(m.success for m in results) >= 98
+    # modes were reported to the env, so the switch counts are the expert's own
+    assert all(m.switches >= 2 * (m.obstacles_avoided > 0) for m in results if m.success)
+
+
+def test_pid_variant_acts(env):
+    policy = ExpertPolicy.for_env(env, attraction="pid")
+    record = run_episode(env, policy, seed=3)
+    assert record.metrics.success
+
+
+def test_named_report_scenarios_are_solved():
+    for name in ("report-one-obstacle", "report-two-obstacles", "glc-five-obstacles"):
+        env = gym.make("MCA-LimitCycle-v0", scenario=name)
+        m = run_episode(env, ExpertPolicy.for_env(env)).metrics
+        assert m.success and m.min_clearance > 0.1, name
+
+
+def test_scores_through_sb3_evaluate_policy():
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    venv = DummyVecEnv([lambda: Monitor(gym.make("MCA-LimitCycle-v0")) for _ in range(2)])
+    venv.seed(0)
+    mean_reward, _ = evaluate_policy(ExpertPolicy(), venv, n_eval_episodes=4)
+    assert mean_reward > 5.0  # goal bonus 10 plus progress, minus time
