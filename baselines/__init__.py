@@ -1,0 +1,54 @@
+"""The policy zoo by name, behind one ``predict`` contract.
+
+``make_policy(name, env)`` returns an object with SB3's ``predict(observation, state,
+episode_start, deterministic)``. Names: ``expert`` (limit-cycle MCA, Lyapunov attraction),
+``expert-pid`` (same, PID attraction), ``random`` (uniform actions, seeded).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from mca_gym.policies import ExpertPolicy
+
+
+class RandomPolicy:
+    """Uniform random actions from a seeded generator (its own, never the global one)."""
+
+    def __init__(self, action_space: Any, seed: int = 0) -> None:
+        self.action_space = action_space
+        self.rng = np.random.default_rng(seed)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        obs = np.asarray(observation)
+        shape = (obs.shape[0], 2) if obs.ndim == 2 else (2,)
+        low, high = self.action_space.low, self.action_space.high
+        return self.rng.uniform(low, high, shape).astype(np.float32), state
+
+
+POLICIES: dict[str, Callable[[Any], Any]] = {
+    "expert": lambda env: ExpertPolicy.for_env(env),
+    "expert-pid": lambda env: ExpertPolicy.for_env(env, attraction="pid"),
+    "random": lambda env: RandomPolicy(env.action_space, seed=0),
+}
+"""Factories ``env -> policy``; later modules add entries with :func:`register_policy`."""
+
+
+def register_policy(name: str, factory: Callable[[Any], Any]) -> None:
+    """Add a policy factory; a name may be registered once."""
+    if name in POLICIES:
+        raise ValueError(f"policy {name!r} is already registered")
+    POLICIES[name] = factory
+
+
+def make_policy(name: str, env: Any) -> Any:
+    """Build the named policy for ``env``."""
+    if name not in POLICIES:
+        raise ValueError(f"unknown policy {name!r}; available: {sorted(POLICIES)}")
+    return POLICIES[name](env)
+
+
+__all__ = ["POLICIES", "RandomPolicy", "make_policy", "register_policy"]

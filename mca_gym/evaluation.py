@@ -14,6 +14,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from mca_gym.metrics import EpisodeMetrics
+from mca_gym.scenarios import Scenario
 
 
 class Policy(Protocol):
@@ -29,6 +30,8 @@ class EpisodeRecord:
     """Metrics plus the time series the report's figures need."""
 
     metrics: EpisodeMetrics
+    scenario: Scenario
+    """The scenario the episode ran on."""
     wall_time: float
     """Wall-clock seconds of the whole episode (policy and env)."""
     trajectory: np.ndarray
@@ -65,6 +68,7 @@ def run_episode(env: Any, policy: Policy, seed: int | None = None, options: dict
             break
     return EpisodeRecord(
         metrics=base.episode_metrics(truncated=bool(truncated) and not terminated),
+        scenario=base.scenario,
         wall_time=time.perf_counter() - start,
         trajectory=np.array(base.trajectory),
         modes=np.array(modes),

@@ -112,3 +112,52 @@ class EpisodeTracker:
             min_clearance=self.min_clearance,
             time_to_goal=self.steps * self.dt if self.success else math.nan,
         )
+
+
+def summarize(episodes: list[EpisodeMetrics], wall_times: list[float] | None = None) -> dict[str, float]:
+    """Benchmark row of one policy (DESIGN section 6): rates in %, means over episodes.
+
+    path_ratio statistics are over successes; SPL (success weighted by path length) is
+    mean_i S_i L*_i / max(L_i, L*_i) over all episodes.
+    """
+    n = len(episodes)
+    if n == 0:
+        raise ValueError("summarize needs at least one episode")
+    ratios = [m.path_ratio for m in episodes if m.success and math.isfinite(m.path_ratio)]
+    times = [m.time_to_goal for m in episodes if m.success]
+    spl = sum(
+        m.optimal_length / max(m.path_length, m.optimal_length)
+        for m in episodes
+        if m.success and math.isfinite(m.optimal_length) and m.optimal_length > 0
+    )
+    clearances = [m.min_clearance for m in episodes if math.isfinite(m.min_clearance)]
+
+    def mean(values: list[float]) -> float:
+        return sum(values) / len(values) if values else math.nan
+
+    def percentile(values: list[float], q: float) -> float:
+        if not values:
+            return math.nan
+        ordered = sorted(values)
+        pos = (len(ordered) - 1) * q / 100.0
+        lo, hi = math.floor(pos), math.ceil(pos)
+        return ordered[lo] + (ordered[hi] - ordered[lo]) * (pos - lo)
+
+    return {
+        "episodes": n,
+        "success_pct": 100.0 * sum(m.success for m in episodes) / n,
+        "collision_pct": 100.0 * sum(m.collision for m in episodes) / n,
+        "out_of_bounds_pct": 100.0 * sum(m.out_of_bounds for m in episodes) / n,
+        "timeout_pct": 100.0 * sum(m.timeout for m in episodes) / n,
+        "path_ratio_mean": mean(ratios),
+        "path_ratio_p95": percentile(ratios, 95.0),
+        "spl": spl / n,
+        "path_length_mean": mean([m.path_length for m in episodes]),
+        "switches_mean": mean([float(m.switches) for m in episodes]),
+        "switches_per_obstacle_mean": mean([m.switches_per_obstacle for m in episodes]),
+        "steering_reversals_mean": mean([float(m.steering_reversals) for m in episodes]),
+        "min_clearance_mean": mean(clearances),
+        "min_clearance_min": min(clearances) if clearances else math.nan,
+        "time_to_goal_mean": mean(times),
+        "wall_time_per_episode": mean(wall_times) if wall_times else math.nan,
+    }

@@ -1,0 +1,209 @@
+"""Score policies on one seeded suite and the report's named scenarios (DESIGN section 6).
+
+    python -m train.evaluate                                   # expert, expert-pid, random; 200 episodes
+    python -m train.evaluate --policy expert --episodes 50 --out out/eval
+    python -m train.evaluate --scenarios my_maps.json --episodes-json out/episodes.json --save-trajectories
+
+Episode i of the suite is ``env.reset(seed=seed + i)``: the same scenario for every policy.
+Metrics come from ``mca_gym.metrics``; the table goes to stdout, and with ``--out`` also to
+``summary.md``, ``summary.json``, ``summary.csv``, ``episodes.csv`` and figures.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import tyro
+from tqdm import tqdm
+
+import baselines
+import mca_gym  # noqa: F401  (registers the env ids)
+from mca_gym.evaluation import EpisodeRecord, run_episode
+from mca_gym.io import atomic_write_json, atomic_write_text
+from mca_gym.metrics import summarize
+from mca_gym.scenarios import NAMED_SCENARIOS, Scenario, load_scenarios
+
+DEFAULT_POLICIES = ("expert", "expert-pid", "random")
+COLUMNS = [
+    ("success_pct", "success %", "{:.1f}"),
+    ("collision_pct", "collision %", "{:.1f}"),
+    ("out_of_bounds_pct", "out %", "{:.1f}"),
+    ("timeout_pct", "timeout %", "{:.1f}"),
+    ("path_ratio_mean", "path ratio", "{:.3f}"),
+    ("path_ratio_p95", "ratio p95", "{:.3f}"),
+    ("spl", "SPL", "{:.3f}"),
+    ("switches_mean", "switches", "{:.2f}"),
+    ("switches_per_obstacle_mean", "sw/obstacle", "{:.2f}"),
+    ("steering_reversals_mean", "steer rev", "{:.2f}"),
+    ("min_clearance_min", "min clear [m]", "{:.3f}"),
+    ("min_clearance_mean", "mean clear [m]", "{:.3f}"),
+    ("time_to_goal_mean", "time to goal [s]", "{:.1f}"),
+    ("wall_time_per_episode", "wall [s/ep]", "{:.3f}"),
+]
+
+
+@dataclass
+class Args:
+    """Evaluate policies on the default suite and the named report scenarios."""
+
+    policy: tuple[str, ...] = DEFAULT_POLICIES
+    """Registered policy names (``baselines.POLICIES``)."""
+    env_id: str = "MCA-LimitCycle-v0"
+    """Registered env id of the suite."""
+    episodes: int = 200
+    """Number of seeded episodes in the suite (ignored with --scenarios)."""
+    seed: int = 0
+    """Seed of the first episode; episode i uses seed + i."""
+    scenarios: Path | None = None
+    """JSON list of scenario dicts (DESIGN format) or names, run in order instead of seeded episodes."""
+    named: bool = True
+    """Also run the named report scenarios."""
+    episodes_json: Path | None = None
+    """Write one record per episode (JSON) here."""
+    save_trajectories: bool = False
+    """Include the [x, y] trajectory in each episode record."""
+    out: Path | None = None
+    """Folder for summary.md/.json/.csv, episodes.csv and figures."""
+    figures: bool = True
+    """With --out: draw distributions and a few episodes of each policy on the same maps."""
+    progress: bool = True
+    """Show a progress bar."""
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    """Extra kwargs for gym.make (e.g. a config dict)."""
+
+
+def evaluate(args: Args) -> dict[str, Any]:
+    """Run the benchmark; returns {"suite": {policy: row}, "named": [...], "records": {...}}."""
+    unknown = [p for p in args.policy if p not in baselines.POLICIES]
+    if unknown:
+        raise SystemExit(f"unknown policy {unknown}; available: {sorted(baselines.POLICIES)}")
+    fixed: list[Scenario] | None = load_scenarios(args.scenarios) if args.scenarios else None
+    n = len(fixed) if fixed is not None else args.episodes
+    env = gym.make(args.env_id, **args.env_kwargs)
+    records: dict[str, list[EpisodeRecord]] = {}
+    suite: dict[str, dict[str, float]] = {}
+    bar = tqdm(total=n * len(args.policy), desc="episodes", disable=not args.progress, leave=False)
+    for name in args.policy:
+        policy = baselines.make_policy(name, env)
+        records[name] = []
+        for i in range(n):
+            if fixed is None:
+                record = run_episode(env, policy, seed=args.seed + i)
+            else:
+                record = run_episode(env, policy, seed=args.seed + i, options={"scenario": fixed[i]})
+            records[name].append(record)
+            bar.update()
+        suite[name] = summarize([r.metrics for r in records[name]], [r.wall_time for r in records[name]])
+    bar.close()
+    named = []
+    if args.named:
+        for scenario_name in NAMED_SCENARIOS:
+            named_env = gym.make(args.env_id, scenario=scenario_name, **args.env_kwargs)
+            for name in args.policy:
+                m = run_episode(named_env, baselines.make_policy(name, named_env)).metrics
+                named.append({"scenario": scenario_name, "policy": name, **m.to_dict()})
+    return {"suite": suite, "named": named, "records": records}
+
+
+def markdown_table(suite: dict[str, dict[str, float]]) -> str:
+    """The benchmark table, one row per policy."""
+    head = "| policy | episodes | " + " | ".join(label for _, label, _ in COLUMNS) + " |"
+    rule = "|" + "---|" * (len(COLUMNS) + 2)
+    rows = [head, rule]
+    for name, row in suite.items():
+        cells = [_fmt(fmt, row[key]) for key, _, fmt in COLUMNS]
+        rows.append(f"| {name} | {int(row['episodes'])} | " + " | ".join(cells) + " |")
+    return "\n".join(rows)
+
+
+def named_table(named: list[dict[str, Any]]) -> str:
+    """The named report scenarios, one row per (scenario, policy)."""
+    rows = [
+        "| scenario | policy | success | path length [m] | optimal [m] | ratio | switches | min clear [m] |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in named:
+        rows.append(
+            f"| {r['scenario']} | {r['policy']} | {r['success']} | {_fmt('{:.2f}', r['path_length'])} | "
+            f"{_fmt('{:.2f}', r['optimal_length'])} | {_fmt('{:.3f}', r['path_ratio'])} | {r['switches']} | "
+            f"{_fmt('{:.3f}', r['min_clearance'])} |"
+        )
+    return "\n".join(rows)
+
+
+def main(args: Args) -> None:
+    """Evaluate, print, and write the requested files."""
+    result = evaluate(args)
+    suite_name = (
+        str(args.scenarios) if args.scenarios else f"{args.env_id}, seeds {args.seed}..{args.seed + args.episodes - 1}"
+    )
+    text = f"## Suite: {suite_name}\n\n{markdown_table(result['suite'])}\n"
+    if result["named"]:
+        text += f"\n## Named report scenarios\n\n{named_table(result['named'])}\n"
+    print(text)
+    episode_rows = _episode_rows(result["records"], args.save_trajectories)
+    if args.episodes_json:
+        atomic_write_json(args.episodes_json, episode_rows)
+    if args.out:
+        atomic_write_text(args.out / "summary.md", text)
+        atomic_write_json(args.out / "summary.json", {"suite": result["suite"], "named": result["named"]})
+        atomic_write_text(args.out / "summary.csv", _csv([{"policy": k, **v} for k, v in result["suite"].items()]))
+        atomic_write_text(
+            args.out / "episodes.csv", _csv([{k: v for k, v in r.items() if k != "trajectory"} for r in episode_rows])
+        )
+        if args.figures:
+            _figures(result, args)
+
+
+def _episode_rows(records: dict[str, list[EpisodeRecord]], trajectories: bool) -> list[dict[str, Any]]:
+    rows = []
+    for name, recs in records.items():
+        for i, r in enumerate(recs):
+            row = {"policy": name, "scenario_index": i, **r.metrics.to_dict(), "wall_time": r.wall_time}
+            if trajectories:
+                row["trajectory"] = r.trajectory.round(4).tolist()
+            rows.append(row)
+    return rows
+
+
+def _figures(result: dict[str, Any], args: Args) -> None:
+    from mca_gym.figures import distribution_figure, trajectories_figure
+
+    records = result["records"]
+    distribution_figure(
+        {k: [r.metrics.path_ratio for r in v] for k, v in records.items()},
+        "path ratio (successes)",
+        args.out / "path_ratio.png",
+    )
+    distribution_figure(
+        {k: [float(r.metrics.switches) for r in v] for k, v in records.items()},
+        "controller switches per episode",
+        args.out / "switches.png",
+    )
+    first = next(iter(records.values()))
+    for i in range(min(3, len(first))):
+        trajectories = {k: v[i].trajectory for k, v in records.items()}
+        trajectories_figure(first[i].scenario, trajectories, args.out / f"episode_{i}.png", f"suite episode {i}")
+
+
+def _fmt(fmt: str, value: Any) -> str:
+    return "-" if value is None or (isinstance(value, float) and not math.isfinite(value)) else fmt.format(value)
+
+
+def _csv(rows: list[dict[str, Any]]) -> str:
+    buffer = io.StringIO()
+    if rows:
+        writer = csv.DictWriter(buffer, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    return buffer.getvalue()
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Args))
