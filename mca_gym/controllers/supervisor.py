@@ -299,9 +299,11 @@ def _shortest_side(
     """
     circles = [(ox, oy, r_c) for (ox, oy, _), (r_c, _) in zip(obstacles, radii, strict=True)]
     if len(blocked):
-        near = blocked[np.hypot(blocked[:, 0] - robot[0], blocked[:, 1] - robot[1]) < 6.0]
-        cells = np.unique(np.round(near / 0.25), axis=0) * 0.25  # thin the wall points for the query
-        circles += [(px, py, point_clearance) for px, py in cells]
+        # Thinned to a 0.5 m grid within 4 m: discs of radius >= 0.25 m on it still close every
+        # gap of a wall line, and the query stays at a few dozen circles.
+        near = blocked[np.hypot(blocked[:, 0] - robot[0], blocked[:, 1] - robot[1]) < 4.0]
+        cells = np.unique(np.round(near / 0.5), axis=0) * 0.5
+        circles += [(px, py, max(point_clearance, 0.3)) for px, py in cells]
     arr = np.array(circles, dtype=float)
     # a disc the robot or the goal already stands in is shrunk to exclude it: the query stays posed
     reach = np.minimum(

@@ -1,0 +1,56 @@
+"""Cost of the MCA expert's ``predict``: microseconds per env per call, batched.
+
+    python -m benchmarks.expert_cost                  # 64 envs, 200 calls, median of 5 runs
+
+64 envs are stepped with the expert's own actions (so the observations are the ones it meets in
+use); only the ``predict`` calls are timed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import gymnasium as gym
+import numpy as np
+
+import mca_gym  # noqa: F401
+from mca_gym.policies import ExpertPolicy
+
+
+def run_once(n_envs: int, calls: int, seed: int, attraction: str) -> float:
+    """Mean microseconds per env per predict call over ``calls`` batched calls."""
+    envs = [gym.make("MCA-LimitCycle-v0") for _ in range(n_envs)]
+    policy = ExpertPolicy.for_env(envs[0], attraction=attraction)
+    obs = np.stack([e.reset(seed=seed + i)[0] for i, e in enumerate(envs)])
+    starts = np.ones(n_envs, dtype=bool)
+    state, spent = None, 0.0
+    for _ in range(calls):
+        t0 = time.perf_counter()
+        actions, state = policy.predict(obs, state, starts)
+        spent += time.perf_counter() - t0
+        starts[:] = False
+        for i, env in enumerate(envs):
+            obs[i], _, terminated, truncated, _ = env.step(actions[i])
+            if terminated or truncated:
+                obs[i], _ = env.reset()
+                starts[i] = True
+    return 1e6 * spent / (calls * n_envs)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--n-envs", type=int, default=64, help="batch size (envs per predict call)")
+    parser.add_argument("--calls", type=int, default=200, help="predict calls per run")
+    parser.add_argument("--runs", type=int, default=5, help="runs; the median is reported")
+    parser.add_argument("--attraction", default="lyapunov", choices=["lyapunov", "pid"])
+    args = parser.parse_args()
+    costs = [run_once(args.n_envs, args.calls, 1000 * k, args.attraction) for k in range(args.runs)]
+    print(f"expert ({args.attraction}) predict, batch of {args.n_envs} envs, {args.calls} calls per run")
+    print("  runs [us/env/call]: " + ", ".join(f"{c:.1f}" for c in costs))
+    print(f"median: {statistics.median(costs):.1f} us per env per predict")
+
+
+if __name__ == "__main__":
+    main()
