@@ -63,9 +63,9 @@ class MCALimitCycleEnv(gym.Env):
     ## Starting State
     ``reset(seed=...)`` draws a scenario from ``self.np_random`` (``mca_gym.sample_scenario``):
     start and goal >= 6 m apart, at least one obstacle on the straight line, and a proven
-    collision-free path with 0.2 m clearance. ``reset(options={"scenario": ...})`` runs a
-    given scenario: a dict in the JSON form, a ``Scenario``, or a name such as
-    ``"report-two-obstacles"``. The robot starts at rest.
+    collision-free path with 0.3 m clearance beyond the robot radius.
+    ``reset(options={"scenario": ...})`` runs a given scenario: a dict in the JSON form, a
+    ``Scenario``, or a name such as ``"report-two-obstacles"``. The robot starts at rest.
 
     ## Episode End
     Terminated when the centre is within ``goal_radius`` (0.2 m) of the goal (success), when the
