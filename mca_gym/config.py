@@ -15,6 +15,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
+from mca_gym.controllers.limit_cycle import LimitCycleConfig
+
 T = TypeVar("T")
 
 
@@ -126,16 +128,24 @@ DENSITIES: dict[str, dict[str, Any]] = {
 """Named generator presets, selected by ``EnvConfig.density``."""
 
 
+_AVOIDANCE = LimitCycleConfig()
+
+
 @dataclass(frozen=True)
 class RenderConfig:
-    """Drawing settings; the margins only decide which circles are drawn."""
+    """Drawing settings; the margins only decide which circles are drawn (the expert's by default)."""
 
     size: int = 512
     """Image side [px] (square)."""
-    safety_margin: float = 0.2
+    safety_margin: float = _AVOIDANCE.safety_margin
     """M_s [m]: limit-cycle radius R_c = r + R_R + M_s (limit_cycle_mca.md section 3.4)."""
-    influence_margin: float = 0.3
+    influence_margin: float = _AVOIDANCE.influence_margin
     """xi [m]: influence radius R_I = R_c + xi."""
+
+    @property
+    def margins(self) -> LimitCycleConfig:
+        """The margins as the limit-cycle config that ``circle_radii`` takes."""
+        return LimitCycleConfig(safety_margin=self.safety_margin, influence_margin=self.influence_margin)
 
 
 @dataclass(frozen=True)

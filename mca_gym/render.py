@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from mca_gym.config import RenderConfig
+from mca_gym.controllers.limit_cycle import circle_radii
 from mca_gym.metrics import MODE_NAMES
 from mca_gym.scenarios import Scenario
 
@@ -56,12 +57,11 @@ class Renderer:
         surface = pg.Surface((width, height))
         surface.fill(_BACKGROUND)
         rr = scenario.robot_radius
+        margins = self.cfg.margins
         for ox, oy, r in scenario.obstacles:
             centre = px(ox, oy)
-            r_c = r + rr + self.cfg.safety_margin
-            pg.draw.circle(
-                surface, (225, 225, 235), centre, max(1, int(round((r_c + self.cfg.influence_margin) * scale))), 1
-            )
+            r_c, r_i = circle_radii(r, rr, margins)
+            pg.draw.circle(surface, (225, 225, 235), centre, max(1, int(round(r_i * scale))), 1)
             _dashed_circle(pg, surface, (150, 150, 190), centre, r_c * scale)
             pg.draw.circle(surface, (90, 90, 100), centre, max(1, int(round(r * scale))))
         gx, gy = scenario.goal
