@@ -29,7 +29,9 @@ Works in any fixed frame (the expert uses its odometry frame). Each rule names i
    from the goal line seen from the robot (sign(y') for one circle); it is also the fallback
    when the sensed map shows no way through.
 5. **Phases** (spec 3.5): approach with R_c while x' <= 0; once past (x' > 0) R_c grows at
-   ``escape_rate``.
+   ``escape_rate``, but not while another safety disc is within ``lookahead``: there a growing
+   circle pushes the robot into its neighbours' discs (the pockets of a cluster), and rule 6
+   leaves the envelope without it.
 6. **Leaving** (spec 4.4 item 4, made explicit): the avoided cluster is left as soon as the goal
    direction enters none of its members' discs (t <= 0 or d_perp >= R_c for each), i.e. at the
    tangent point where a taut string would leave the cluster's envelope, or when the robot is
@@ -230,7 +232,8 @@ def supervise(
 
     ox, oy, _ = obstacles[chosen]
     x_prime, _ = obstacle_frame((x, y), (ox, oy), goal)
-    if x_prime > 0.0:  # rule 5: escape phase
+    crowded = any(tests[j][1] - radii[j][0] < cfg.lookahead for j in range(len(obstacles)) if j != chosen)
+    if x_prime > 0.0 and not crowded:  # rule 5: escape phase, unless another safety disc is near
         memory.r_c += lc.escape_rate * dt
     s = memory.cluster_direction[chosen]
     v, w, memory.lyapunov = limit_cycle_command(pose, (ox, oy), memory.r_c, s, v_max, w_max, lc)
