@@ -23,7 +23,7 @@ import numpy as np
 
 from mca_gym.config import GeneratorConfig
 from mca_gym.io import atomic_write_json
-from mca_gym.planning.shortest_path import free_space_provably_connected, segment_clearance, shortest_path
+from mca_gym.planning.shortest_path import free_space_provably_connected, shortest_path
 
 DEFAULT_BOUNDS = (0.0, 0.0, 10.0, 10.0)
 """Default arena [xmin, ymin, xmax, ymax] [m]."""
@@ -162,8 +162,9 @@ def sample_scenario(rng: np.random.Generator, cfg: GeneratorConfig | None = None
 
     * start and goal at least ``min_start_goal_distance`` apart, ``edge_margin`` inside the arena,
       with ``start_goal_clearance`` of free space beyond the robot disc;
-    * (``obstruct``) the first obstacle is centred near the start-goal segment so that the
-      robot disc cannot drive straight through;
+    * (``obstruct``) the first obstacle is centred on the middle of the start-goal segment, at
+      most r/2 off it, so the robot disc cannot drive straight through (by construction: the
+      offset is below r + R_R);
     * a collision-free path exists that keeps ``path_clearance`` from every obstacle surface
       beyond the robot radius: the exact tangent-graph shortest path among the obstacles
       inflated by ``robot_radius + path_clearance`` is finite. This is a proof, not a heuristic.
@@ -208,8 +209,6 @@ def sample_scenario(rng: np.random.Generator, cfg: GeneratorConfig | None = None
         if len(obstacles) < n:
             continue
         obs = np.array(obstacles).reshape(-1, 3)
-        if cfg.obstruct and not _obstructs(start, goal, obs, cfg.robot_radius):
-            continue
         if _path_exists(start, goal, obs, cfg.robot_radius + cfg.path_clearance, cfg.bounds):
             return Scenario(
                 obstacles=tuple(tuple(float(v) for v in o) for o in obs),  # type: ignore[misc]
@@ -236,12 +235,6 @@ def _path_exists(
     if free_space_provably_connected(obstacles[:, :2], radii, bounds):  # type: ignore[arg-type]
         return True
     return shortest_path(start, goal, obstacles, inflation, bounds).feasible
-
-
-def _obstructs(start: np.ndarray, goal: np.ndarray, obstacles: np.ndarray, robot_radius: float) -> bool:
-    """Whether the robot disc driving straight from start to goal would touch an obstacle."""
-    gap = segment_clearance(start[None], goal[None], obstacles[:, :2], obstacles[:, 2] + robot_radius)
-    return bool(np.any(gap < 0.0))
 
 
 # -- validation ------------------------------------------------------------------------------------
