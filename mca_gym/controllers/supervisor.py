@@ -106,7 +106,7 @@ class SupervisorMemory:
     """Every obstacle observed so far (x, y, r) [m] in the supervisor's frame."""
     blocked_points: np.ndarray = field(default_factory=lambda: np.empty((0, 2)))
     """Unexplained range returns (x, y) [m] (rule 7), one per 10 cm cell."""
-    _blocked_cells: set[tuple[int, int]] = field(default_factory=set)
+    _blocked_cells: set[int] = field(default_factory=set)
     active: int | None = None
     """Index in ``obstacles`` of the avoided obstacle, None in attraction."""
     r_c: float = 0.0
@@ -135,14 +135,17 @@ def remember_obstacles(memory: SupervisorMemory, seen: list[tuple[float, float, 
 
 def remember_blocked_points(memory: SupervisorMemory, points: np.ndarray, cell: float = 0.1) -> None:
     """Add unexplained range returns (N, 2) [m], deduplicated on a grid of ``cell`` [m] (rule 7)."""
-    fresh = []
-    for px, py in points:
-        key = (int(math.floor(px / cell)), int(math.floor(py / cell)))
-        if key not in memory._blocked_cells:
-            memory._blocked_cells.add(key)
-            fresh.append((px, py))
+    if not len(points):
+        return
+    cells = np.floor(points / cell).astype(np.int64)
+    keys = (cells[:, 0] * 1_000_003 + cells[:, 1]).tolist()  # one int per cell: cheap set lookups
+    seen, fresh = memory._blocked_cells, []
+    for index, key in enumerate(keys):
+        if key not in seen:
+            seen.add(key)
+            fresh.append(index)
     if fresh:
-        memory.blocked_points = np.concatenate([memory.blocked_points, np.array(fresh)])
+        memory.blocked_points = np.concatenate([memory.blocked_points, points[fresh]])
 
 
 def supervise(
