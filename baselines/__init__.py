@@ -2,7 +2,8 @@
 
 ``make_policy(name, env)`` returns an object with SB3's ``predict(observation, state,
 episode_start, deterministic)``. Names: ``expert`` (limit-cycle MCA, Lyapunov attraction),
-``expert-pid`` (same, PID attraction), ``random`` (uniform actions, seeded).
+``expert-pid`` (same, PID attraction), ``glc`` (gLC* plan on the known map, followed by the
+reactive controllers), ``random`` (uniform actions, seeded).
 """
 
 from __future__ import annotations
@@ -33,8 +34,15 @@ POLICIES: dict[str, Callable[[Any], Any]] = {
     "expert": lambda env: ExpertPolicy.for_env(env),
     "expert-pid": lambda env: ExpertPolicy.for_env(env, attraction="pid"),
     "random": lambda env: RandomPolicy(env.action_space, seed=0),
+    "glc": lambda env: _glc(env),
 }
 """Factories ``env -> policy``; later modules add entries with :func:`register_policy`."""
+
+
+def _glc(env: Any) -> Any:
+    from baselines.glc import GLCPolicy  # the planner's follower reads the map: built on demand
+
+    return GLCPolicy(env)
 
 
 def register_policy(name: str, factory: Callable[[Any], Any]) -> None:

@@ -21,7 +21,8 @@ from mca_gym.scenarios import Scenario
 _MODE_COLOURS = {-1: "0.3", 0: "tab:blue", 1: "tab:orange", 2: "tab:green"}
 
 
-def _pyplot() -> Any:
+def pyplot() -> Any:
+    """matplotlib.pyplot on the Agg backend (never a GUI backend), imported on first use."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -32,7 +33,7 @@ def _pyplot() -> Any:
 
 def draw_scenario(ax: Any, scenario: Scenario, margins: LimitCycleConfig | None = None) -> None:
     """Obstacles, their R_c (dashed) and R_I (dotted) circles, start and goal, on ``ax``."""
-    plt = _pyplot()
+    plt = pyplot()
     margins = margins or LimitCycleConfig()
     for x, y, r in scenario.obstacles:
         r_c, r_i = circle_radii(r, scenario.robot_radius, margins)
@@ -51,7 +52,7 @@ def draw_scenario(ax: Any, scenario: Scenario, margins: LimitCycleConfig | None 
 
 def episode_figure(scenario: Scenario, record: Any, path: str | Path, title: str = "", dt: float = 0.1) -> Path:
     """The report's five panels for one :class:`mca_gym.evaluation.EpisodeRecord`; writes a PNG."""
-    plt = _pyplot()
+    plt = pyplot()
     fig = plt.figure(figsize=(12, 7.5))
     grid = fig.add_gridspec(4, 2, width_ratios=(1.3, 1.0))
     ax_path = fig.add_subplot(grid[:, 0])
@@ -83,26 +84,26 @@ def episode_figure(scenario: Scenario, record: Any, path: str | Path, title: str
         if row == len(panels) - 1:
             ax.set_xlabel("time [s]")
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def distribution_figure(values: dict[str, list[float]], xlabel: str, path: str | Path) -> Path:
     """Box plot of one metric per policy; NaNs (e.g. ratios of failures) are left out."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 0.6 + 0.5 * max(1, len(values))))
     names = list(values)
     data = [[v for v in values[n] if np.isfinite(v)] or [np.nan] for n in names]
     ax.boxplot(data, orientation="horizontal", tick_labels=names, showfliers=True)
     ax.set_xlabel(xlabel)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def trajectories_figure(
     scenario: Scenario, trajectories: dict[str, np.ndarray], path: str | Path, title: str = ""
 ) -> Path:
     """Paths of several policies on one map."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 6))
     draw_scenario(ax, scenario)
     for name, traj in trajectories.items():
@@ -110,10 +111,10 @@ def trajectories_figure(
     ax.legend(fontsize=8, loc="best")
     ax.set_title(title)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
-def _save(fig: Any, path: str | Path) -> Path:
+def save_figure(fig: Any, path: str | Path) -> Path:
     """Write a PNG atomically (render to memory, then replace)."""
     import io as _io
 
@@ -121,5 +122,5 @@ def _save(fig: Any, path: str | Path) -> Path:
 
     buffer = _io.BytesIO()
     fig.savefig(buffer, format="png", dpi=110)
-    _pyplot().close(fig)
+    pyplot().close(fig)
     return atomic_write_bytes(path, buffer.getvalue())

@@ -1,0 +1,204 @@
+"""gLC* as a policy (plan on the known map, follow with the MCA's controllers), and Figure 16.
+
+    python -m baselines.glc --figures out/            # the 5-obstacle gLC* map
+    python -m baselines.glc --scenario report-two-obstacles --figures out/
+
+The follower (limit_cycle_mca.md section 5.6): for a limit-cycle waypoint it runs the avoidance
+controller around the planned obstacle with the planned direction and mu; it moves to the next
+waypoint when it crosses the obstacle's x' = 0 line, or, when the next waypoint is the final
+straight segment, as soon as the target is visible; straight segments run the Lyapunov
+attraction controller. It replans from its current pose when it strays more than
+``replan_distance`` from the planned path. The map comes from ``env.unwrapped.scenario``, the
+documented accessor; the pose is dead-reckoned from the observation like the expert's. On a
+map where gLC* finds no plan, the reactive MCA expert drives the episode.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import tyro
+
+import mca_gym  # noqa: F401
+from mca_gym.actions import from_command
+from mca_gym.controllers.attraction import AttractionConfig, lyapunov_attraction_command
+from mca_gym.controllers.limit_cycle import LimitCycleConfig, limit_cycle_command, obstacle_frame
+from mca_gym.controllers.supervisor import MODE_ATTRACTION, MODE_AVOID_CCW, MODE_AVOID_CW
+from mca_gym.planning.glc import GLCConfig, Plan, PlanningScene, glc_star
+from mca_gym.policies import ExpertPolicy
+from mca_gym.robot import unicycle_step
+from mca_gym.scenarios import Scenario
+
+
+@dataclass
+class _Follow:
+    plan: Plan
+    scenario: Scenario
+    pose: tuple[float, float, float]
+    index: int = 0
+    prev_x_prime: float = -math.inf
+    mode: int = MODE_ATTRACTION
+    lyapunov: float = 0.0
+    since_replan: float = 0.0
+    replans: int = 0
+    planning_times: list[float] = field(default_factory=list)
+    scene: PlanningScene | None = None
+    fallback: Any = None
+    """The reactive expert's state once gLC* found no plan (the expert drives from then on)."""
+
+
+@dataclass
+class GLCState:
+    """Per-episode memory, exposing the modes like the expert's state."""
+
+    episodes: list[_Follow]
+
+    @property
+    def modes(self) -> np.ndarray:
+        return np.array([e.mode for e in self.episodes])
+
+    @property
+    def lyapunov(self) -> np.ndarray:
+        return np.array([e.lyapunov for e in self.episodes])
+
+    @property
+    def avoided(self) -> list[int | None]:
+        out = []
+        for e in self.episodes:
+            wp = e.plan.waypoints[e.index] if e.index < len(e.plan.waypoints) else None
+            out.append(wp.obstacle if wp is not None and wp.kind == "limit-cycle" else None)
+        return out
+
+
+class GLCPolicy:
+    """Plan with gLC* on the env's map, follow with the reactive controllers (single env)."""
+
+    def __init__(self, env: Any, config: GLCConfig | None = None, replan_distance: float = 0.5) -> None:
+        self.env = env.unwrapped
+        self.config = config or GLCConfig()
+        self.replan_distance = replan_distance
+        self.attraction = AttractionConfig()
+        self.avoidance = replace(LimitCycleConfig(), safety_margin=self.config.safety_margin)
+        self.expert = ExpertPolicy.for_env(env)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        """SB3's contract; plans when an episode starts."""
+        obs = np.asarray(observation, dtype=np.float64)
+        if obs.ndim != 1:
+            raise ValueError("GLCPolicy drives one env: pass a single observation")
+        starting = state is None or (episode_start is not None and bool(np.asarray(episode_start).reshape(-1)[0]))
+        cfg = self.env.config
+        if starting:
+            scenario = self.env.scenario
+            plan = glc_star(scenario, self.config)
+            state = GLCState([_Follow(plan, scenario, scenario.start, planning_times=[plan.planning_time])])
+        else:
+            follow = state.episodes[0]
+            decoded = self.env.layout.decode(obs)
+            follow.pose = unicycle_step(follow.pose, float(decoded["v"]), float(decoded["w"]), cfg.dt)
+        follow = state.episodes[0]
+        if not follow.plan.feasible:  # no plan on this map: the reactive MCA drives instead
+            action, follow.fallback = self.expert.predict(obs, follow.fallback, np.array([follow.fallback is None]))
+            follow.mode, follow.lyapunov = int(follow.fallback.modes[0]), float(follow.fallback.lyapunov[0])
+            return action, state
+        v, w = self._command(follow)
+        return from_command(v, w, cfg.robot), state
+
+    def _command(self, f: _Follow) -> tuple[float, float]:
+        robot, dt = self.env.config.robot, self.env.config.dt
+        f.since_replan += dt
+        if f.plan.feasible and f.since_replan > 2.0 and _distance_to(f.plan.path, f.pose[:2]) > self.replan_distance:
+            self._replan(f)
+        goal = f.scenario.goal
+        waypoints = f.plan.waypoints
+        while f.index < len(waypoints) and waypoints[f.index].kind == "limit-cycle":
+            wp = waypoints[f.index]
+            ox, oy, _ = f.scenario.obstacles[wp.obstacle]
+            x_prime, _ = obstacle_frame(f.pose[:2], (ox, oy), goal)
+            last_arc = f.index + 1 == len(waypoints) - 1 and waypoints[-1].kind == "straight"
+            crossed = f.prev_x_prime <= 0.0 < x_prime
+            visible = last_arc and self._target_visible(f)
+            if (crossed and not last_arc) or visible:
+                f.index += 1
+                f.prev_x_prime = -math.inf
+                continue
+            f.prev_x_prime = x_prime
+            r_c = f.scenario.obstacles[wp.obstacle][2] + f.scenario.robot_radius + self.config.safety_margin
+            lc = replace(self.avoidance, mu_rc2=wp.mu * r_c**2)
+            v, w, f.lyapunov = limit_cycle_command(f.pose, (ox, oy), r_c, wp.direction, robot.v_max, robot.w_max, lc)
+            f.mode = MODE_AVOID_CW if wp.direction > 0 else MODE_AVOID_CCW
+            return v, w
+        v, w, f.lyapunov = lyapunov_attraction_command(f.pose, goal, robot.v_max, robot.w_max, self.attraction)
+        f.mode = MODE_ATTRACTION
+        return v, w
+
+    def _target_visible(self, f: _Follow) -> bool:
+        if f.scene is None:
+            f.scene = PlanningScene(f.scenario, self.config)
+        return bool(f.scene.visible(np.array([f.pose[:2]]))[0])
+
+    def _replan(self, f: _Follow) -> None:
+        scenario = replace(f.scenario, start=(f.pose[0], f.pose[1], f.pose[2]))
+        plan = glc_star(scenario, self.config)
+        f.planning_times.append(plan.planning_time)
+        f.replans += 1
+        f.since_replan = 0.0
+        if plan.feasible:
+            f.plan, f.index, f.prev_x_prime = plan, 0, -math.inf
+
+
+def _distance_to(path: np.ndarray, p: tuple[float, float]) -> float:
+    if not len(path):
+        return math.inf
+    return float(np.min(np.hypot(path[:, 0] - p[0], path[:, 1] - p[1])))
+
+
+@dataclass
+class Args:
+    """Draw the report's Figure 16: the gLC* path, the explored alternatives and the exact optimum."""
+
+    scenario: str = "glc-five-obstacles"
+    """Named scenario."""
+    figures: Path = Path("out")
+    """Output folder."""
+    shortcuts: bool = True
+    """Use the report's Euclidean segments."""
+
+
+def main(args: Args) -> Path:
+    """Plan, draw and print the comparison with the exact optimum."""
+    from mca_gym.figures import draw_scenario, pyplot, save_figure
+    from mca_gym.planning.shortest_path import shortest_path
+
+    env = gym.make("MCA-LimitCycle-v0", scenario=args.scenario)
+    env.reset()
+    scenario = env.unwrapped.scenario
+    cfg = GLCConfig(shortcuts=args.shortcuts)
+    plan = glc_star(scenario, cfg)
+    clearance = scenario.robot_radius + cfg.safety_margin
+    exact = shortest_path(scenario.start[:2], scenario.goal, scenario.obstacle_array, clearance, scenario.bounds)
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(8, 6))
+    draw_scenario(ax, scenario, LimitCycleConfig(safety_margin=cfg.safety_margin))
+    for alt in plan.alternatives:
+        ax.plot(alt[:, 0], alt[:, 1], color="tab:green", lw=0.6, alpha=0.35)
+    ax.plot(exact.points[:, 0], exact.points[:, 1], "k--", lw=1.2, label=f"exact shortest, {exact.length:.3f} m")
+    ax.plot(plan.path[:, 0], plan.path[:, 1], color="tab:green", lw=2.5, label=f"gLC*, {plan.length:.3f} m")
+    ax.legend(loc="best", fontsize=8)
+    ax.set_title(f"{scenario.name}: gLC* / optimum = {plan.length / exact.length:.4f} (same clearance R_R + M_s)")
+    path = save_figure(fig, args.figures / f"{scenario.name}_glc.png")
+    print(
+        f"gLC* length {plan.length:.3f} m, exact optimum {exact.length:.3f} m, ratio {plan.length / exact.length:.4f}"
+    )
+    print(f"nodes expanded {plan.nodes_expanded}, planning time {plan.planning_time:.3f} s")
+    print(f"wrote {path}")
+    return path
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Args))
