@@ -11,8 +11,10 @@ from __future__ import annotations
 import argparse
 import statistics
 
+import gymnasium as gym
 import numpy as np
 
+import mca_gym  # noqa: F401
 from mca_gym import NAMED_SCENARIOS, sample_scenario
 from mca_gym.config import GeneratorConfig
 from mca_gym.planning.glc import GLCConfig, glc_star
@@ -24,6 +26,7 @@ def main() -> None:
     parser.add_argument("--maps", type=int, default=100, help="random maps")
     parser.add_argument("--obstacles", type=int, default=8, help="obstacles per random map")
     parser.add_argument("--no-shortcuts", action="store_true", help="the teaching code's tree only")
+    parser.add_argument("--suite", type=int, default=200, help="also plan the first N episodes of the default suite")
     args = parser.parse_args()
     cfg = GLCConfig(shortcuts=not args.no_shortcuts)
 
@@ -40,6 +43,23 @@ def main() -> None:
         f"(ratio {plan.length / exact.length:.4f})"
     )
 
+    if args.maps:
+        random_maps(args, cfg)
+    if args.suite:
+        env = gym.make("MCA-LimitCycle-v0")
+        plans = []
+        for seed in range(args.suite):
+            env.reset(seed=seed)  # the evaluation suite's scenario of episode `seed`
+            plans.append(glc_star(env.unwrapped.scenario, cfg))
+        times = [p.planning_time for p in plans]
+        print(
+            f"default suite, {args.suite} episodes: planning median {statistics.median(times):.3f} s, "
+            f"max {max(times):.3f} s; no plan on {sum(not p.feasible for p in plans)}"
+        )
+
+
+def random_maps(args: argparse.Namespace, cfg: GLCConfig) -> None:
+    """Planning time and length ratio over seeded random maps with a fixed obstacle count."""
     gen = GeneratorConfig(n_obstacles=(args.obstacles, args.obstacles))
     times, nodes, ratios, failed = [], [], [], []
     for seed in range(args.maps):
@@ -56,10 +76,11 @@ def main() -> None:
         f"{args.maps} random maps, {args.obstacles} obstacles: planning median {statistics.median(times):.3f} s, "
         f"max {max(times):.3f} s; nodes median {statistics.median(nodes):.0f}, max {max(nodes)}"
     )
-    print(
-        f"  no plan on {len(failed)} maps {failed}; length / exact (same clearance): mean {np.mean(ratios):.4f}, "
-        f"p95 {np.percentile(ratios, 95):.4f}, max {max(ratios):.4f}"
-    )
+    if ratios:
+        print(
+            f"  no plan on {len(failed)} maps {failed}; length / exact (same clearance): mean {np.mean(ratios):.4f}, "
+            f"p95 {np.percentile(ratios, 95):.4f}, max {max(ratios):.4f}"
+        )
 
 
 if __name__ == "__main__":
