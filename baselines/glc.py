@@ -8,7 +8,9 @@ controller around the planned obstacle with the planned direction and mu; it mov
 waypoint when it crosses the obstacle's x' = 0 line, or, when the next waypoint is the final
 straight segment, as soon as the target is visible; straight segments run the Lyapunov
 attraction controller. It replans from its current pose when it strays more than
-``replan_distance`` from the planned path. The map comes from ``env.unwrapped.scenario``, the
+``replan_distance`` from the planned path, or when its heading is about to take it within
+``guard`` of an obstacle; if that happens again within a second of a replan, the reactive MCA
+expert takes over. The map comes from ``env.unwrapped.scenario``, the
 documented accessor; the pose is dead-reckoned from the observation like the expert's. On a
 map where gLC* finds no plan, the reactive MCA expert drives the episode.
 """
@@ -28,7 +30,7 @@ import mca_gym  # noqa: F401
 from mca_gym.actions import from_command
 from mca_gym.controllers.attraction import AttractionConfig, lyapunov_attraction_command
 from mca_gym.controllers.limit_cycle import LimitCycleConfig, limit_cycle_command, obstacle_frame
-from mca_gym.controllers.supervisor import MODE_ATTRACTION, MODE_AVOID_CCW, MODE_AVOID_CW
+from mca_gym.controllers.supervisor import MODE_ATTRACTION, MODE_AVOID_CCW, MODE_AVOID_CW, heading_intrusion
 from mca_gym.planning.glc import GLCConfig, Plan, PlanningScene, glc_star
 from mca_gym.policies import ExpertPolicy
 from mca_gym.robot import unicycle_step
@@ -49,7 +51,9 @@ class _Follow:
     planning_times: list[float] = field(default_factory=list)
     scene: PlanningScene | None = None
     fallback: Any = None
-    """The reactive expert's state once gLC* found no plan (the expert drives from then on)."""
+    """The reactive expert's state once it took over."""
+    use_expert: bool = False
+    """Set when replanning did not restore a safe course: the expert drives from then on."""
 
 
 @dataclass
@@ -78,10 +82,21 @@ class GLCState:
 class GLCPolicy:
     """Plan with gLC* on the env's map, follow with the reactive controllers (single env)."""
 
-    def __init__(self, env: Any, config: GLCConfig | None = None, replan_distance: float = 0.5) -> None:
+    def __init__(
+        self,
+        env: Any,
+        config: GLCConfig | None = None,
+        replan_distance: float = 0.5,
+        guard: float = 0.1,
+        lookahead: float = 0.3,
+    ) -> None:
         self.env = env.unwrapped
         self.config = config or GLCConfig()
         self.replan_distance = replan_distance
+        self.guard = guard
+        """Clearance [m] below which the heading counts as unsafe (the plan keeps M_s - 0.01)."""
+        self.lookahead = lookahead
+        """Distance along the heading checked for safety [m]."""
         self.attraction = AttractionConfig()
         self.avoidance = replace(LimitCycleConfig(), safety_margin=self.config.safety_margin)
         self.expert = ExpertPolicy.for_env(env)
@@ -102,7 +117,7 @@ class GLCPolicy:
             decoded = self.env.layout.decode(obs)
             follow.pose = unicycle_step(follow.pose, float(decoded["v"]), float(decoded["w"]), cfg.dt)
         follow = state.episodes[0]
-        if not follow.plan.feasible:  # no plan on this map: the reactive MCA drives instead
+        if not follow.plan.feasible or follow.use_expert:  # the reactive MCA drives instead
             action, follow.fallback = self.expert.predict(obs, follow.fallback, np.array([follow.fallback is None]))
             follow.mode, follow.lyapunov = int(follow.fallback.modes[0]), float(follow.fallback.lyapunov[0])
             return action, state
@@ -112,7 +127,12 @@ class GLCPolicy:
     def _command(self, f: _Follow) -> tuple[float, float]:
         robot, dt = self.env.config.robot, self.env.config.dt
         f.since_replan += dt
-        if f.plan.feasible and f.since_replan > 2.0 and _distance_to(f.plan.path, f.pose[:2]) > self.replan_distance:
+        if self._unsafe_ahead(f):  # tracking errors are taking the robot toward an obstacle
+            if f.since_replan < 1.0:
+                f.use_expert = True
+            else:
+                self._replan(f)
+        elif f.since_replan > 2.0 and _distance_to(f.plan.path, f.pose[:2]) > self.replan_distance:
             self._replan(f)
         goal = f.scenario.goal
         waypoints = f.plan.waypoints
@@ -136,6 +156,15 @@ class GLCPolicy:
         v, w, f.lyapunov = lyapunov_attraction_command(f.pose, goal, robot.v_max, robot.w_max, self.attraction)
         f.mode = MODE_ATTRACTION
         return v, w
+
+    def _unsafe_ahead(self, f: _Follow) -> bool:
+        """Would the next ``lookahead`` metres of heading come within ``guard`` of an obstacle?"""
+        x, y, theta = f.pose
+        c, s = math.cos(theta), math.sin(theta)
+        rr = f.scenario.robot_radius + self.guard
+        return any(
+            heading_intrusion(ox - x, oy - y, c, s, r + rr, self.lookahead) > 0.0 for ox, oy, r in f.scenario.obstacles
+        )
 
     def _target_visible(self, f: _Follow) -> bool:
         if f.scene is None:

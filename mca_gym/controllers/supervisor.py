@@ -188,7 +188,7 @@ def supervise(
     depth = {}
     for j, (_, dist) in enumerate(tests):
         if dist <= radii[j][1]:
-            d = _intrusion(obstacles[j][0] - x, obstacles[j][1] - y, c, s, radii[j][0], cfg.lookahead)
+            d = heading_intrusion(obstacles[j][0] - x, obstacles[j][1] - y, c, s, radii[j][0], cfg.lookahead)
             if d > 0.0:
                 depth[j] = d
     if depth:
@@ -258,7 +258,7 @@ def _side_blocked(points: np.ndarray, pose: Pose, clearance: float, lookahead: f
     return bool(np.min(t[near] - np.sqrt(clearance * clearance - d_perp_sq[near])) <= lookahead)
 
 
-def _intrusion(rx: float, ry: float, c: float, s: float, r_c: float, lookahead: float) -> float:
+def heading_intrusion(rx: float, ry: float, c: float, s: float, r_c: float, lookahead: float) -> float:
     """Intrusion [m] of the next ``lookahead`` metres of heading (c, s) into a disc.
 
     The disc has radius r_c and centre (rx, ry) relative to the robot; the intrusion is r_c

@@ -7,7 +7,9 @@ The planner knows the map. From a configuration it builds elementary limit-cycle
 one obstacle (R_c = r + R_R + M_s, ideal tracking) until it crosses the line through the obstacle
 perpendicular to the obstacle-target axis (x' from <= 0 to > 0). A segment is infeasible if the
 robot enters any safety circle (R_c - 0.01 m, as the teaching code), does not reach the side of
-the frame it was sent to, or ends more than 2 m from its tangent point.
+the frame it was sent to, or ends more than 2 m from its tangent point. Segments also keep the
+centre M_s inside the arena: the env ends an episode when the centre leaves it, and a plan along
+the very edge leaves no room for tracking errors.
 
 The tree (spec 5.4) expands, from each node, the straight segment to the target; the obstacles it
 hits become children, both directions, each with its optimal mu (spec 5.3); obstacles hit while
@@ -146,7 +148,9 @@ class PlanningScene:
         self.r_c = obs[:, 2] + scenario.robot_radius + cfg.safety_margin
         self.unsafe = self.r_c - cfg.collision_tolerance
         self.target = np.array(scenario.goal, dtype=float)
-        self.bounds = scenario.bounds
+        x0, y0, x1, y1 = scenario.bounds
+        m = cfg.safety_margin  # the centre keeps M_s from the edges, as from every safety circle
+        self.inner_bounds = (x0 + m, y0 + m, x1 - m, y1 - m)
         self.cfg = cfg
 
     def hits(self, a: np.ndarray, b: np.ndarray) -> list[int]:
@@ -218,8 +222,8 @@ class PlanningScene:
                     hits[i].update(np.flatnonzero(inside[i]).tolist())
                     alive[i] = False
                     failed[i] = done_at[i] < 0
-            x0, y0, x1, y1 = self.bounds
-            outside = alive & ((x < x0) | (x > x1) | (y < y0) | (y > y1))  # the centre left the arena
+            x0, y0, x1, y1 = self.inner_bounds
+            outside = alive & ((x < x0) | (x > x1) | (y < y0) | (y > y1))  # too close to the arena's edge
             failed |= outside & (done_at < 0)
             alive &= ~outside
             if cfg.shortcuts:
