@@ -31,7 +31,8 @@ from mca_gym.actions import from_command
 from mca_gym.controllers.attraction import AttractionConfig, lyapunov_attraction_command
 from mca_gym.controllers.limit_cycle import LimitCycleConfig, limit_cycle_command, obstacle_frame
 from mca_gym.controllers.supervisor import MODE_ATTRACTION, MODE_AVOID_CCW, MODE_AVOID_CW, heading_intrusion
-from mca_gym.planning.glc import GLCConfig, Plan, PlanningScene, glc_star
+from mca_gym.planning.glc import GLCConfig, Plan, glc_star
+from mca_gym.planning.lc_segment import PlanningScene
 from mca_gym.policies import ExpertPolicy
 from mca_gym.robot import unicycle_step
 from mca_gym.scenarios import Scenario

@@ -7,7 +7,8 @@ import pytest
 from mca_gym import NAMED_SCENARIOS, Scenario, sample_scenario
 from mca_gym.config import GeneratorConfig
 from mca_gym.controllers.limit_cycle import CLOCKWISE, COUNTER_CLOCKWISE
-from mca_gym.planning.glc import GLCConfig, PlanningScene, glc_star, optimal_segment, teaching_mu_search
+from mca_gym.planning.glc import GLCConfig, glc_star
+from mca_gym.planning.lc_segment import PlanningScene, optimal_segment, segment_score, teaching_mu_search
 
 EIGHT = GeneratorConfig(n_obstacles=(8, 8))
 
@@ -85,8 +86,6 @@ def test_hybrid_mu_search_is_never_worse_than_the_teaching_bisection():
 
 
 def _score(scene, seg):
-    from mca_gym.planning.glc import segment_score
-
     return segment_score(scene, seg)
 
 
