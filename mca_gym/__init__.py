@@ -24,19 +24,21 @@ MAX_EPISODE_STEPS = 600
 """Time limit of the registered ids [steps] (60 s at dt = 0.1 s)."""
 
 ENV_IDS = {
-    "MCA-LimitCycle-v0": {},
-    "MCA-LimitCycle-Dense-v0": {"density": "dense"},
+    "MCA-LimitCycle-v0": ("MCALimitCycleEnv", {}),
+    "MCA-LimitCycle-Dense-v0": ("MCALimitCycleEnv", {"density": "dense"}),
+    "MCA-LimitCycle-Supervisor-v0": ("MCALimitCycleSupervisorEnv", {}),
+    "MCA-LimitCycle-Supervisor-Dense-v0": ("MCALimitCycleSupervisorEnv", {"density": "dense"}),
 }
-"""Registered ids and their kwargs; variants differ only in kwargs."""
+"""Registered ids: env class in ``mca_gym.envs`` and kwargs; variants differ only in kwargs."""
 
 
 def register_envs() -> None:
     """Register every id once (idempotent: a second import or call is a no-op)."""
-    for env_id, kwargs in ENV_IDS.items():
+    for env_id, (cls, kwargs) in ENV_IDS.items():
         if env_id not in registry:
             register(
                 id=env_id,
-                entry_point="mca_gym.envs:MCALimitCycleEnv",
+                entry_point=f"mca_gym.envs:{cls}",
                 max_episode_steps=MAX_EPISODE_STEPS,
                 kwargs=kwargs,
             )

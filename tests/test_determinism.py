@@ -7,10 +7,10 @@ import mca_gym
 
 def _rollout(env_id, seed, steps=200):
     env = gym.make(env_id)
-    actions = np.random.default_rng(seed + 1000).uniform(-1, 1, (steps, 2)).astype(np.float32)
+    env.action_space.seed(seed + 1000)
     records = [env.reset(seed=seed)]
-    for action in actions:
-        obs, reward, terminated, truncated, info = env.step(action)
+    for _ in range(steps):
+        obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
         records.append((obs, reward, terminated, truncated, info))
         if terminated or truncated:
             records.append(env.reset())

@@ -1,0 +1,96 @@
+"""``MCA-LimitCycle-Supervisor-v0``: the policy picks which MCA controller runs."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from mca_gym.controllers.attraction import AttractionConfig, lyapunov_attraction_command
+from mca_gym.controllers.limit_cycle import (
+    CLOCKWISE,
+    COUNTER_CLOCKWISE,
+    LimitCycleConfig,
+    circle_radii,
+    limit_cycle_command,
+)
+from mca_gym.envs.limit_cycle_env import MCALimitCycleEnv
+
+ATTRACTION, AVOID_CW, AVOID_CCW = 0, 1, 2
+
+
+class MCALimitCycleSupervisorEnv(MCALimitCycleEnv):
+    """The learned-supervisor task: same scenarios, observation, metrics and rewards, discrete action.
+
+    ## Action Space
+    ``Discrete(3)``: 0 runs the Lyapunov attraction to the goal, 1 the clockwise and 2 the
+    counter-clockwise limit cycle around the avoided obstacle. The avoided obstacle is the
+    supervisor's choice rule (limit_cycle_mca.md section 4.2): the nearest safety circle
+    (smallest D - R_c) among the obstacles whose influence circle holds the robot, else the
+    nearest safety circle overall. Controller parameters are the expert's defaults
+    (``AttractionConfig``, ``LimitCycleConfig``); R_c stays fixed (no escape growth: leaving an
+    obstacle is the policy's decision).
+
+    ## Rewards
+    As ``MCA-LimitCycle-v0`` plus ``switch`` (``RewardConfig.switch``, default -0.05) each
+    time the chosen controller differs from the previous step's.
+
+    ## Info
+    ``mode`` is the chosen controller and ``switches`` counts its changes, exactly as for the
+    expert; ``lyapunov`` is V of the controller that ran.
+
+    ## Version History
+    * v0: initial version.
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.action_space = spaces.Discrete(3)
+        self._attraction = AttractionConfig()
+        self._avoidance = LimitCycleConfig()
+
+    def step(self, action: Any):
+        if self._world is None:
+            raise RuntimeError("call reset() before step()")
+        mode = _to_mode(action)
+        robot = self.config.robot
+        pose = self._world.pose
+        if mode == ATTRACTION or not self.scenario.obstacles:
+            v, w, lyapunov = lyapunov_attraction_command(
+                pose, self.scenario.goal, robot.v_max, robot.w_max, self._attraction
+            )
+            return self._advance(v, w, mode, lyapunov, None)
+        j, r_c = self._avoided_obstacle(pose)
+        ox, oy, _ = self.scenario.obstacles[j]
+        s = CLOCKWISE if mode == AVOID_CW else COUNTER_CLOCKWISE
+        v, w, lyapunov = limit_cycle_command(pose, (ox, oy), r_c, s, robot.v_max, robot.w_max, self._avoidance)
+        return self._advance(v, w, mode, lyapunov, j)
+
+    def _avoided_obstacle(self, pose: tuple[float, float, float]) -> tuple[int, float]:
+        """(index, R_c) of the obstacle the avoidance controllers turn around."""
+        x, y, _ = pose
+        best, best_key = 0, (True, math.inf)
+        for j, (ox, oy, r) in enumerate(self.scenario.obstacles):
+            r_c, r_i = circle_radii(r, self.scenario.robot_radius, self._avoidance)
+            d = math.hypot(x - ox, y - oy)
+            key = (d > r_i, d - r_c)  # inside the influence circle first, then nearest safety circle
+            if key < best_key:
+                best, best_key = j, key
+        r_c, _ = circle_radii(self.scenario.obstacles[best][2], self.scenario.robot_radius, self._avoidance)
+        return best, r_c
+
+
+def _to_mode(action: Any) -> int:
+    """Validated controller id; anything but 0, 1 or 2 raises ``ValueError`` naming the action."""
+    values = np.asarray(action).reshape(-1)
+    if values.size != 1 or values.dtype.kind not in "iuf":
+        raise ValueError(f"action must be one controller id 0, 1 or 2, got {action!r}")
+    value = values[0]
+    if values.dtype.kind == "f" and not (np.isfinite(value) and float(value).is_integer()):
+        raise ValueError(f"action must be a whole controller id 0, 1 or 2, got {action!r}")
+    mode = int(value)
+    if mode not in (ATTRACTION, AVOID_CW, AVOID_CCW):
+        raise ValueError(f"action must be 0 (attraction), 1 (avoid cw) or 2 (avoid ccw), got {action!r}")
+    return mode

@@ -1,0 +1,52 @@
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from mca_gym.evaluation import run_episode
+
+
+@pytest.fixture
+def env():
+    e = gym.make("MCA-LimitCycle-Supervisor-v0")
+    e.reset(seed=0)
+    return e
+
+
+@pytest.mark.parametrize("action", [3, -1, 1.5, np.nan, "cw", [0, 1]])
+def test_bad_controller_ids_raise(env, action):
+    with pytest.raises(ValueError, match="action"):
+        env.unwrapped.step(action)
+
+
+def test_mode_and_switch_penalty_come_from_the_chosen_controller(env):
+    modes = [0, 0, 1, 1, 2, 0]
+    infos = [env.step(m)[-1] for m in modes]
+    assert [i["mode"] for i in infos] == modes
+    assert infos[-1]["switches"] == 3
+    penalties = [i["reward_terms"]["switch"] for i in infos]
+    assert penalties == [0.0, 0.0, -0.05, 0.0, -0.05, -0.05]
+
+
+def test_avoidance_controller_orbits_the_nearest_obstacle():
+    env = gym.make("MCA-LimitCycle-Supervisor-v0")
+    env.reset(options={"scenario": {"obstacles": [[5.0, 5.0, 0.5]], "start": [3.6, 5.0, 1.57], "goal": [9.0, 5.0]}})
+    radii = []
+    for _ in range(150):
+        *_, info = env.step(1)
+        x, y, _ = env.unwrapped.pose
+        radii.append(np.hypot(x - 5.0, y - 5.0))
+    assert not info["collision"]
+    assert np.mean(radii[-50:]) == pytest.approx(0.5 + 0.2 + 0.2, abs=0.05)  # R_c = r + R_R + M_s
+
+
+class _AttractionOnly:
+    """Always picks the attraction controller."""
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        return np.int64(0), state
+
+
+def test_attraction_only_reaches_a_free_goal():
+    env = gym.make("MCA-LimitCycle-Supervisor-v0", scenario={"obstacles": [], "start": [1, 5, 0], "goal": [8, 5]})
+    record = run_episode(env, _AttractionOnly())
+    assert record.metrics.success and record.metrics.switches == 0
