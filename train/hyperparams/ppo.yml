@@ -1,0 +1,40 @@
+# PPO hyperparameters keyed by env id, in rl-baselines3-zoo's format (policy_kwargs as a mapping,
+# so nothing is eval'd). Used by `python -m train.ppo`; the zoo can read them too.
+MCA-LimitCycle-v0: &flat
+  n_envs: 2
+  n_timesteps: !!float 1e6
+  policy: 'MlpPolicy'
+  normalize: true
+  n_steps: 1024
+  batch_size: 256
+  n_epochs: 10
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: !!float 3e-4
+  clip_range: 0.2
+  ent_coef: 0.0
+  policy_kwargs:
+    net_arch: [256, 256]
+    log_std_init: -0.5
+
+MCA-LimitCycle-Dense-v0:
+  <<: *flat
+
+MCA-LimitCycle-Supervisor-v0: &supervisor
+  n_envs: 2
+  n_timesteps: !!float 5e5
+  policy: 'MlpPolicy'
+  normalize: true
+  n_steps: 1024
+  batch_size: 256
+  n_epochs: 10
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: !!float 3e-4
+  clip_range: 0.2
+  ent_coef: 0.01
+  policy_kwargs:
+    net_arch: [128, 128]
+
+MCA-LimitCycle-Supervisor-Dense-v0:
+  <<: *supervisor

@@ -1,0 +1,317 @@
+"""Train PPO (stable-baselines3) on an mca-gym task.
+
+    python -m train.ppo --env-id MCA-LimitCycle-v0 --total-timesteps 1000000 --seed 0
+    python -m train.ppo --env-id MCA-LimitCycle-Supervisor-v0 --bc-steps 20000
+    python -m train.ppo --resume runs/MCA-LimitCycle-v0__0__1765000000/checkpoints/model_200000.zip
+
+Hyperparameters come from ``train/hyperparams/ppo.yml`` (rl-zoo3 format, keyed by env id).
+Each run writes ``runs/{env_id}__{seed}__{unix_time}/``: ``config.yaml`` (resolved
+hyperparameters and arguments), ``model.zip`` and ``vecnormalize.pkl`` (final), atomic
+``checkpoints/``, TensorBoard logs in ``tb/``, the evaluation history ``evaluations.npz`` (held
+apart seeds) and ``learning_curve.png``. ``milestones.json`` records the steps and wall time at
+which the evaluation success rate first reached 95%.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import tyro
+import yaml
+from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize
+
+import mca_gym  # noqa: F401  (registers the env ids)
+from mca_gym.io import atomic_write_bytes, atomic_write_json, atomic_write_text
+
+HYPERPARAMS = Path(__file__).parent / "hyperparams" / "ppo.yml"
+EVAL_SEED_OFFSET = 1_000_000
+"""Evaluation episodes use seeds from here on, apart from training's."""
+_PPO_KEYS = (
+    "n_steps",
+    "batch_size",
+    "n_epochs",
+    "gamma",
+    "gae_lambda",
+    "learning_rate",
+    "clip_range",
+    "ent_coef",
+    "vf_coef",
+    "max_grad_norm",
+)
+
+
+@dataclass
+class Args:
+    """PPO training on an mca-gym env."""
+
+    env_id: str = "MCA-LimitCycle-v0"
+    """Registered env id; also the key into the hyperparameter file."""
+    total_timesteps: int | None = None
+    """Environment steps; default: the file's n_timesteps."""
+    seed: int = 0
+    """Seed of PPO, of the training envs (seed + i) and of the evaluation envs."""
+    n_envs: int | None = None
+    """Parallel envs; default: the file's n_envs."""
+    subproc: bool = True
+    """Run the envs in subprocesses (SubprocVecEnv); off: DummyVecEnv."""
+    hyperparams: Path = HYPERPARAMS
+    """rl-zoo3-style YAML with an entry for env_id."""
+    runs_dir: Path = Path("runs")
+    """Parent folder of the run folder."""
+    eval_freq: int = 20_000
+    """Evaluate every this many total steps."""
+    eval_episodes: int = 50
+    """Episodes per evaluation (held-apart seeds)."""
+    checkpoint_freq: int = 100_000
+    """Checkpoint every this many total steps."""
+    resume: Path | None = None
+    """A checkpoint zip (with its vecnormalize pickle beside it) to continue from."""
+    bc_steps: int = 0
+    """Expert transitions for a behaviour-cloning warm start of the actor (0: none)."""
+    bc_epochs: int = 20
+    """Epochs of behaviour cloning over those transitions."""
+    progress: bool = True
+    """Show a progress bar."""
+    device: str = "cpu"
+    """torch device."""
+
+
+def load_hyperparams(path: Path, env_id: str) -> dict[str, Any]:
+    """The env's entry of a zoo-style hyperparameter file (YAML anchors resolved)."""
+    table = yaml.safe_load(Path(path).read_text())
+    if env_id not in table:
+        raise SystemExit(f"{path} has no entry for {env_id!r}; entries: {sorted(table)}")
+    return dict(table[env_id])
+
+
+def make_vec_env(env_id: str, n_envs: int, seed: int, subproc: bool) -> VecEnv:
+    """Monitor-wrapped envs, seeded seed, seed + 1, ..."""
+
+    def factory(rank: int):
+        def make() -> gym.Env:
+            env = Monitor(gym.make(env_id), info_keywords=("is_success",))
+            env.reset(seed=seed + rank)
+            return env
+
+        return make
+
+    cls = SubprocVecEnv if subproc and n_envs > 1 else DummyVecEnv
+    venv = cls([factory(i) for i in range(n_envs)])
+    venv.seed(seed)
+    return venv
+
+
+class AtomicCheckpoint(BaseCallback):
+    """Saves model and VecNormalize stats every ``freq`` steps, each through a temp file + rename."""
+
+    def __init__(self, folder: Path, freq: int) -> None:
+        super().__init__()
+        self.folder, self.freq, self.last = folder, freq, 0
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps - self.last >= self.freq:
+            self.last = self.num_timesteps
+            save_run(self.model, self.folder, f"model_{self.num_timesteps}")
+        return True
+
+
+class Milestone(BaseCallback):
+    """Records when the evaluation success rate first reaches ``target``."""
+
+    def __init__(self, evaluator: EvalCallback, path: Path, target: float = 0.95) -> None:
+        super().__init__()
+        self.evaluator, self.path, self.target, self.start = evaluator, path, target, time.time()
+        self.reached = False
+
+    def _on_step(self) -> bool:
+        successes = self.evaluator.evaluations_successes
+        if not self.reached and successes and np.mean(successes[-1]) >= self.target:
+            self.reached = True
+            atomic_write_json(
+                self.path,
+                {"success_target": self.target, "steps": self.num_timesteps, "wall_seconds": time.time() - self.start},
+            )
+        return True
+
+
+def save_run(model: PPO, folder: Path, name: str) -> Path:
+    """Atomically write ``name.zip`` and, if the env is normalised, ``name_vecnormalize.pkl``."""
+    import io
+    import pickle
+
+    folder.mkdir(parents=True, exist_ok=True)
+    buffer = io.BytesIO()
+    model.save(buffer)
+    path = atomic_write_bytes(folder / f"{name}.zip", buffer.getvalue())
+    venv = model.get_env()
+    if isinstance(venv, VecNormalize):  # pickles without its inner envs, as VecNormalize.save does
+        atomic_write_bytes(folder / f"{name}_vecnormalize.pkl", pickle.dumps(venv))
+    return path
+
+
+def behaviour_cloning(model: PPO, env_id: str, steps: int, epochs: int, seed: int) -> dict[str, float]:
+    """Fit the actor to the MCA expert's choices (flat: its (v, w); supervisor: its mode).
+
+    The expert's rollouts also seed VecNormalize's observation statistics, so the clone sees
+    observations scaled as PPO will.
+    """
+    import torch
+
+    from mca_gym.policies import ExpertPolicy
+
+    env = gym.make(env_id)
+    supervisor = isinstance(env.action_space, gym.spaces.Discrete)
+    flat_env = gym.make(env_id.replace("-Supervisor", "")) if supervisor else env
+    expert = ExpertPolicy.for_env(flat_env)
+    observations, actions = [], []
+    obs, _ = env.reset(seed=seed + EVAL_SEED_OFFSET // 2)
+    state, start = None, np.ones(1, dtype=bool)
+    for _ in range(steps):
+        action, state = expert.predict(obs, state, start)
+        start[:] = False
+        label = int(state.modes[0]) if supervisor else action
+        observations.append(obs)
+        actions.append(label)
+        obs, _, terminated, truncated, _ = env.step(label)
+        if terminated or truncated:
+            obs, _ = env.reset()
+            start[:] = True
+    obs_arr = np.array(observations, dtype=np.float32)
+    venv = model.get_env()
+    if isinstance(venv, VecNormalize):
+        venv.obs_rms.update(obs_arr)
+        obs_arr = venv.normalize_obs(obs_arr)
+    policy = model.policy
+    optimizer = torch.optim.Adam(policy.parameters(), lr=1e-3)
+    obs_t = torch.as_tensor(obs_arr, device=policy.device)
+    act_t = torch.as_tensor(np.array(actions), device=policy.device)
+    generator = torch.Generator().manual_seed(seed)
+    losses = []
+    for _ in range(epochs):
+        order = torch.randperm(len(obs_t), generator=generator)
+        for batch in order.split(256):
+            distribution = policy.get_distribution(obs_t[batch])
+            loss = -distribution.log_prob(act_t[batch]).mean()
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+            losses.append(loss.item())
+    return {"bc_transitions": float(len(obs_t)), "bc_final_loss": float(np.mean(losses[-10:]))}
+
+
+def learning_curve(evaluations: Path, out: Path, title: str) -> None:
+    """Mean evaluation return and success rate against steps."""
+    from mca_gym.figures import pyplot, save_figure
+
+    data = np.load(evaluations)
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    steps = data["timesteps"]
+    ax.plot(steps, data["results"].mean(axis=1), color="tab:blue", label="mean return")
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("return", color="tab:blue")
+    if "successes" in data and len(data["successes"]):
+        twin = ax.twinx()
+        twin.plot(steps, 100 * data["successes"].mean(axis=1), color="tab:green", label="success %")
+        twin.set_ylabel("success %", color="tab:green")
+        twin.set_ylim(0, 100)
+    ax.set_title(title)
+    fig.tight_layout()
+    save_figure(fig, out)
+
+
+def main(args: Args) -> Path:
+    """Train; returns the run folder."""
+    hp = load_hyperparams(args.hyperparams, args.env_id)
+    n_envs = args.n_envs or int(hp.get("n_envs", 1))
+    total = args.total_timesteps or int(float(hp["n_timesteps"]))
+    run = args.runs_dir / f"{args.env_id}__{args.seed}__{int(time.time())}"
+    run.mkdir(parents=True, exist_ok=False)
+    venv = make_vec_env(args.env_id, n_envs, args.seed, args.subproc)
+    eval_env = make_vec_env(args.env_id, 1, args.seed + EVAL_SEED_OFFSET, subproc=False)
+    normalize = bool(hp.get("normalize", False))
+    if args.resume is not None:
+        if not args.resume.exists():
+            raise SystemExit(f"checkpoint {args.resume} does not exist")
+        stats = args.resume.with_name(args.resume.stem + "_vecnormalize.pkl")
+        if normalize:
+            if not stats.exists():
+                raise SystemExit(f"{stats} is missing: a normalised run needs its statistics to resume")
+            venv = VecNormalize.load(str(stats), venv)
+        model = PPO.load(args.resume, env=venv, device=args.device, tensorboard_log=str(run / "tb"))
+    else:
+        if normalize:
+            venv = VecNormalize(venv, norm_obs=True, norm_reward=False)
+        ppo_kwargs = {k: hp[k] for k in _PPO_KEYS if k in hp}
+        model = PPO(
+            hp.get("policy", "MlpPolicy"),
+            venv,
+            seed=args.seed,
+            device=args.device,
+            verbose=0,
+            tensorboard_log=str(run / "tb"),
+            policy_kwargs=hp.get("policy_kwargs"),
+            **ppo_kwargs,
+        )
+    if normalize:  # evaluation shares the training statistics, without updating them
+        eval_env = VecNormalize(eval_env, norm_obs=True, norm_reward=False, training=False)
+        eval_env.obs_rms = model.get_env().obs_rms
+    config = {
+        "env_id": args.env_id,
+        "hyperparams": hp,
+        "args": {k: str(v) for k, v in asdict(args).items()},
+        "n_envs": n_envs,
+        "total_timesteps": total,
+        "mca_gym": mca_gym.__version__,
+    }
+    if args.bc_steps and args.resume is None:
+        config["behaviour_cloning"] = behaviour_cloning(model, args.env_id, args.bc_steps, args.bc_epochs, args.seed)
+    atomic_write_text(run / "config.yaml", yaml.safe_dump(config, sort_keys=False))
+    evaluator = EvalCallback(
+        eval_env,
+        n_eval_episodes=args.eval_episodes,
+        eval_freq=max(1, args.eval_freq // n_envs),
+        log_path=str(run),
+        best_model_save_path=None,
+        deterministic=True,
+        verbose=0,
+    )
+    callbacks = CallbackList(
+        [
+            evaluator,
+            Milestone(evaluator, run / "milestones.json"),
+            AtomicCheckpoint(run / "checkpoints", args.checkpoint_freq),
+        ]
+    )
+    started = time.time()
+    model.learn(total, callback=callbacks, progress_bar=args.progress, reset_num_timesteps=args.resume is None)
+    save_run(model, run, "model")
+    atomic_write_json(
+        run / "timing.json",
+        {
+            "steps": total,
+            "wall_seconds": time.time() - started,
+            "steps_per_second": total / max(time.time() - started, 1e-9),
+            "cpus": os.cpu_count(),
+        },
+    )
+    if (run / "evaluations.npz").exists():
+        learning_curve(run / "evaluations.npz", run / "learning_curve.png", f"PPO on {args.env_id}, seed {args.seed}")
+    venv.close()
+    eval_env.close()
+    print(json.dumps({"run": str(run), "seconds": round(time.time() - started, 1)}))
+    return run
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Args))
