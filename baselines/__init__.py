@@ -3,7 +3,8 @@
 ``make_policy(name, env)`` returns an object with SB3's ``predict(observation, state,
 episode_start, deterministic)``. Names: ``expert`` (limit-cycle MCA, Lyapunov attraction),
 ``expert-pid`` (same, PID attraction), ``glc`` (gLC* plan on the known map, followed by the
-reactive controllers), ``random`` (uniform actions, seeded).
+reactive controllers), ``ppo`` and ``ppo-supervisor`` (the shipped PPO models of
+``baselines/models``), ``random`` (uniform actions, seeded).
 """
 
 from __future__ import annotations
@@ -35,6 +36,8 @@ POLICIES: dict[str, Callable[[Any], Any]] = {
     "expert-pid": lambda env: ExpertPolicy.for_env(env, attraction="pid"),
     "random": lambda env: RandomPolicy(env.action_space, seed=0),
     "glc": lambda env: _glc(env),
+    "ppo": lambda env: _shipped_ppo("ppo"),
+    "ppo-supervisor": lambda env: _shipped_ppo("ppo-supervisor"),
 }
 """Factories ``env -> policy``; later modules add entries with :func:`register_policy`."""
 
@@ -43,6 +46,26 @@ def _glc(env: Any) -> Any:
     from baselines.glc import GLCPolicy  # the planner's follower reads the map: built on demand
 
     return GLCPolicy(env)
+
+
+def _shipped_ppo(name: str) -> Any:
+    from baselines.ppo import SHIPPED, load_ppo  # needs the train extra (torch, SB3)
+
+    return load_ppo(SHIPPED[name])
+
+
+SUPERVISOR_POLICIES = {"ppo-supervisor"}
+"""Policies that pick a controller (Discrete(3)) and so run on the supervisor variant of an id."""
+
+
+def env_id_for(policy: str, env_id: str) -> str:
+    """The id a policy runs on: the supervisor variant of ``env_id`` for controller-picking policies.
+
+    Both variants draw the same scenarios from the same seeds, so the suites match.
+    """
+    if policy in SUPERVISOR_POLICIES and "-Supervisor" not in env_id:
+        return env_id.replace("MCA-LimitCycle", "MCA-LimitCycle-Supervisor", 1)
+    return env_id
 
 
 def register_policy(name: str, factory: Callable[[Any], Any]) -> None:
@@ -59,4 +82,4 @@ def make_policy(name: str, env: Any) -> Any:
     return POLICIES[name](env)
 
 
-__all__ = ["POLICIES", "RandomPolicy", "make_policy", "register_policy"]
+__all__ = ["POLICIES", "SUPERVISOR_POLICIES", "RandomPolicy", "env_id_for", "make_policy", "register_policy"]

@@ -4,7 +4,8 @@
     python -m train.evaluate --policy expert --episodes 50 --out out/eval
     python -m train.evaluate --scenarios my_maps.json --episodes-json out/episodes.json --save-trajectories
 
-Episode i of the suite is ``env.reset(seed=seed + i)``: the same scenario for every policy.
+Episode i of the suite is ``env.reset(seed=seed + i)``: the same scenario for every policy
+(``ppo-supervisor`` runs on the supervisor variant of the id, which draws the same scenarios).
 Metrics come from ``mca_gym.metrics``; the table goes to stdout, and with ``--out`` also to
 ``summary.md``, ``summary.json``, ``summary.csv``, ``episodes.csv`` and figures.
 """
@@ -85,11 +86,11 @@ def evaluate(args: Args) -> dict[str, Any]:
         raise SystemExit(f"unknown policy {unknown}; available: {sorted(baselines.POLICIES)}")
     fixed: list[Scenario] | None = load_scenarios(args.scenarios) if args.scenarios else None
     n = len(fixed) if fixed is not None else args.episodes
-    env = gym.make(args.env_id, **args.env_kwargs)
     records: dict[str, list[EpisodeRecord]] = {}
     suite: dict[str, dict[str, float]] = {}
     bar = tqdm(total=n * len(args.policy), desc="episodes", disable=not args.progress, leave=False)
     for name in args.policy:
+        env = gym.make(baselines.env_id_for(name, args.env_id), **args.env_kwargs)
         policy = baselines.make_policy(name, env)
         records[name] = []
         for i in range(n):
@@ -104,8 +105,8 @@ def evaluate(args: Args) -> dict[str, Any]:
     named = []
     if args.named:
         for scenario_name in NAMED_SCENARIOS:
-            named_env = gym.make(args.env_id, scenario=scenario_name, **args.env_kwargs)
             for name in args.policy:
+                named_env = gym.make(baselines.env_id_for(name, args.env_id), scenario=scenario_name, **args.env_kwargs)
                 m = run_episode(named_env, baselines.make_policy(name, named_env)).metrics
                 named.append({"scenario": scenario_name, "policy": name, **m.to_dict()})
     return {"suite": suite, "named": named, "records": records}

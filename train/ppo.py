@@ -99,6 +99,8 @@ def make_vec_env(env_id: str, n_envs: int, seed: int, subproc: bool) -> VecEnv:
 
     def factory(rank: int):
         def make() -> gym.Env:
+            import mca_gym  # noqa: F401  (a subprocess worker registers the ids itself)
+
             env = Monitor(gym.make(env_id), info_keywords=("is_success",))
             env.reset(seed=seed + rank)
             return env

@@ -1,0 +1,53 @@
+"""Trained PPO policies behind the ``predict`` contract, with their observation normalisation.
+
+``load_ppo(path)`` reads a model zip written by ``python -m train.ppo`` and, beside it,
+``{stem}_vecnormalize.pkl`` when the run normalised observations. The shipped models live in
+``baselines/models/`` (see ``TRAINING.md`` there for how they were trained).
+"""
+
+from __future__ import annotations
+
+import pickle
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+MODELS = Path(__file__).parent / "models"
+SHIPPED = {"ppo": MODELS / "ppo_flat.zip", "ppo-supervisor": MODELS / "ppo_supervisor.zip"}
+"""Registry name -> shipped model zip."""
+
+
+class PPOPolicy:
+    """A loaded SB3 PPO model that normalises observations as it was trained to see them."""
+
+    def __init__(self, model: Any, normalizer: Any | None) -> None:
+        self.model = model
+        self.normalizer = normalizer
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        obs = np.asarray(observation, dtype=np.float32)
+        if self.normalizer is not None:
+            obs = self.normalizer.normalize_obs(obs).astype(np.float32)
+        action, state = self.model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
+        return action, state
+
+
+def load_ppo(path: str | Path, device: str = "cpu") -> PPOPolicy:
+    """Load a PPO zip and its normalisation statistics.
+
+    Raises:
+        FileNotFoundError: the zip is missing; the message says how to train or fetch one.
+    """
+    from stable_baselines3 import PPO
+
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(
+            f"PPO model {path} does not exist; train one with `python -m train.ppo --env-id ...` "
+            "and pass its model.zip, or restore the shipped models in baselines/models/"
+        )
+    model = PPO.load(path, device=device)
+    stats = path.with_name(path.stem + "_vecnormalize.pkl")
+    normalizer = pickle.loads(stats.read_bytes()) if stats.exists() else None
+    return PPOPolicy(model, normalizer)
