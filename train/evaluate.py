@@ -1,6 +1,6 @@
 """Score policies on one seeded suite and the report's named scenarios (DESIGN section 6).
 
-    python -m train.evaluate                                   # expert, expert-pid, glc, random; 200 episodes
+    python -m train.evaluate                                   # every shipped policy; 200 episodes
     python -m train.evaluate --policy expert --episodes 50 --out out/eval
     python -m train.evaluate --scenarios my_maps.json --episodes-json out/episodes.json --save-trajectories
 
@@ -30,7 +30,7 @@ from mca_gym.io import atomic_write_json, atomic_write_text
 from mca_gym.metrics import summarize
 from mca_gym.scenarios import NAMED_SCENARIOS, Scenario, load_scenarios
 
-DEFAULT_POLICIES = ("expert", "expert-pid", "glc", "random")
+DEFAULT_POLICIES = ("expert", "expert-pid", "glc", "ppo", "ppo-supervisor", "random")
 COLUMNS = [
     ("success_pct", "success %", "{:.1f}"),
     ("collision_pct", "collision %", "{:.1f}"),

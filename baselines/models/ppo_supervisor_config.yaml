@@ -1,0 +1,40 @@
+env_id: MCA-LimitCycle-Supervisor-v0
+hyperparams:
+  n_envs: 2
+  n_timesteps: 500000.0
+  policy: MlpPolicy
+  normalize: true
+  n_steps: 1024
+  batch_size: 256
+  n_epochs: 10
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: 0.0003
+  clip_range: 0.2
+  ent_coef: 0.01
+  policy_kwargs:
+    net_arch:
+    - 128
+    - 128
+args:
+  env_id: MCA-LimitCycle-Supervisor-v0
+  total_timesteps: '300000'
+  seed: '0'
+  n_envs: None
+  subproc: 'True'
+  hyperparams: /work/main/train/hyperparams/ppo.yml
+  runs_dir: /work/train_runs/runs
+  eval_freq: '50000'
+  eval_episodes: '50'
+  checkpoint_freq: '50000'
+  resume: None
+  bc_steps: '20000'
+  bc_epochs: '20'
+  progress: 'False'
+  device: cpu
+n_envs: 2
+total_timesteps: 300000
+mca_gym: 0.1.0
+behaviour_cloning:
+  bc_transitions: 20000.0
+  bc_final_loss: 0.02682917332276702

@@ -1,0 +1,20 @@
+"""The shipped PPO models load by name and act on their tasks."""
+
+import gymnasium as gym
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+import baselines  # noqa: E402
+from mca_gym.evaluation import run_episode  # noqa: E402
+
+
+@pytest.mark.parametrize("name", ["ppo", "ppo-supervisor"])
+def test_shipped_model_loads_and_acts(name):
+    env = gym.make(baselines.env_id_for(name, "MCA-LimitCycle-v0"))
+    policy = baselines.make_policy(name, env)
+    obs, _ = env.reset(seed=0)
+    action, _ = policy.predict(obs, deterministic=True)
+    assert env.action_space.contains(action)
+    record = run_episode(env, policy, seed=1)
+    assert record.metrics.steps > 0
