@@ -1,16 +1,18 @@
 # PPO hyperparameters keyed by env id, in rl-baselines3-zoo's format (policy_kwargs as a mapping,
 # so nothing is eval'd). Used by `python -m train.ppo`; the zoo can read them too.
+# lr 1e-4 and 5 epochs: with 3e-4 and 10 epochs PPO eroded the behaviour-cloned policy
+# (held-apart success 92% -> 46-62%); see baselines/models/TRAINING.md.
 MCA-LimitCycle-v0: &flat
   n_envs: 2
-  n_timesteps: !!float 1e6
+  n_timesteps: !!float 4e5
   policy: 'MlpPolicy'
   normalize: true
   n_steps: 1024
   batch_size: 256
-  n_epochs: 10
+  n_epochs: 5
   gamma: 0.99
   gae_lambda: 0.95
-  learning_rate: !!float 3e-4
+  learning_rate: !!float 1e-4
   clip_range: 0.2
   ent_coef: 0.0
   policy_kwargs:
