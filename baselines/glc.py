@@ -33,7 +33,7 @@ from mca_gym.controllers.limit_cycle import LimitCycleConfig, limit_cycle_comman
 from mca_gym.controllers.supervisor import MODE_ATTRACTION, MODE_AVOID_CCW, MODE_AVOID_CW, heading_intrusion
 from mca_gym.planning.glc import GLCConfig, Plan, glc_star
 from mca_gym.planning.lc_segment import PlanningScene
-from mca_gym.policies import ExpertPolicy
+from mca_gym.policies import ControllerState, ExpertPolicy
 from mca_gym.robot import unicycle_step
 from mca_gym.scenarios import Scenario
 
@@ -58,26 +58,18 @@ class _Follow:
 
 
 @dataclass
-class GLCState:
+class GLCState(ControllerState):
     """Per-episode memory, exposing the modes like the expert's state."""
 
     episodes: list[_Follow]
 
-    @property
-    def modes(self) -> np.ndarray:
-        return np.array([e.mode for e in self.episodes])
+    def __len__(self) -> int:
+        return len(self.episodes)
 
-    @property
-    def lyapunov(self) -> np.ndarray:
-        return np.array([e.lyapunov for e in self.episodes])
-
-    @property
-    def avoided(self) -> list[int | None]:
-        out = []
-        for e in self.episodes:
-            wp = e.plan.waypoints[e.index] if e.index < len(e.plan.waypoints) else None
-            out.append(wp.obstacle if wp is not None and wp.kind == "limit-cycle" else None)
-        return out
+    def _controller(self, i: int) -> tuple[int, float, int | None]:
+        e = self.episodes[i]
+        wp = e.plan.waypoints[e.index] if e.index < len(e.plan.waypoints) else None
+        return e.mode, e.lyapunov, wp.obstacle if wp is not None and wp.kind == "limit-cycle" else None
 
 
 class GLCPolicy:

@@ -24,7 +24,6 @@ from mca_gym.actions import from_command
 from mca_gym.config import EnvConfig, make_env_config
 from mca_gym.controllers.attraction import PIDState, pid_attraction_command
 from mca_gym.controllers.supervisor import (
-    MODE_ATTRACTION,
     SupervisorConfig,
     SupervisorMemory,
     remember_blocked_points,
@@ -44,26 +43,44 @@ class _EpisodeMemory:
     started: bool = False
 
 
-@dataclass
-class ExpertState:
-    """Per-env memory of the expert, returned and taken back by ``predict``."""
+class ControllerState:
+    """Per-env state of a policy with controller modes; subclasses say how to read one env's."""
 
-    episodes: list[_EpisodeMemory]
+    def _controller(self, i: int) -> tuple[int, float, int | None]:
+        """(mode, V of the active controller, avoided obstacle id or None) of env i."""
+        raise NotImplementedError
+
+    def __len__(self) -> int:
+        raise NotImplementedError
 
     @property
     def modes(self) -> np.ndarray:
         """Active controller per env: 0 attraction, 1 avoid-cw, 2 avoid-ccw."""
-        return np.array([e.supervisor.mode for e in self.episodes])
+        return np.array([self._controller(i)[0] for i in range(len(self))])
 
     @property
     def lyapunov(self) -> np.ndarray:
         """V of the active controller per env (V1 [m^2] or V2 [rad^2])."""
-        return np.array([e.supervisor.lyapunov for e in self.episodes])
+        return np.array([self._controller(i)[1] for i in range(len(self))])
 
     @property
     def avoided(self) -> list[int | None]:
-        """Index (in the expert's own obstacle map) of the avoided obstacle per env, None in attraction."""
-        return [e.supervisor.active for e in self.episodes]
+        """The policy's own id of the avoided obstacle per env, None in attraction."""
+        return [self._controller(i)[2] for i in range(len(self))]
+
+
+@dataclass
+class ExpertState(ControllerState):
+    """Per-env memory of the expert, returned and taken back by ``predict``."""
+
+    episodes: list[_EpisodeMemory]
+
+    def __len__(self) -> int:
+        return len(self.episodes)
+
+    def _controller(self, i: int) -> tuple[int, float, int | None]:
+        sup = self.episodes[i].supervisor
+        return sup.mode, sup.lyapunov, sup.active
 
 
 class ExpertPolicy:
@@ -140,14 +157,18 @@ class ExpertPolicy:
         sup = memory.supervisor
         remember_obstacles(sup, seen, self.config.match_tolerance)
         remember_blocked_points(sup, self._unexplained_returns(obs["lidar"], memory.pose, sup.obstacles))
-        v, w = supervise(
-            memory.pose, goal, float(obs["robot_radius"]), sup, cfg.dt, robot.v_max, robot.w_max, self.config
+        attract = None
+        if self.attraction == "pid":
+
+            def attract(pose: tuple[float, float, float], target: tuple[float, float]) -> tuple[float, float, float]:
+                v, w, lyapunov, memory.pid = pid_attraction_command(
+                    pose, target, memory.pid, cfg.dt, robot.v_max, robot.w_max, self.config.attraction
+                )
+                return v, w, lyapunov
+
+        return supervise(
+            memory.pose, goal, float(obs["robot_radius"]), sup, cfg.dt, robot.v_max, robot.w_max, self.config, attract
         )
-        if self.attraction == "pid" and sup.mode == MODE_ATTRACTION:
-            v, w, sup.lyapunov, memory.pid = pid_attraction_command(
-                memory.pose, goal, memory.pid, cfg.dt, robot.v_max, robot.w_max, self.config.attraction
-            )
-        return v, w
 
     def _unexplained_returns(
         self, ranges: np.ndarray, pose: tuple[float, float, float], obstacles: list[tuple[float, float, float]]

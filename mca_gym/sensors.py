@@ -129,8 +129,8 @@ class Sensors:
         self._radius_feature = robot_radius / cfg.radius_scale
         self._n = len(obstacles)
 
-    def observe(self, x: float, y: float, theta: float, v: float, w: float) -> tuple[np.ndarray, float]:
-        """Observation (float32, in [-1, 1]) and the distance [m] from the centre to the nearest obstacle surface.
+    def observe(self, x: float, y: float, theta: float, v: float, w: float) -> tuple[np.ndarray, float, float]:
+        """Observation (float32, in [-1, 1]), distance [m] to the nearest obstacle surface, goal distance [m].
 
         Written as a handful of whole-array numpy operations: this runs every env step.
         """
@@ -178,7 +178,7 @@ class Sensors:
             self._fill_slots(out, rel, surface, order, rot)
         np.minimum(np.maximum(lidar, 0.0, out=lidar), cfg.lidar_range, out=lidar)
         out[self._lidar_start :] = lidar * (1.0 / cfg.lidar_range)
-        return out, nearest_surface
+        return out, nearest_surface, goal_distance
 
     def _fill_slots(
         self, out: np.ndarray, rel: np.ndarray, surface: np.ndarray, order: np.ndarray, rot: np.ndarray

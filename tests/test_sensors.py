@@ -37,7 +37,7 @@ def test_lidar_matches_independent_ray_cast(seed):
     sensors = Sensors(SensorConfig(), RobotConfig())
     sensors.set_scene(scenario.obstacle_array, scenario.goal, scenario.bounds, scenario.robot_radius)
     x, y, theta = scenario.start
-    obs, _ = sensors.observe(x, y, theta, 0.0, 0.0)
+    obs, _, _ = sensors.observe(x, y, theta, 0.0, 0.0)
     ranges = sensors.layout.decode(obs)["lidar"]
     for j, angle in enumerate(sensors.layout.beam_angles):
         direction = np.array([math.cos(theta + angle), math.sin(theta + angle)])
@@ -53,10 +53,11 @@ def test_obstacle_slots_sorted_masked_and_padded():
     )
     sensors = Sensors(SensorConfig(n_obstacles=5, lidar_range=5.0), RobotConfig())
     sensors.set_scene(scenario.obstacle_array, scenario.goal, scenario.bounds, scenario.robot_radius)
-    obs, nearest = sensors.observe(5.0, 5.0, math.pi / 2, 0.0, 0.0)
+    obs, nearest, goal_distance = sensors.observe(5.0, 5.0, math.pi / 2, 0.0, 0.0)
     d = sensors.layout.decode(obs)
     # surface distances: 1.5, 2.0, 1.7, ~5.86 (beyond 5 m: not reported)
     assert nearest == pytest.approx(1.5)
+    assert goal_distance == pytest.approx(math.hypot(4.0, 4.0))
     assert d["obstacle_mask"].tolist() == [True, True, True, False, False]
     # robot faces +y: world (3, 5) is 2 m to the left -> robot frame (0, 2)
     np.testing.assert_allclose(d["obstacles"][:3], [[0.0, 2.0, 0.5], [2.0, 0.0, 0.3], [0.0, -3.0, 1.0]], atol=1e-5)

@@ -53,6 +53,7 @@ Works in any fixed frame (the expert uses its odometry frame). Each rule names i
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -157,8 +158,13 @@ def supervise(
     v_max: float,
     w_max: float,
     cfg: SupervisorConfig,
+    attract: Callable[[Pose, tuple[float, float]], tuple[float, float, float]] | None = None,
 ) -> tuple[float, float]:
-    """One MCA control step: update ``memory`` (mode, active obstacle, ...) and return (v, w)."""
+    """One MCA control step: update ``memory`` (mode, active obstacle, ...) and return (v, w).
+
+    ``attract(pose, goal) -> (v, w, V)`` is the attraction controller; by default the Lyapunov
+    law with ``cfg.attraction`` (the PID variant passes its own).
+    """
     x, y, _ = pose
     lc = cfg.limit_cycle
     obstacles = memory.obstacles
@@ -206,7 +212,10 @@ def supervise(
     if chosen is None:
         memory.active = None
         memory.stalled_for = 0.0
-        v, w, memory.lyapunov = lyapunov_attraction_command(pose, goal, v_max, w_max, cfg.attraction)
+        if attract is None:
+            v, w, memory.lyapunov = lyapunov_attraction_command(pose, goal, v_max, w_max, cfg.attraction)
+        else:
+            v, w, memory.lyapunov = attract(pose, goal)
         memory.mode = MODE_ATTRACTION
         memory.best_distance = min(memory.best_distance, goal_distance)
         return v, w

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -209,7 +208,6 @@ class MCALimitCycleEnv(gym.Env):
         self._tracker = EpisodeTracker(self.config.dt, self.config.robot.w_max, scenario.robot_radius)
         self._v = self._w = 0.0
         self._trajectory = [scenario.start[:2]]
-        self._distance = math.hypot(scenario.goal[0] - scenario.start[0], scenario.goal[1] - scenario.start[1])
         self._lyapunov: float | None = None
         self._report = _NO_REPORT
 
@@ -242,9 +240,8 @@ class MCALimitCycleEnv(gym.Env):
 
     def _observe(self, pose: tuple[float, float, float]) -> np.ndarray:
         x, y, theta = pose
-        obs, surface = self._sensors.observe(x, y, theta, self._v, self._w)
+        obs, surface, self._distance = self._sensors.observe(x, y, theta, self._v, self._w)
         self._tracker.observe_clearance(surface)
-        self._distance = math.hypot(self._scenario.goal[0] - x, self._scenario.goal[1] - y)
         return obs
 
     def _info(self, terms: dict[str, float]) -> dict[str, Any]:
