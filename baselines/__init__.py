@@ -4,7 +4,8 @@
 episode_start, deterministic)``. Names: ``expert`` (limit-cycle MCA, Lyapunov attraction),
 ``expert-pid`` (same, PID attraction), ``glc`` (gLC* plan on the known map, followed by the
 reactive controllers), ``ppo`` and ``ppo-supervisor`` (the shipped PPO models of
-``baselines/models``), ``random`` (uniform actions, seeded).
+``baselines/models``; ``ppo:PATH`` and ``ppo-supervisor:PATH`` load a model zip of one's own),
+``random`` (uniform actions, seeded).
 """
 
 from __future__ import annotations
@@ -58,11 +59,27 @@ SUPERVISOR_POLICIES = {"ppo-supervisor"}
 """Policies that pick a controller (Discrete(3)) and so run on the supervisor variant of an id."""
 
 
+def _split(name: str) -> tuple[str, str | None]:
+    """``"ppo:runs/x/model.zip"`` -> ("ppo", "runs/x/model.zip"); a plain name has no path."""
+    base, sep, path = name.partition(":")
+    return (base, path) if sep and base in _SHIPPED_PPO else (name, None)
+
+
+_SHIPPED_PPO = ("ppo", "ppo-supervisor")
+
+
+def is_policy(name: str) -> bool:
+    """A registered name, or ``ppo:PATH`` / ``ppo-supervisor:PATH`` (a model zip of one's own)."""
+    base, path = _split(name)
+    return base in POLICIES and (path is None or bool(path))
+
+
 def env_id_for(policy: str, env_id: str) -> str:
     """The id a policy runs on: the supervisor variant of ``env_id`` for controller-picking policies.
 
     Both variants draw the same scenarios from the same seeds, so the suites match.
     """
+    policy = _split(policy)[0]
     if policy in SUPERVISOR_POLICIES and "-Supervisor" not in env_id:
         return env_id.replace("MCA-LimitCycle", "MCA-LimitCycle-Supervisor", 1)
     return env_id
@@ -76,10 +93,23 @@ def register_policy(name: str, factory: Callable[[Any], Any]) -> None:
 
 
 def make_policy(name: str, env: Any) -> Any:
-    """Build the named policy for ``env``."""
+    """Build the named policy for ``env``; ``ppo:PATH`` loads the PPO model zip at PATH."""
+    base, path = _split(name)
+    if path:
+        from baselines.ppo import load_ppo
+
+        return load_ppo(path)
     if name not in POLICIES:
         raise ValueError(f"unknown policy {name!r}; available: {sorted(POLICIES)}")
     return POLICIES[name](env)
 
 
-__all__ = ["POLICIES", "SUPERVISOR_POLICIES", "RandomPolicy", "env_id_for", "make_policy", "register_policy"]
+__all__ = [
+    "POLICIES",
+    "SUPERVISOR_POLICIES",
+    "RandomPolicy",
+    "env_id_for",
+    "is_policy",
+    "make_policy",
+    "register_policy",
+]

@@ -80,9 +80,37 @@ def test_unknown_policy_is_a_clear_error():
         evaluate.evaluate(evaluate.Args(policy=("nope",), episodes=1, progress=False))
 
 
+def test_env_kwargs_reach_the_env():
+    dense = evaluate.evaluate(
+        evaluate.Args(policy=("expert",), episodes=2, named=False, progress=False, env_kwargs='{"density": "dense"}')
+    )
+    default = evaluate.evaluate(evaluate.Args(policy=("expert",), episodes=2, named=False, progress=False))
+    n_dense = [len(r.scenario.obstacles) for r in dense["records"]["expert"]]
+    n_default = [len(r.scenario.obstacles) for r in default["records"]["expert"]]
+    assert n_dense != n_default
+
+
+@pytest.mark.parametrize("text", ["[1]", "{density: dense}", "3"])
+def test_env_kwargs_must_be_a_json_object(text):
+    with pytest.raises(SystemExit, match="JSON object"):
+        evaluate.evaluate(evaluate.Args(policy=("expert",), episodes=1, progress=False, env_kwargs=text))
+
+
+def test_a_model_path_is_a_policy(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    from baselines import env_id_for, is_policy
+
+    assert is_policy("ppo:runs/x/model.zip") and is_policy("ppo-supervisor:m.zip")
+    assert not is_policy("ppo:") and not is_policy("expert:m.zip")
+    assert env_id_for("ppo-supervisor:m.zip", "MCA-LimitCycle-v0") == "MCA-LimitCycle-Supervisor-v0"
+    with pytest.raises(FileNotFoundError, match="train one with"):
+        evaluate.evaluate(evaluate.Args(policy=(f"ppo:{tmp_path}/missing.zip",), episodes=1, progress=False))
+
+
 def test_help_is_typed():
     out = subprocess.run([sys.executable, "-m", "train.evaluate", "--help"], capture_output=True, text=True, check=True)
-    assert "--episodes" in out.stdout and "--policy" in out.stdout and "--save-trajectories" in out.stdout
+    for flag in ("--episodes", "--policy", "--save-trajectories", "--env-kwargs"):
+        assert flag in out.stdout
 
 
 def test_report_figures_by_one_command(tmp_path):

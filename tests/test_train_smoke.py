@@ -6,9 +6,14 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
+import torch  # noqa: E402
+import yaml  # noqa: E402
+from stable_baselines3 import PPO  # noqa: E402
+
 from baselines.ppo import load_ppo  # noqa: E402
 from mca_gym.evaluation import run_episode  # noqa: E402
-from train import ppo  # noqa: E402
+from mca_gym.policies import ExpertPolicy  # noqa: E402
+from train import imitation, ppo  # noqa: E402
 
 
 def _train(tmp_path, env_id, **overrides):
@@ -61,10 +66,49 @@ def test_resume_from_a_checkpoint(tmp_path):
     assert load_ppo(resumed / "model.zip").model.num_timesteps == 1024 + 2048
 
 
-def test_behaviour_cloning_warm_start_fits_the_expert(tmp_path):
-    run = _train(tmp_path, "MCA-LimitCycle-Supervisor-v0", subproc=False, bc_steps=400, bc_epochs=10)
-    text = (run / "config.yaml").read_text()
-    assert "bc_final_loss" in text and "bc_transitions: 400.0" in text
+def test_warm_start_records_each_round(tmp_path):
+    run = _train(tmp_path, "MCA-LimitCycle-Supervisor-v0", subproc=False, bc_steps=400, bc_epochs=2, dagger_rounds=1)
+    rounds = yaml.safe_load((run / "config.yaml").read_text())["warm_start"]
+    assert [(r["round"], r["driver"], r["transitions"]) for r in rounds] == [(0, "expert", 400), (1, "clone", 800)]
+    assert all(np.isfinite(r["fit_loss"]) for r in rounds)
+
+
+@pytest.mark.parametrize("env_id", ["MCA-LimitCycle-v0", "MCA-LimitCycle-Supervisor-v0"])
+def test_behaviour_cloning_moves_the_actor_towards_the_expert(env_id):
+    """The expert's own labels become more likely after cloning than under the untrained actor."""
+    model = PPO("MlpPolicy", gym.make(env_id), n_steps=64, seed=0, device="cpu")
+    before = {k: v.clone() for k, v in model.policy.state_dict().items()}
+    data = imitation.Demonstrations()
+    env = gym.make(env_id)
+    supervisor = isinstance(env.action_space, gym.spaces.Discrete)
+    imitation._roll_out(env, ExpertPolicy.for_env(env), None, supervisor, 300, 0, data)
+    obs = torch.as_tensor(np.array(data.observations, dtype=np.float32))
+    labels = torch.as_tensor(np.array(data.labels))
+
+    def likelihood() -> float:
+        with torch.no_grad():
+            return model.policy.get_distribution(obs).log_prob(labels).mean().item()
+
+    untrained = likelihood()
+    imitation._fit(model, data, epochs=50, seed=0, new=len(data))
+    assert likelihood() > untrained + 0.5
+    value_net = [k for k in before if k.startswith(("value_net", "mlp_extractor.value_net"))]
+    assert value_net and all(torch.equal(before[k], model.policy.state_dict()[k]) for k in value_net)
+
+
+def test_frozen_actor_trains_only_the_critic(tmp_path):
+    run = _train(tmp_path, "MCA-LimitCycle-v0", subproc=False, critic_warmup_steps=10_000)
+    first = PPO.load(run / "checkpoints" / "model_1024.zip").policy.state_dict()
+    last = PPO.load(run / "model.zip").policy.state_dict()
+    actor = [k for k in first if k.startswith(("action_net", "mlp_extractor.policy_net", "log_std"))]
+    critic = [k for k in first if k.startswith(("value_net", "mlp_extractor.value_net"))]
+    assert actor and all(torch.equal(first[k], last[k]) for k in actor)
+    assert critic and not all(torch.equal(first[k], last[k]) for k in critic)
+
+
+def test_dagger_needs_behaviour_cloning_steps(tmp_path):
+    with pytest.raises(SystemExit, match="needs --bc-steps"):
+        _train(tmp_path, "MCA-LimitCycle-v0", subproc=False, dagger_rounds=2)
 
 
 def test_missing_model_file_is_a_clear_error(tmp_path):

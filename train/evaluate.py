@@ -15,7 +15,7 @@ from __future__ import annotations
 import csv
 import io
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +29,7 @@ from mca_gym.evaluation import EpisodeRecord, run_episode
 from mca_gym.io import atomic_write_json, atomic_write_text
 from mca_gym.metrics import summarize
 from mca_gym.scenarios import NAMED_SCENARIOS, Scenario, load_scenarios
+from train.cli import parse_env_kwargs
 
 DEFAULT_POLICIES = ("expert", "expert-pid", "glc", "ppo", "ppo-supervisor", "random")
 COLUMNS = [
@@ -54,7 +55,8 @@ class Args:
     """Evaluate policies on the default suite and the named report scenarios."""
 
     policy: tuple[str, ...] = DEFAULT_POLICIES
-    """Registered policy names (``baselines.POLICIES``)."""
+    """Registered policy names (``baselines.POLICIES``), or ``ppo:PATH`` / ``ppo-supervisor:PATH``
+    for a model zip of your own (a train.ppo run's model.zip or checkpoint)."""
     env_id: str = "MCA-LimitCycle-v0"
     """Registered env id of the suite."""
     episodes: int = 200
@@ -75,22 +77,26 @@ class Args:
     """With --out: draw distributions and a few episodes of each policy on the same maps."""
     progress: bool = True
     """Show a progress bar."""
-    env_kwargs: dict[str, Any] = field(default_factory=dict)
-    """Extra kwargs for gym.make (e.g. a config dict)."""
+    env_kwargs: str = "{}"
+    """Extra gym.make kwargs as a JSON object, e.g. '{"density": "dense"}' or '{"config": {...}}'."""
 
 
 def evaluate(args: Args) -> dict[str, Any]:
     """Run the benchmark; returns {"suite": {policy: row}, "named": [...], "records": {...}}."""
-    unknown = [p for p in args.policy if p not in baselines.POLICIES]
+    unknown = [p for p in args.policy if not baselines.is_policy(p)]
     if unknown:
-        raise SystemExit(f"unknown policy {unknown}; available: {sorted(baselines.POLICIES)}")
+        raise SystemExit(
+            f"unknown policy {unknown}; available: {sorted(baselines.POLICIES)}, or ppo:PATH / "
+            "ppo-supervisor:PATH for a model zip written by train.ppo"
+        )
+    env_kwargs = parse_env_kwargs(args.env_kwargs)
     fixed: list[Scenario] | None = load_scenarios(args.scenarios) if args.scenarios else None
     n = len(fixed) if fixed is not None else args.episodes
     records: dict[str, list[EpisodeRecord]] = {}
     suite: dict[str, dict[str, float]] = {}
     bar = tqdm(total=n * len(args.policy), desc="episodes", disable=not args.progress, leave=False)
     for name in args.policy:
-        env = gym.make(baselines.env_id_for(name, args.env_id), **args.env_kwargs)
+        env = gym.make(baselines.env_id_for(name, args.env_id), **env_kwargs)
         policy = baselines.make_policy(name, env)
         records[name] = []
         for i in range(n):
@@ -106,7 +112,7 @@ def evaluate(args: Args) -> dict[str, Any]:
     if args.named:
         for scenario_name in NAMED_SCENARIOS:
             for name in args.policy:
-                named_env = gym.make(baselines.env_id_for(name, args.env_id), scenario=scenario_name, **args.env_kwargs)
+                named_env = gym.make(baselines.env_id_for(name, args.env_id), scenario=scenario_name, **env_kwargs)
                 m = run_episode(named_env, baselines.make_policy(name, named_env)).metrics
                 named.append({"scenario": scenario_name, "policy": name, **m.to_dict()})
     return {"suite": suite, "named": named, "records": records}

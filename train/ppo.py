@@ -23,6 +23,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+import torch
 import tyro
 import yaml
 from stable_baselines3 import PPO
@@ -32,6 +33,8 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv,
 
 import mca_gym  # noqa: F401  (registers the env ids)
 from mca_gym.io import atomic_write_bytes, atomic_write_json, atomic_write_text
+from train.cli import parse_env_kwargs
+from train.imitation import warm_start
 
 HYPERPARAMS = Path(__file__).parent / "hyperparams" / "ppo.yml"
 EVAL_SEED_OFFSET = 1_000_000
@@ -64,6 +67,9 @@ class Args:
     """Parallel envs; default: the file's n_envs."""
     subproc: bool = True
     """Run the envs in subprocesses (SubprocVecEnv); off: DummyVecEnv."""
+    env_kwargs: str = "{}"
+    """Extra gym.make kwargs as a JSON object, for training, warm start and evaluation envs alike,
+    e.g. '{"config": {"reward": {"collision": -30}}}'."""
     hyperparams: Path = HYPERPARAMS
     """rl-zoo3-style YAML with an entry for env_id."""
     runs_dir: Path = Path("runs")
@@ -79,7 +85,12 @@ class Args:
     bc_steps: int = 0
     """Expert transitions for a behaviour-cloning warm start of the actor (0: none)."""
     bc_epochs: int = 20
-    """Epochs of behaviour cloning over those transitions."""
+    """Epochs of behaviour cloning over those transitions (and over the aggregate after each DAgger round)."""
+    dagger_rounds: int = 0
+    """DAgger rounds after cloning: the clone drives bc_steps steps, the expert labels them (needs bc_steps)."""
+    critic_warmup_steps: int = 0
+    """First PPO steps that train only the value function, so a cloned actor is not moved by advantages
+    from an untrained critic."""
     progress: bool = True
     """Show a progress bar."""
     device: str = "cpu"
@@ -94,14 +105,14 @@ def load_hyperparams(path: Path, env_id: str) -> dict[str, Any]:
     return dict(table[env_id])
 
 
-def make_vec_env(env_id: str, n_envs: int, seed: int, subproc: bool) -> VecEnv:
+def make_vec_env(env_id: str, n_envs: int, seed: int, subproc: bool, env_kwargs: dict[str, Any]) -> VecEnv:
     """Monitor-wrapped envs, seeded seed, seed + 1, ..."""
 
     def factory(rank: int):
         def make() -> gym.Env:
             import mca_gym  # noqa: F401  (a subprocess worker registers the ids itself)
 
-            env = Monitor(gym.make(env_id), info_keywords=("is_success",))
+            env = Monitor(gym.make(env_id, **env_kwargs), info_keywords=("is_success",))
             env.reset(seed=seed + rank)
             return env
 
@@ -130,9 +141,10 @@ class AtomicCheckpoint(BaseCallback):
 class Milestone(BaseCallback):
     """Records when the evaluation success rate first reaches ``target``."""
 
-    def __init__(self, evaluator: EvalCallback, path: Path, target: float = 0.95) -> None:
+    def __init__(self, evaluator: EvalCallback, path: Path, start: float, target: float = 0.95) -> None:
+        """``start``: ``time.time()`` when the run began, so a warm start counts in the wall time."""
         super().__init__()
-        self.evaluator, self.path, self.target, self.start = evaluator, path, target, time.time()
+        self.evaluator, self.path, self.target, self.start = evaluator, path, target, start
         self.reached = False
 
     def _on_step(self) -> bool:
@@ -143,6 +155,40 @@ class Milestone(BaseCallback):
                 self.path,
                 {"success_target": self.target, "steps": self.num_timesteps, "wall_seconds": time.time() - self.start},
             )
+        return True
+
+
+class FrozenActor(BaseCallback):
+    """Trains only the critic for the first ``steps`` steps: the actor's parameters get no gradient.
+
+    After a warm start the actor is good and the critic is random; PPO's first advantages are then
+    noise, and updating the actor on them erodes what it cloned.
+    """
+
+    def __init__(self, steps: int) -> None:
+        super().__init__()
+        self.steps = steps
+
+    def _actor_parameters(self) -> list[Any]:
+        policy = self.model.policy
+        params = [*policy.mlp_extractor.policy_net.parameters(), *policy.action_net.parameters()]
+        if isinstance(getattr(policy, "log_std", None), torch.nn.Parameter):
+            params.append(policy.log_std)
+        return params
+
+    def _set_frozen(self, frozen: bool) -> None:
+        for p in self._actor_parameters():
+            p.requires_grad_(not frozen)
+
+    def _on_training_start(self) -> None:
+        self._set_frozen(self.steps > 0)
+
+    def _on_rollout_start(self) -> None:
+        if self.steps and self.num_timesteps >= self.steps:
+            self._set_frozen(False)
+            self.steps = 0
+
+    def _on_step(self) -> bool:
         return True
 
 
@@ -159,56 +205,6 @@ def save_run(model: PPO, folder: Path, name: str) -> Path:
     if isinstance(venv, VecNormalize):  # pickles without its inner envs, as VecNormalize.save does
         atomic_write_bytes(folder / f"{name}_vecnormalize.pkl", pickle.dumps(venv))
     return path
-
-
-def behaviour_cloning(model: PPO, env_id: str, steps: int, epochs: int, seed: int) -> dict[str, float]:
-    """Fit the actor to the MCA expert's choices (flat: its (v, w); supervisor: its mode).
-
-    The expert's rollouts also seed VecNormalize's observation statistics, so the clone sees
-    observations scaled as PPO will.
-    """
-    import torch
-
-    from mca_gym.policies import ExpertPolicy
-
-    env = gym.make(env_id)
-    supervisor = isinstance(env.action_space, gym.spaces.Discrete)
-    flat_env = gym.make(env_id.replace("-Supervisor", "")) if supervisor else env
-    expert = ExpertPolicy.for_env(flat_env)
-    observations, actions = [], []
-    obs, _ = env.reset(seed=seed + EVAL_SEED_OFFSET // 2)
-    state, start = None, np.ones(1, dtype=bool)
-    for _ in range(steps):
-        action, state = expert.predict(obs, state, start)
-        start[:] = False
-        label = int(state.modes[0]) if supervisor else action
-        observations.append(obs)
-        actions.append(label)
-        obs, _, terminated, truncated, _ = env.step(label)
-        if terminated or truncated:
-            obs, _ = env.reset()
-            start[:] = True
-    obs_arr = np.array(observations, dtype=np.float32)
-    venv = model.get_env()
-    if isinstance(venv, VecNormalize):
-        venv.obs_rms.update(obs_arr)
-        obs_arr = venv.normalize_obs(obs_arr)
-    policy = model.policy
-    optimizer = torch.optim.Adam(policy.parameters(), lr=1e-3)
-    obs_t = torch.as_tensor(obs_arr, device=policy.device)
-    act_t = torch.as_tensor(np.array(actions), device=policy.device)
-    generator = torch.Generator().manual_seed(seed)
-    losses = []
-    for _ in range(epochs):
-        order = torch.randperm(len(obs_t), generator=generator)
-        for batch in order.split(256):
-            distribution = policy.get_distribution(obs_t[batch])
-            loss = -distribution.log_prob(act_t[batch]).mean()
-            optimizer.zero_grad()
-            loss.backward()
-            optimizer.step()
-            losses.append(loss.item())
-    return {"bc_transitions": float(len(obs_t)), "bc_final_loss": float(np.mean(losses[-10:]))}
 
 
 def learning_curve(evaluations: Path, out: Path, title: str) -> None:
@@ -234,13 +230,15 @@ def learning_curve(evaluations: Path, out: Path, title: str) -> None:
 
 def main(args: Args) -> Path:
     """Train; returns the run folder."""
+    began = time.time()
     hp = load_hyperparams(args.hyperparams, args.env_id)
+    env_kwargs = parse_env_kwargs(args.env_kwargs)
     n_envs = args.n_envs or int(hp.get("n_envs", 1))
     total = args.total_timesteps or int(float(hp["n_timesteps"]))
     run = args.runs_dir / f"{args.env_id}__{args.seed}__{int(time.time())}"
     run.mkdir(parents=True, exist_ok=False)
-    venv = make_vec_env(args.env_id, n_envs, args.seed, args.subproc)
-    eval_env = make_vec_env(args.env_id, 1, args.seed + EVAL_SEED_OFFSET, subproc=False)
+    venv = make_vec_env(args.env_id, n_envs, args.seed, args.subproc, env_kwargs)
+    eval_env = make_vec_env(args.env_id, 1, args.seed + EVAL_SEED_OFFSET, False, env_kwargs)
     normalize = bool(hp.get("normalize", False))
     if args.resume is not None:
         if not args.resume.exists():
@@ -276,8 +274,14 @@ def main(args: Args) -> Path:
         "total_timesteps": total,
         "mca_gym": mca_gym.__version__,
     }
+    if args.dagger_rounds and not args.bc_steps:
+        raise SystemExit("--dagger-rounds needs --bc-steps (the transitions per round)")
     if args.bc_steps and args.resume is None:
-        config["behaviour_cloning"] = behaviour_cloning(model, args.env_id, args.bc_steps, args.bc_epochs, args.seed)
+        rounds = warm_start(
+            model, args.env_id, args.bc_steps, args.bc_epochs, args.seed, args.dagger_rounds, env_kwargs
+        )
+        config["warm_start"] = [asdict(r) for r in rounds]
+        config["warm_start_seconds"] = time.time() - began
     atomic_write_text(run / "config.yaml", yaml.safe_dump(config, sort_keys=False))
     evaluator = EvalCallback(
         eval_env,
@@ -291,8 +295,9 @@ def main(args: Args) -> Path:
     callbacks = CallbackList(
         [
             evaluator,
-            Milestone(evaluator, run / "milestones.json"),
+            Milestone(evaluator, run / "milestones.json", began),
             AtomicCheckpoint(run / "checkpoints", args.checkpoint_freq),
+            FrozenActor(args.critic_warmup_steps if args.resume is None else 0),
         ]
     )
     started = time.time()

@@ -1,0 +1,175 @@
+"""Warm starts of a PPO actor from the MCA expert: behaviour cloning and DAgger.
+
+Behaviour cloning (round 0) fits the actor to the expert's choices on states the *expert*
+visits. A clone's small errors take it to states the expert never showed it, and errors compound
+there (Ross, Gordon and Bagnell, "A Reduction of Imitation Learning and Structured Prediction to
+No-Regret Online Learning", AISTATS 2011). Each DAgger round therefore lets the *clone* drive, asks
+the expert what it would do at every state the clone reached, adds those labels to the data and
+refits on all of it.
+
+The expert acts on the observation alone (``mca_gym.policies.ExpertPolicy``), so it can label the
+clone's states: its dead reckoning reads the applied (v, w) from the observation, whoever chose
+them. Its supervisor memory (active mode, escape radius) follows its own choices, not the
+clone's; that is the usual approximation of a stateful DAgger expert.
+
+Written by hand on the SB3 policy: the ``imitation`` package pins gymnasium ~0.29 and SB3 ~2.2.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from mca_gym.policies import ExpertPolicy
+
+
+@dataclass
+class Demonstrations:
+    """Raw observations and the expert's labels, aggregated over rounds."""
+
+    observations: list[np.ndarray] = field(default_factory=list)
+    labels: list[Any] = field(default_factory=list)
+
+    def __len__(self) -> int:
+        return len(self.observations)
+
+
+@dataclass
+class RoundReport:
+    """What one round's driver did: the expert (round 0) or the clone."""
+
+    round: int
+    driver: str
+    transitions: int
+    episodes: int
+    """Episodes that ended within the round."""
+    success_rate: float
+    """Share of those that reached the goal (NaN when none ended)."""
+    fit_loss: float
+    """Mean negative log-likelihood of the labels over the last fitting batches."""
+
+
+def warm_start(
+    model: Any,
+    env_id: str,
+    steps: int,
+    epochs: int,
+    seed: int,
+    dagger_rounds: int = 0,
+    env_kwargs: dict[str, Any] | None = None,
+) -> list[RoundReport]:
+    """Behaviour cloning on ``steps`` expert transitions, then ``dagger_rounds`` DAgger rounds.
+
+    Each DAgger round lets the clone drive ``steps`` steps. After every round the actor is
+    refitted for ``epochs`` epochs on all labels so far.
+
+    Flat task: the label is the expert's (v, w) action. Supervisor task: its active controller.
+    The rollouts also feed VecNormalize's observation statistics, so the clone sees observations
+    scaled as PPO will. Episodes use seeds from ``seed + 500_000`` on, apart from training's
+    and evaluation's.
+    """
+    if steps <= 0:
+        raise ValueError(f"warm start needs a positive number of steps, got {steps}")
+    if dagger_rounds < 0:
+        raise ValueError(f"dagger_rounds must be >= 0, got {dagger_rounds}")
+    env = gym.make(env_id, **(env_kwargs or {}))
+    supervisor = isinstance(env.action_space, gym.spaces.Discrete)
+    expert = ExpertPolicy.for_env(env)
+    data = Demonstrations()
+    reports = []
+    next_seed = seed + 500_000
+    for round_ in range(dagger_rounds + 1):
+        clone = None if round_ == 0 else model
+        episodes, successes, next_seed = _roll_out(env, expert, clone, supervisor, steps, next_seed, data)
+        loss = _fit(model, data, epochs, seed + round_, new=steps)
+        reports.append(
+            RoundReport(
+                round=round_,
+                driver="expert" if clone is None else "clone",
+                transitions=len(data),
+                episodes=episodes,
+                success_rate=successes / episodes if episodes else float("nan"),
+                fit_loss=loss,
+            )
+        )
+    env.close()
+    return reports
+
+
+def _roll_out(
+    env: gym.Env,
+    expert: ExpertPolicy,
+    clone: Any | None,
+    supervisor: bool,
+    steps: int,
+    first_seed: int,
+    data: Demonstrations,
+) -> tuple[int, int, int]:
+    """Drive ``steps`` steps (expert if ``clone`` is None), labelling every state with the expert.
+
+    Returns (episodes ended, successes among them, next unused seed).
+    """
+    normalizer = _normalizer(clone)
+    seed = first_seed
+    obs, _ = env.reset(seed=seed)
+    state, start = None, np.ones(1, dtype=bool)
+    episodes = successes = 0
+    for _ in range(steps):
+        action, state = expert.predict(obs, state, start)
+        start[:] = False
+        label = int(state.modes[0]) if supervisor else action
+        data.observations.append(obs)
+        data.labels.append(label)
+        if clone is not None:
+            scaled = obs if normalizer is None else normalizer.normalize_obs(obs[None])[0]
+            learned, _ = clone.predict(scaled.astype(np.float32), deterministic=True)
+            label = int(learned) if supervisor else learned
+        obs, _, terminated, truncated, info = env.step(label)
+        if terminated or truncated:
+            episodes += 1
+            successes += bool(info.get("is_success", False))
+            seed += 1
+            obs, _ = env.reset(seed=seed)
+            start[:] = True
+    return episodes, successes, seed + 1
+
+
+def _normalizer(model: Any | None) -> Any | None:
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    venv = None if model is None else model.get_env()
+    return venv if isinstance(venv, VecNormalize) else None
+
+
+def _fit(model: Any, data: Demonstrations, epochs: int, seed: int, new: int) -> float:
+    """Maximise the actor's log-likelihood of the labels (the whole aggregate, ``epochs`` passes).
+
+    The newest ``new`` observations update VecNormalize's running statistics first.
+    """
+    import torch
+
+    obs = np.array(data.observations, dtype=np.float32)
+    normalizer = _normalizer(model)
+    if normalizer is not None:
+        normalizer.obs_rms.update(obs[-new:])
+        obs = normalizer.normalize_obs(obs).astype(np.float32)
+    policy = model.policy
+    optimizer = torch.optim.Adam(policy.parameters(), lr=1e-3)
+    obs_t = torch.as_tensor(obs, device=policy.device)
+    labels_t = torch.as_tensor(np.array(data.labels), device=policy.device)
+    generator = torch.Generator().manual_seed(seed)
+    losses = []
+    policy.set_training_mode(True)
+    for _ in range(epochs):
+        order = torch.randperm(len(obs_t), generator=generator)
+        for batch in order.split(256):
+            loss = -policy.get_distribution(obs_t[batch]).log_prob(labels_t[batch]).mean()
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+            losses.append(loss.item())
+    policy.set_training_mode(False)
+    return float(np.mean(losses[-10:]))
