@@ -119,3 +119,9 @@ def test_missing_model_file_is_a_clear_error(tmp_path):
 def test_unknown_env_id_in_hyperparameters():
     with pytest.raises(SystemExit, match="no entry"):
         ppo.load_hyperparams(ppo.HYPERPARAMS, "CartPole-v1")
+
+
+def test_zoo_linear_schedule():
+    decay = ppo.schedule("lin_1e-4")
+    assert decay(1.0) == pytest.approx(1e-4) and decay(0.25) == pytest.approx(2.5e-5) and decay(0.0) == 0.0
+    assert ppo.schedule(0.2) == 0.2 and ppo.schedule("auto") == "auto"

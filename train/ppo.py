@@ -105,6 +105,14 @@ def load_hyperparams(path: Path, env_id: str) -> dict[str, Any]:
     return dict(table[env_id])
 
 
+def schedule(value: Any) -> Any:
+    """rl-zoo3's ``lin_<x>``: a value decaying linearly from x to 0 over training; else the value."""
+    if isinstance(value, str) and value.startswith("lin_"):
+        initial = float(value[4:])
+        return lambda progress_remaining: progress_remaining * initial
+    return value
+
+
 def make_vec_env(env_id: str, n_envs: int, seed: int, subproc: bool, env_kwargs: dict[str, Any]) -> VecEnv:
     """Monitor-wrapped envs, seeded seed, seed + 1, ..."""
 
@@ -252,7 +260,7 @@ def main(args: Args) -> Path:
     else:
         if normalize:
             venv = VecNormalize(venv, norm_obs=True, norm_reward=False)
-        ppo_kwargs = {k: hp[k] for k in _PPO_KEYS if k in hp}
+        ppo_kwargs = {k: schedule(hp[k]) for k in _PPO_KEYS if k in hp}
         model = PPO(
             hp.get("policy", "MlpPolicy"),
             venv,
