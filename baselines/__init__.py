@@ -37,8 +37,8 @@ POLICIES: dict[str, Callable[[Any], Any]] = {
     "expert-pid": lambda env: ExpertPolicy.for_env(env, attraction="pid"),
     "random": lambda env: RandomPolicy(env.action_space, seed=0),
     "glc": lambda env: _glc(env),
-    "ppo": lambda env: _shipped_ppo("ppo"),
-    "ppo-supervisor": lambda env: _shipped_ppo("ppo-supervisor"),
+    "ppo": lambda env: _shipped_ppo("ppo", env),
+    "ppo-supervisor": lambda env: _shipped_ppo("ppo-supervisor", env),
 }
 """Factories ``env -> policy``; later modules add entries with :func:`register_policy`."""
 
@@ -49,10 +49,10 @@ def _glc(env: Any) -> Any:
     return GLCPolicy(env)
 
 
-def _shipped_ppo(name: str) -> Any:
+def _shipped_ppo(name: str, env: Any) -> Any:
     from baselines.ppo import SHIPPED, load_ppo  # needs the train extra (torch, SB3)
 
-    return load_ppo(SHIPPED[name])
+    return load_ppo(SHIPPED[name], env=env)
 
 
 SUPERVISOR_POLICIES = {"ppo-supervisor"}
@@ -98,7 +98,7 @@ def make_policy(name: str, env: Any) -> Any:
     if path:
         from baselines.ppo import load_ppo
 
-        return load_ppo(path)
+        return load_ppo(path, env=env)
     if name not in POLICIES:
         raise ValueError(f"unknown policy {name!r}; available: {sorted(POLICIES)}")
     return POLICIES[name](env)

@@ -33,11 +33,13 @@ class PPOPolicy:
         return action, state
 
 
-def load_ppo(path: str | Path, device: str = "cpu") -> PPOPolicy:
-    """Load a PPO zip and its normalisation statistics.
+def load_ppo(path: str | Path, device: str = "cpu", env: Any | None = None) -> PPOPolicy:
+    """Load a PPO zip and its normalisation statistics; with ``env``, check the model fits it.
 
     Raises:
         FileNotFoundError: the zip is missing; the message says how to train or fetch one.
+        ValueError: the model's observation or action space is not ``env``'s (trained on another
+            task or observation layout).
     """
     from stable_baselines3 import PPO
 
@@ -48,6 +50,14 @@ def load_ppo(path: str | Path, device: str = "cpu") -> PPOPolicy:
             "and pass its model.zip, or restore the shipped models in baselines/models/"
         )
     model = PPO.load(path, device=device)
+    if env is not None:
+        for name in ("observation_space", "action_space"):
+            ours, theirs = getattr(model, name), getattr(env, name)
+            if ours.shape != theirs.shape or type(ours) is not type(theirs):
+                raise ValueError(
+                    f"PPO model {path} was trained with {name} {ours}, but the env has {theirs}; "
+                    "evaluate it on the task it was trained on, or retrain it with python -m train.ppo"
+                )
     stats = path.with_name(path.stem + "_vecnormalize.pkl")
     normalizer = pickle.loads(stats.read_bytes()) if stats.exists() else None
     return PPOPolicy(model, normalizer)

@@ -75,8 +75,9 @@ class RewardConfig:
     """Added once on touching an obstacle or leaving the arena."""
     goal: float = 10.0
     """Added once on reaching the goal."""
-    switch: float = -0.05
-    """Added whenever the active controller changes (supervisor task only)."""
+    switch: float = -0.25
+    """Added whenever the active controller changes (supervisor task only). At -0.05, PPO learned to
+    chatter between controllers (12 switches per episode against the expert's 2.6)."""
 
 
 @dataclass(frozen=True)

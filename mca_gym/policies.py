@@ -91,6 +91,8 @@ class ExpertPolicy:
             the speed limits and dt. Defaults to ``EnvConfig()``.
         config: supervisor and controller parameters.
         attraction: ``"lyapunov"`` (u = -K M^-1 e) or ``"pid"`` (the report's PID variant).
+        layout: the env's observation layout (``env.unwrapped.layout``); default: the one of
+            ``env_config`` without the supervisor task's previous-mode entries.
     """
 
     def __init__(
@@ -98,18 +100,19 @@ class ExpertPolicy:
         env_config: EnvConfig | dict[str, Any] | None = None,
         config: SupervisorConfig | None = None,
         attraction: str = "lyapunov",
+        layout: ObservationLayout | None = None,
     ) -> None:
         if attraction not in ("lyapunov", "pid"):
             raise ValueError(f"attraction must be 'lyapunov' or 'pid', got {attraction!r}")
         self.env_config = env_config if isinstance(env_config, EnvConfig) else make_env_config(env_config)
         self.config = config or SupervisorConfig()
         self.attraction = attraction
-        self.layout = ObservationLayout(self.env_config.sensor, self.env_config.robot)
+        self.layout = layout or ObservationLayout(self.env_config.sensor, self.env_config.robot)
 
     @classmethod
     def for_env(cls, env: Any, **kwargs: Any) -> ExpertPolicy:
-        """An expert matched to ``env``'s config (reads only ``env.unwrapped.config``, never the map)."""
-        return cls(env.unwrapped.config, **kwargs)
+        """An expert matched to ``env``'s config and observation layout (never reads the map)."""
+        return cls(env.unwrapped.config, layout=env.unwrapped.layout, **kwargs)
 
     def predict(
         self,

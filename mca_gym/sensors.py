@@ -15,6 +15,9 @@ Layout (defaults k = 5 obstacle slots, n = 32 beams; 58 floats)::
     6 + 4k + j     lidar_j           range along beam j [m], beam angle            / lidar_range
                                      2 pi j / n counter-clockwise from heading;
                                      hits obstacles and the arena bounds
+    6 + 4k + n + m previous_mode_m   supervisor task only: 1 if controller m ran   -
+                                     in the last step (m = 0 attraction, 1 avoid
+                                     cw, 2 avoid ccw), all 0 after reset
 
 :class:`ObservationLayout` names these fields and decodes them back to SI units, so a policy
 (the MCA expert among them) reads ``layout.decode(obs)["goal"]`` instead of magic indices.
@@ -36,11 +39,13 @@ class ObservationLayout:
 
     sensor: SensorConfig
     robot: RobotConfig
+    previous_mode: bool = False
+    """Three trailing entries: the one-hot controller of the last step (the supervisor task)."""
 
     @property
     def size(self) -> int:
         """Observation length."""
-        return 6 + 4 * self.sensor.n_obstacles + self.sensor.n_beams
+        return 6 + 4 * self.sensor.n_obstacles + self.sensor.n_beams + (3 if self.previous_mode else 0)
 
     @property
     def slices(self) -> dict[str, slice]:
@@ -54,6 +59,7 @@ class ObservationLayout:
             "robot_radius": slice(5, 6),
             "obstacles": slice(6, 6 + 4 * k),
             "lidar": slice(6 + 4 * k, 6 + 4 * k + n),
+            **({"previous_mode": slice(6 + 4 * k + n, 6 + 4 * k + n + 3)} if self.previous_mode else {}),
         }
 
     @property
@@ -68,7 +74,8 @@ class ObservationLayout:
             ``goal`` (..., 2) goal position in the robot frame [m] (distance saturates at
             goal_range, the bearing is exact); ``goal_distance`` (...) [m]; ``v`` [m/s];
             ``w`` [rad/s]; ``robot_radius`` [m]; ``obstacles`` (..., k, 3) centre x, y [m] and
-            radius [m] in the robot frame; ``obstacle_mask`` (..., k) bool; ``lidar`` (..., n) [m].
+            radius [m] in the robot frame; ``obstacle_mask`` (..., k) bool; ``lidar`` (..., n) [m];
+            with ``previous_mode``, ``previous_mode`` (...) int, -1 after a reset.
         """
         obs = np.asarray(obs, dtype=np.float64)
         if obs.shape[-1] != self.size:
@@ -78,7 +85,7 @@ class ObservationLayout:
         bearing = obs[..., s["goal_bearing"]]
         slots = obs[..., s["obstacles"]].reshape(*obs.shape[:-1], sc.n_obstacles, 4)
         obstacles = np.concatenate([slots[..., :2] * sc.position_scale, slots[..., 2:3] * sc.radius_scale], axis=-1)
-        return {
+        fields = {
             "goal": bearing * distance[..., None],
             "goal_distance": distance,
             "v": obs[..., 3] * self.robot.v_max,
@@ -88,6 +95,10 @@ class ObservationLayout:
             "obstacle_mask": slots[..., 3] > 0.5,
             "lidar": obs[..., s["lidar"]] * sc.lidar_range,
         }
+        if self.previous_mode:
+            one_hot = obs[..., s["previous_mode"]]
+            fields["previous_mode"] = np.where(one_hot.max(axis=-1) > 0.5, one_hot.argmax(axis=-1), -1)
+        return fields
 
 
 class Sensors:

@@ -18,3 +18,10 @@ def test_shipped_model_loads_and_acts(name):
     assert env.action_space.contains(action)
     record = run_episode(env, policy, seed=1)
     assert record.metrics.steps > 0
+
+
+def test_a_model_on_the_wrong_task_is_a_clear_error():
+    from baselines.ppo import SHIPPED, load_ppo
+
+    with pytest.raises(ValueError, match="evaluate it on the task it was trained on"):
+        load_ppo(SHIPPED["ppo"], env=gym.make("MCA-LimitCycle-Supervisor-v0"))

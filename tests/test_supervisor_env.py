@@ -2,6 +2,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+import mca_gym
 from mca_gym.evaluation import run_episode
 
 
@@ -24,7 +25,40 @@ def test_mode_and_switch_penalty_come_from_the_chosen_controller(env):
     assert [i["mode"] for i in infos] == modes
     assert infos[-1]["switches"] == 3
     penalties = [i["reward_terms"]["switch"] for i in infos]
-    assert penalties == [0.0, 0.0, -0.05, 0.0, -0.05, -0.05]
+    weight = env.unwrapped.config.reward.switch
+    assert weight < 0 and penalties == [0.0, 0.0, weight, 0.0, weight, weight]
+
+
+def test_the_previous_controller_is_observed_one_hot():
+    env = gym.make("MCA-LimitCycle-Supervisor-v0")
+    layout = mca_gym.observation_layout(env)
+    flat = gym.make("MCA-LimitCycle-v0")
+    assert env.observation_space.shape == (mca_gym.observation_layout(flat).size + 3,) == (layout.size,)
+    assert "previous_mode" not in mca_gym.observation_layout(flat).decode(flat.reset(seed=0)[0])
+    obs, _ = env.reset(seed=0)
+    assert not obs[layout.slices["previous_mode"]].any() and layout.decode(obs)["previous_mode"] == -1
+    flat_obs, _ = flat.reset(seed=0)
+    np.testing.assert_array_equal(obs[: flat_obs.size], flat_obs)  # same sensing, same scenario
+    for mode in (2, 2, 0, 1):
+        obs, *_ = env.step(mode)
+        np.testing.assert_array_equal(obs[layout.slices["previous_mode"]], np.eye(3)[mode])
+        assert layout.decode(obs)["previous_mode"] == mode
+
+
+def test_the_expert_reads_the_supervisor_observation():
+    from mca_gym.policies import ExpertPolicy
+
+    env = gym.make("MCA-LimitCycle-Supervisor-v0")
+    expert = ExpertPolicy.for_env(env)
+    obs, _ = env.reset(seed=3)
+    state, start = None, np.ones(1, dtype=bool)
+    for _ in range(600):
+        _, state = expert.predict(obs, state, start)
+        start[:] = False
+        obs, _, terminated, truncated, info = env.step(int(state.modes[0]))
+        if terminated or truncated:
+            break
+    assert info["is_success"]
 
 
 def test_avoidance_controller_orbits_the_nearest_obstacle():

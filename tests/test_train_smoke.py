@@ -17,8 +17,13 @@ from train import imitation, ppo  # noqa: E402
 
 
 def _train(tmp_path, env_id, **overrides):
+    """The shipped hyperparameters, but rollouts of 512 steps per env so 2,048 steps are 2 updates."""
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    hyperparams = tmp_path / "ppo.yml"
+    hyperparams.write_text(yaml.safe_dump({env_id: {**ppo.load_hyperparams(ppo.HYPERPARAMS, env_id), "n_steps": 512}}))
     args = ppo.Args(
         env_id=env_id,
+        hyperparams=hyperparams,
         total_timesteps=2048,
         n_envs=2,
         eval_freq=1024,

@@ -17,6 +17,7 @@ from mca_gym.controllers.limit_cycle import (
     limit_cycle_command,
 )
 from mca_gym.envs.limit_cycle_env import MCALimitCycleEnv
+from mca_gym.sensors import ObservationLayout
 
 ATTRACTION, AVOID_CW, AVOID_CCW = 0, 1, 2
 
@@ -33,8 +34,14 @@ class MCALimitCycleSupervisorEnv(MCALimitCycleEnv):
     (``AttractionConfig``, ``LimitCycleConfig``); R_c stays fixed (no escape growth: leaving an
     obstacle is the policy's decision).
 
+    ## Observation
+    As ``MCA-LimitCycle-v0`` plus three trailing entries: the one-hot controller of the last step
+    (all zero after reset; ``previous_mode`` in ``mca_gym.observation_layout(env)``). The switch
+    penalty depends on it, so without it the reward would not be a function of the observed state
+    and the action, and a memoryless policy could not learn when staying in a mode pays.
+
     ## Rewards
-    As ``MCA-LimitCycle-v0`` plus ``switch`` (``RewardConfig.switch``, default -0.05) each
+    As ``MCA-LimitCycle-v0`` plus ``switch`` (``RewardConfig.switch``, default -0.25) each
     time the chosen controller differs from the previous step's.
 
     ## Info
@@ -42,11 +49,13 @@ class MCALimitCycleSupervisorEnv(MCALimitCycleEnv):
     expert; ``lyapunov`` is V of the controller that ran.
 
     ## Version History
-    * v0: initial version.
+    * v0: initial version (the previous controller is part of the observation).
     """
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
+        self.layout = ObservationLayout(self.config.sensor, self.config.robot, previous_mode=True)
+        self.observation_space = spaces.Box(-1.0, 1.0, (self.layout.size,), np.float32)
         self.action_space = spaces.Discrete(3)
         self._attraction = AttractionConfig()
         self._avoidance = LimitCycleConfig()
@@ -67,6 +76,14 @@ class MCALimitCycleSupervisorEnv(MCALimitCycleEnv):
         s = CLOCKWISE if mode == AVOID_CW else COUNTER_CLOCKWISE
         v, w, lyapunov = limit_cycle_command(pose, (ox, oy), r_c, s, robot.v_max, robot.w_max, self._avoidance)
         return self._advance(v, w, mode, lyapunov, j)
+
+    def _observe(self, pose: tuple[float, float, float]) -> np.ndarray:
+        sensed = super()._observe(pose)
+        obs = np.zeros(self.layout.size, dtype=np.float32)
+        obs[: sensed.size] = sensed
+        if self._tracker.mode in (ATTRACTION, AVOID_CW, AVOID_CCW):
+            obs[sensed.size + self._tracker.mode] = 1.0
+        return obs
 
     def _avoided_obstacle(self, pose: tuple[float, float, float]) -> tuple[int, float]:
         """(index, R_c) of the obstacle the avoidance controllers turn around."""

@@ -1,18 +1,19 @@
 # PPO hyperparameters keyed by env id, in rl-baselines3-zoo's format (policy_kwargs as a mapping,
-# so nothing is eval'd). Used by `python -m train.ppo`; the zoo can read them too.
-# lr 1e-4 and 5 epochs: with 3e-4 and 10 epochs PPO eroded the behaviour-cloned policy
-# (held-apart success 92% -> 46-62%); see baselines/models/TRAINING.md.
+# so nothing is eval'd; lin_<x> decays linearly from x to 0). Used by `python -m train.ppo`; the zoo
+# can read them too. See baselines/models/TRAINING.md for what was tried and measured.
+# Flat task: lr 1e-4 and 5 epochs, because with 3e-4 and 10 epochs PPO eroded the behaviour-cloned
+# policy (held-apart success 92% -> 46-62%); n_steps 2048 per env for less noisy advantages.
 MCA-LimitCycle-v0: &flat
   n_envs: 2
-  n_timesteps: !!float 4e5
+  n_timesteps: !!float 1e6
   policy: 'MlpPolicy'
   normalize: true
-  n_steps: 1024
+  n_steps: 2048
   batch_size: 256
   n_epochs: 5
   gamma: 0.99
   gae_lambda: 0.95
-  learning_rate: !!float 1e-4
+  learning_rate: lin_1e-4
   clip_range: 0.2
   ent_coef: 0.0
   policy_kwargs:
@@ -22,9 +23,10 @@ MCA-LimitCycle-v0: &flat
 MCA-LimitCycle-Dense-v0:
   <<: *flat
 
+# Supervisor task: linear decay from 3e-4; with 1e-4 and 5 epochs it was no better (TRAINING.md).
 MCA-LimitCycle-Supervisor-v0: &supervisor
   n_envs: 2
-  n_timesteps: !!float 5e5
+  n_timesteps: !!float 3e5
   policy: 'MlpPolicy'
   normalize: true
   n_steps: 1024
@@ -32,7 +34,7 @@ MCA-LimitCycle-Supervisor-v0: &supervisor
   n_epochs: 10
   gamma: 0.99
   gae_lambda: 0.95
-  learning_rate: !!float 3e-4
+  learning_rate: lin_3e-4
   clip_range: 0.2
   ent_coef: 0.01
   policy_kwargs:
