@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from baselines.ppo import SHIPPED, load_ppo  # torch and SB3 are imported only when a model loads
 from mca_gym.policies import ExpertPolicy
 
 
@@ -50,9 +51,7 @@ def _glc(env: Any) -> Any:
 
 
 def _shipped_ppo(name: str, env: Any) -> Any:
-    from baselines.ppo import SHIPPED, load_ppo  # needs the train extra (torch, SB3)
-
-    return load_ppo(SHIPPED[name], env=env)
+    return load_ppo(SHIPPED[name], env=env)  # needs the train extra (torch, SB3)
 
 
 SUPERVISOR_POLICIES = {"ppo-supervisor"}
@@ -62,10 +61,7 @@ SUPERVISOR_POLICIES = {"ppo-supervisor"}
 def _split(name: str) -> tuple[str, str | None]:
     """``"ppo:runs/x/model.zip"`` -> ("ppo", "runs/x/model.zip"); a plain name has no path."""
     base, sep, path = name.partition(":")
-    return (base, path) if sep and base in _SHIPPED_PPO else (name, None)
-
-
-_SHIPPED_PPO = ("ppo", "ppo-supervisor")
+    return (base, path) if sep and base in SHIPPED else (name, None)
 
 
 def is_policy(name: str) -> bool:
@@ -96,8 +92,6 @@ def make_policy(name: str, env: Any) -> Any:
     """Build the named policy for ``env``; ``ppo:PATH`` loads the PPO model zip at PATH."""
     base, path = _split(name)
     if path:
-        from baselines.ppo import load_ppo
-
         return load_ppo(path, env=env)
     if name not in POLICIES:
         raise ValueError(f"unknown policy {name!r}; available: {sorted(POLICIES)}")

@@ -108,8 +108,9 @@ class Sensors:
     exact geometry: ray-circle and ray-box intersections, no ray marching.
     """
 
-    def __init__(self, sensor: SensorConfig, robot: RobotConfig) -> None:
-        self.layout = ObservationLayout(sensor, robot)
+    def __init__(self, sensor: SensorConfig, robot: RobotConfig, previous_mode: bool = False) -> None:
+        """``previous_mode``: leave the layout's three previous-controller entries (zero) for the env."""
+        self.layout = ObservationLayout(sensor, robot, previous_mode)
         self.cfg = sensor
         self._inv_v = 1.0 / robot.v_max
         self._inv_w = 1.0 / robot.w_max
@@ -188,7 +189,7 @@ class Sensors:
             nearest_surface = float(surface[order[0]])
             self._fill_slots(out, rel, surface, order, rot)
         np.minimum(np.maximum(lidar, 0.0, out=lidar), cfg.lidar_range, out=lidar)
-        out[self._lidar_start :] = lidar * (1.0 / cfg.lidar_range)
+        out[self._lidar_start : self._lidar_start + cfg.n_beams] = lidar * (1.0 / cfg.lidar_range)
         return out, nearest_surface, goal_distance
 
     def _fill_slots(

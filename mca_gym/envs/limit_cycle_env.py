@@ -88,6 +88,8 @@ class MCALimitCycleEnv(gym.Env):
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
+    _observes_previous_mode = False
+    """The supervisor task appends the last step's controller to the observation."""
 
     def __init__(
         self,
@@ -102,7 +104,7 @@ class MCALimitCycleEnv(gym.Env):
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         self.render_mode = render_mode
         self._fixed_scenario = None if scenario is None else resolve_scenario(scenario)
-        self._sensors = Sensors(self.config.sensor, self.config.robot)
+        self._sensors = Sensors(self.config.sensor, self.config.robot, self._observes_previous_mode)
         self.layout: ObservationLayout = self._sensors.layout
         self.observation_space = spaces.Box(-1.0, 1.0, (self.layout.size,), np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)

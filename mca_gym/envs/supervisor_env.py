@@ -17,7 +17,7 @@ from mca_gym.controllers.limit_cycle import (
     limit_cycle_command,
 )
 from mca_gym.envs.limit_cycle_env import MCALimitCycleEnv
-from mca_gym.sensors import ObservationLayout
+from mca_gym.metrics import MODE_UNKNOWN
 
 ATTRACTION, AVOID_CW, AVOID_CCW = 0, 1, 2
 
@@ -52,10 +52,11 @@ class MCALimitCycleSupervisorEnv(MCALimitCycleEnv):
     * v0: initial version (the previous controller is part of the observation).
     """
 
+    _observes_previous_mode = True
+
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
-        self.layout = ObservationLayout(self.config.sensor, self.config.robot, previous_mode=True)
-        self.observation_space = spaces.Box(-1.0, 1.0, (self.layout.size,), np.float32)
+        self._previous_mode_start = self.layout.slices["previous_mode"].start
         self.action_space = spaces.Discrete(3)
         self._attraction = AttractionConfig()
         self._avoidance = LimitCycleConfig()
@@ -78,11 +79,9 @@ class MCALimitCycleSupervisorEnv(MCALimitCycleEnv):
         return self._advance(v, w, mode, lyapunov, j)
 
     def _observe(self, pose: tuple[float, float, float]) -> np.ndarray:
-        sensed = super()._observe(pose)
-        obs = np.zeros(self.layout.size, dtype=np.float32)
-        obs[: sensed.size] = sensed
-        if self._tracker.mode in (ATTRACTION, AVOID_CW, AVOID_CCW):
-            obs[sensed.size + self._tracker.mode] = 1.0
+        obs = super()._observe(pose)  # the sensors leave the previous-mode entries at zero
+        if self._tracker.mode != MODE_UNKNOWN:
+            obs[self._previous_mode_start + self._tracker.mode] = 1.0
         return obs
 
     def _avoided_obstacle(self, pose: tuple[float, float, float]) -> tuple[int, float]:
