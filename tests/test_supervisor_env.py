@@ -45,20 +45,34 @@ def test_the_previous_controller_is_observed_one_hot():
         assert layout.decode(obs)["previous_mode"] == mode
 
 
-def test_the_expert_reads_the_supervisor_observation():
+def _expert_modes_episode(env, seed):
+    """Drive ``env`` with the expert's mode choices (read from the supervisor observation)."""
     from mca_gym.policies import ExpertPolicy
 
-    env = gym.make("MCA-LimitCycle-Supervisor-v0")
     expert = ExpertPolicy.for_env(env)
-    obs, _ = env.reset(seed=3)
+    obs, _ = env.reset(seed=seed)
     state, start = None, np.ones(1, dtype=bool)
-    for _ in range(600):
+    while True:
         _, state = expert.predict(obs, state, start)
         start[:] = False
         obs, _, terminated, truncated, info = env.step(int(state.modes[0]))
         if terminated or truncated:
-            break
-    assert info["is_success"]
+            return info, np.array(env.unwrapped.trajectory)
+
+
+@pytest.mark.parametrize("seed", [3, 11, 42])
+def test_the_experts_modes_drive_the_experts_path(seed):
+    """Avoidance turns around the MCA supervisor's obstacle with its escape radius, so the expert's
+    mode choices as actions reproduce the expert's own (v, w) path on the flat task."""
+    from mca_gym.policies import ExpertPolicy
+
+    supervised, path = _expert_modes_episode(gym.make("MCA-LimitCycle-Supervisor-v0"), seed)
+    reference = run_episode(gym.make("MCA-LimitCycle-v0"), ExpertPolicy(), seed=seed)
+    assert supervised["is_success"] and reference.metrics.success
+    assert supervised["switches"] == reference.metrics.switches > 0
+    # the flat task's float32 action rounds (v, w) by ~1e-7: the paths agree to far below a millimetre
+    assert path.shape == reference.trajectory.shape
+    np.testing.assert_allclose(path, reference.trajectory, atol=1e-4)
 
 
 def test_avoidance_controller_orbits_the_nearest_obstacle():

@@ -101,6 +101,28 @@ def test_behaviour_cloning_moves_the_actor_towards_the_expert(env_id):
     assert value_net and all(torch.equal(before[k], model.policy.state_dict()[k]) for k in value_net)
 
 
+@pytest.mark.parametrize("env_id", ["MCA-LimitCycle-v0", "MCA-LimitCycle-Supervisor-v0"])
+def test_dart_noise_perturbs_what_runs_not_the_labels(env_id):
+    """With noise the expert drives elsewhere, and each label is still its clean choice there."""
+    env = gym.make(env_id)
+    supervisor = isinstance(env.action_space, gym.spaces.Discrete)
+    clean, noisy = imitation.Demonstrations(), imitation.Demonstrations()
+    imitation._roll_out(env, ExpertPolicy.for_env(env), None, supervisor, 120, 5, clean)
+    perturb = imitation._perturbation(0.3, supervisor, np.random.default_rng(0))
+    episodes, _, _ = imitation._roll_out(env, ExpertPolicy.for_env(env), None, supervisor, 120, 5, noisy, perturb)
+    assert episodes == 0  # one episode throughout, so the replay below needs no reset
+    assert not np.allclose(clean.observations[-1], noisy.observations[-1])
+    replay, state = ExpertPolicy.for_env(env), None
+    for i, (obs, label) in enumerate(zip(noisy.observations, noisy.labels, strict=True)):
+        action, state = replay.predict(obs, state, np.array([i == 0]))
+        np.testing.assert_array_equal(int(state.modes[0]) if supervisor else action, label)
+
+
+def test_dart_noise_must_be_a_probability_or_small_std():
+    with pytest.raises(ValueError, match="noise"):
+        imitation.warm_start(None, "MCA-LimitCycle-v0", steps=10, epochs=1, seed=0, noise=1.5)
+
+
 def test_frozen_actor_trains_only_the_critic(tmp_path):
     run = _train(tmp_path, "MCA-LimitCycle-v0", subproc=False, critic_warmup_steps=10_000)
     first = PPO.load(run / "checkpoints" / "model_1024.zip").policy.state_dict()
@@ -111,9 +133,10 @@ def test_frozen_actor_trains_only_the_critic(tmp_path):
     assert critic and not all(torch.equal(first[k], last[k]) for k in critic)
 
 
-def test_dagger_needs_behaviour_cloning_steps(tmp_path):
+@pytest.mark.parametrize("flag", [{"dagger_rounds": 2}, {"bc_noise": 0.2}])
+def test_dagger_and_dart_need_behaviour_cloning_steps(tmp_path, flag):
     with pytest.raises(SystemExit, match="needs --bc-steps"):
-        _train(tmp_path, "MCA-LimitCycle-v0", subproc=False, dagger_rounds=2)
+        _train(tmp_path, "MCA-LimitCycle-v0", subproc=False, **flag)
 
 
 def test_missing_model_file_is_a_clear_error(tmp_path):

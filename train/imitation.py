@@ -1,4 +1,4 @@
-"""Warm starts of a PPO actor from the MCA expert: behaviour cloning and DAgger.
+"""Warm starts of a PPO actor from the MCA expert: behaviour cloning, DART and DAgger.
 
 Behaviour cloning (round 0) fits the actor to the expert's choices on states the *expert*
 visits. A clone's small errors take it to states the expert never showed it, and errors compound
@@ -12,11 +12,18 @@ clone's states: its dead reckoning reads the applied (v, w) from the observation
 them. Its supervisor memory (active mode, escape radius) follows its own choices, not the
 clone's; that is the usual approximation of a stateful DAgger expert.
 
+DART (Laskey, Lee, Fox, Dragan and Goldberg, "DART: Noise Injection for Robust Imitation
+Learning", CoRL 2017) is the other answer to compounding errors: the *expert* drives, but the
+action it executes is perturbed (``noise``), while the label is its clean choice. The demonstrations
+then cover the states just off the expert's path, labelled with the correction back, and, unlike
+DAgger's, the expert's memory is of the path actually driven.
+
 Written by hand on the SB3 policy: the ``imitation`` package pins gymnasium ~0.29 and SB3 ~2.2.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -60,8 +67,14 @@ def warm_start(
     seed: int,
     dagger_rounds: int = 0,
     env_kwargs: dict[str, Any] | None = None,
+    noise: float = 0.0,
 ) -> list[RoundReport]:
     """Behaviour cloning on ``steps`` expert transitions, then ``dagger_rounds`` DAgger rounds.
+
+    ``noise`` perturbs what the expert executes in round 0 (DART), never its labels. Flat task:
+    Gaussian noise of that standard deviation on each action entry (the action spans [-1, 1]),
+    clipped to the box. Supervisor task: with that probability, a uniformly drawn controller
+    runs instead of the expert's. The draws come from a generator seeded with ``seed``.
 
     Each DAgger round lets the clone drive ``steps`` steps. After every round the actor is
     refitted for ``epochs`` epochs on all labels so far.
@@ -75,15 +88,20 @@ def warm_start(
         raise ValueError(f"warm start needs a positive number of steps, got {steps}")
     if dagger_rounds < 0:
         raise ValueError(f"dagger_rounds must be >= 0, got {dagger_rounds}")
+    if not 0.0 <= noise <= 1.0:
+        raise ValueError(f"noise must lie in [0, 1] (action std or switch probability), got {noise}")
     env = gym.make(env_id, **(env_kwargs or {}))
     supervisor = isinstance(env.action_space, gym.spaces.Discrete)
     expert = ExpertPolicy.for_env(env)
     data = Demonstrations()
     reports = []
     next_seed = seed + 500_000
+    perturb = _perturbation(noise, supervisor, np.random.default_rng(seed))
     for round_ in range(dagger_rounds + 1):
         clone = None if round_ == 0 else model
-        episodes, successes, next_seed = _roll_out(env, expert, clone, supervisor, steps, next_seed, data)
+        episodes, successes, next_seed = _roll_out(
+            env, expert, clone, supervisor, steps, next_seed, data, perturb if clone is None else None
+        )
         loss = _fit(model, data, epochs, seed + round_, new=steps)
         reports.append(
             RoundReport(
@@ -107,8 +125,11 @@ def _roll_out(
     steps: int,
     first_seed: int,
     data: Demonstrations,
+    perturb: Callable[[Any], Any] | None = None,
 ) -> tuple[int, int, int]:
     """Drive ``steps`` steps (expert if ``clone`` is None), labelling every state with the expert.
+
+    ``perturb(label) -> executed action`` turns the expert's choice into what runs (DART).
 
     Returns (episodes ended, successes among them, next unused seed).
     """
@@ -127,6 +148,8 @@ def _roll_out(
             scaled = obs if normalizer is None else normalizer.normalize_obs(obs[None])[0]
             learned, _ = clone.predict(scaled.astype(np.float32), deterministic=True)
             label = int(learned) if supervisor else learned
+        elif perturb is not None:
+            label = perturb(label)
         obs, _, terminated, truncated, info = env.step(label)
         if terminated or truncated:
             episodes += 1
@@ -135,6 +158,15 @@ def _roll_out(
             obs, _ = env.reset(seed=seed)
             start[:] = True
     return episodes, successes, seed + 1
+
+
+def _perturbation(noise: float, supervisor: bool, rng: np.random.Generator) -> Callable[[Any], Any] | None:
+    """DART's executed action: the label perturbed by ``noise`` (see ``warm_start``); None without noise."""
+    if noise == 0.0:
+        return None
+    if supervisor:
+        return lambda mode: int(rng.integers(3)) if rng.random() < noise else mode
+    return lambda action: np.clip(action + rng.normal(0.0, noise, size=np.shape(action)), -1.0, 1.0).astype(np.float32)
 
 
 def _normalizer(model: Any | None) -> Any | None:

@@ -86,6 +86,9 @@ class Args:
     """Expert transitions for a behaviour-cloning warm start of the actor (0: none)."""
     bc_epochs: int = 20
     """Epochs of behaviour cloning over those transitions (and over the aggregate after each DAgger round)."""
+    bc_noise: float = 0.0
+    """DART noise while the expert demonstrates: action std (flat task) or the probability that a random
+    controller runs (supervisor task); the labels stay the expert's clean choices."""
     dagger_rounds: int = 0
     """DAgger rounds after cloning: the clone drives bc_steps steps, the expert labels them (needs bc_steps)."""
     critic_warmup_steps: int = 0
@@ -239,6 +242,10 @@ def learning_curve(evaluations: Path, out: Path, title: str) -> None:
 def main(args: Args) -> Path:
     """Train; returns the run folder."""
     began = time.time()
+    if args.dagger_rounds and not args.bc_steps:
+        raise SystemExit("--dagger-rounds needs --bc-steps (the transitions per round)")
+    if args.bc_noise and not args.bc_steps:
+        raise SystemExit("--bc-noise needs --bc-steps (the noise perturbs the expert's demonstrations)")
     hp = load_hyperparams(args.hyperparams, args.env_id)
     env_kwargs = parse_env_kwargs(args.env_kwargs)
     n_envs = args.n_envs or int(hp.get("n_envs", 1))
@@ -282,11 +289,9 @@ def main(args: Args) -> Path:
         "total_timesteps": total,
         "mca_gym": mca_gym.__version__,
     }
-    if args.dagger_rounds and not args.bc_steps:
-        raise SystemExit("--dagger-rounds needs --bc-steps (the transitions per round)")
     if args.bc_steps and args.resume is None:
         rounds = warm_start(
-            model, args.env_id, args.bc_steps, args.bc_epochs, args.seed, args.dagger_rounds, env_kwargs
+            model, args.env_id, args.bc_steps, args.bc_epochs, args.seed, args.dagger_rounds, env_kwargs, args.bc_noise
         )
         config["warm_start"] = [asdict(r) for r in rounds]
         config["warm_start_seconds"] = time.time() - began

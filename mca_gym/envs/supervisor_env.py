@@ -8,16 +8,12 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from mca_gym.controllers.attraction import AttractionConfig, lyapunov_attraction_command
-from mca_gym.controllers.limit_cycle import (
-    CLOCKWISE,
-    COUNTER_CLOCKWISE,
-    LimitCycleConfig,
-    circle_radii,
-    limit_cycle_command,
-)
+from mca_gym.controllers.attraction import lyapunov_attraction_command
+from mca_gym.controllers.limit_cycle import CLOCKWISE, COUNTER_CLOCKWISE, circle_radii, limit_cycle_command
 from mca_gym.envs.limit_cycle_env import MCALimitCycleEnv
 from mca_gym.metrics import MODE_UNKNOWN
+from mca_gym.policies import ExpertPolicy, ExpertState
+from mca_gym.scenarios import Scenario
 
 ATTRACTION, AVOID_CW, AVOID_CCW = 0, 1, 2
 
@@ -27,12 +23,18 @@ class MCALimitCycleSupervisorEnv(MCALimitCycleEnv):
 
     ## Action Space
     ``Discrete(3)``: 0 runs the Lyapunov attraction to the goal, 1 the clockwise and 2 the
-    counter-clockwise limit cycle around the avoided obstacle. The avoided obstacle is the
-    supervisor's choice rule (limit_cycle_mca.md section 4.2): the nearest safety circle
-    (smallest D - R_c) among the obstacles whose influence circle holds the robot, else the
-    nearest safety circle overall. Controller parameters are the expert's defaults
-    (``AttractionConfig``, ``LimitCycleConfig``); R_c stays fixed (no escape growth: leaving an
-    obstacle is the policy's decision).
+    counter-clockwise limit cycle around the avoided obstacle. The policy decides *when* to avoid
+    and *in which direction*; the MCA supervisor's geometry decides *around what*:
+
+    * the avoided obstacle and its limit-cycle radius are those of the MCA supervisor
+      (``mca_gym.controllers.supervisor``, rules 3, 5 and 6) run on the same observations: its
+      anticipation and cluster hand-over pick the obstacle, and R_c grows in the escape phase;
+    * when that supervisor is itself in attraction (no obstacle is dangerous by its rules), an
+      avoidance action turns around the nearest safety circle (smallest D - R_c) among the
+      obstacles whose influence circle holds the robot, else the nearest overall, with fixed R_c.
+
+    So the expert's own mode choices, taken as actions, drive exactly the expert's path. Controller
+    parameters are the expert's defaults (``SupervisorConfig``).
 
     ## Observation
     As ``MCA-LimitCycle-v0`` plus three trailing entries: the one-hot controller of the last step
@@ -49,7 +51,8 @@ class MCALimitCycleSupervisorEnv(MCALimitCycleEnv):
     expert; ``lyapunov`` is V of the controller that ran.
 
     ## Version History
-    * v0: initial version (the previous controller is part of the observation).
+    * v0: initial version (the previous controller is part of the observation; avoidance turns
+      around the MCA supervisor's obstacle with its escape radius).
     """
 
     _observes_previous_mode = True
@@ -58,8 +61,11 @@ class MCALimitCycleSupervisorEnv(MCALimitCycleEnv):
         super().__init__(*args, **kwargs)
         self._previous_mode_start = self.layout.slices["previous_mode"].start
         self.action_space = spaces.Discrete(3)
-        self._attraction = AttractionConfig()
-        self._avoidance = LimitCycleConfig()
+        self._mca = ExpertPolicy.for_env(self)
+        self._attraction = self._mca.config.attraction
+        self._avoidance = self._mca.config.limit_cycle
+        self._mca_state: ExpertState | None = None
+        self._last_obs: np.ndarray | None = None
 
     def step(self, action: Any):
         if self._world is None:
@@ -67,22 +73,45 @@ class MCALimitCycleSupervisorEnv(MCALimitCycleEnv):
         mode = _to_mode(action)
         robot = self.config.robot
         pose = self._world.pose
+        # the MCA supervisor sees every step, whatever runs, so its obstacle memory stays current
+        _, self._mca_state = self._mca.predict(self._last_obs, self._mca_state, np.array([self._mca_state is None]))
         if mode == ATTRACTION or not self.scenario.obstacles:
             v, w, lyapunov = lyapunov_attraction_command(
                 pose, self.scenario.goal, robot.v_max, robot.w_max, self._attraction
             )
             return self._advance(v, w, mode, lyapunov, None)
+        s = CLOCKWISE if mode == AVOID_CW else COUNTER_CLOCKWISE
+        episode = self._mca_state.episodes[0]
+        mca = episode.supervisor
+        if mca.active is not None:  # the MCA's obstacle and R_c, in its odometry frame
+            ox, oy, _ = mca.obstacles[mca.active]
+            v, w, lyapunov = limit_cycle_command(
+                episode.pose, (ox, oy), mca.r_c, s, robot.v_max, robot.w_max, self._avoidance
+            )
+            return self._advance(v, w, mode, lyapunov, self._scenario_index(ox, oy))
         j, r_c = self._avoided_obstacle(pose)
         ox, oy, _ = self.scenario.obstacles[j]
-        s = CLOCKWISE if mode == AVOID_CW else COUNTER_CLOCKWISE
         v, w, lyapunov = limit_cycle_command(pose, (ox, oy), r_c, s, robot.v_max, robot.w_max, self._avoidance)
         return self._advance(v, w, mode, lyapunov, j)
+
+    def _start_episode(self, scenario: Scenario) -> None:
+        super()._start_episode(scenario)
+        self._mca_state = None
 
     def _observe(self, pose: tuple[float, float, float]) -> np.ndarray:
         obs = super()._observe(pose)  # the sensors leave the previous-mode entries at zero
         if self._tracker.mode != MODE_UNKNOWN:
             obs[self._previous_mode_start + self._tracker.mode] = 1.0
+        self._last_obs = obs
         return obs
+
+    def _scenario_index(self, ox: float, oy: float) -> int:
+        """Index in the scenario of the obstacle at (ox, oy) of the odometry frame (the start pose's)."""
+        x0, y0, theta0 = self.scenario.start
+        c, s = math.cos(theta0), math.sin(theta0)
+        x, y = x0 + c * ox - s * oy, y0 + s * ox + c * oy
+        centres = self.scenario.obstacle_array[:, :2]
+        return int(np.argmin(np.hypot(centres[:, 0] - x, centres[:, 1] - y)))
 
     def _avoided_obstacle(self, pose: tuple[float, float, float]) -> tuple[int, float]:
         """(index, R_c) of the obstacle the avoidance controllers turn around."""
