@@ -62,6 +62,16 @@ def test_train_save_reload_evaluate(tmp_path, env_id):
         assert record.metrics.steps > 0 and np.isfinite(record.metrics.path_length)
 
 
+def test_the_same_seed_trains_the_same_weights(tmp_path):
+    """Warm start (with DART noise) and PPO both draw only from the seed: two runs agree bit for bit."""
+    runs = [
+        _train(tmp_path / name, "MCA-LimitCycle-v0", subproc=False, bc_steps=300, bc_epochs=1, bc_noise=0.2)
+        for name in ("a", "b")
+    ]
+    first, second = (PPO.load(run / "model.zip", device="cpu").policy.state_dict() for run in runs)
+    assert all(torch.equal(first[k], second[k]) for k in first)
+
+
 def test_resume_from_a_checkpoint(tmp_path):
     first = _train(tmp_path / "a", "MCA-LimitCycle-Supervisor-v0", subproc=False)
     resumed = _train(

@@ -98,6 +98,10 @@ class Args:
     """Show a progress bar."""
     device: str = "cpu"
     """torch device."""
+    torch_threads: int = 1
+    """CPU threads of torch in this process. With more than one, the order of floating-point sums
+    follows the machine's load, so the same seed gives different weights on a busy machine; one
+    thread keeps a run bit-for-bit reproducible (the envs run in their own processes anyway)."""
 
 
 def load_hyperparams(path: Path, env_id: str) -> dict[str, Any]:
@@ -242,6 +246,9 @@ def learning_curve(evaluations: Path, out: Path, title: str) -> None:
 def main(args: Args) -> Path:
     """Train; returns the run folder."""
     began = time.time()
+    if args.torch_threads < 1:
+        raise SystemExit(f"--torch-threads must be >= 1, got {args.torch_threads}")
+    torch.set_num_threads(args.torch_threads)
     if args.dagger_rounds and not args.bc_steps:
         raise SystemExit("--dagger-rounds needs --bc-steps (the transitions per round)")
     if args.bc_noise and not args.bc_steps:

@@ -1,7 +1,7 @@
 env_id: MCA-LimitCycle-v0
 hyperparams:
   n_envs: 2
-  n_timesteps: 1000000.0
+  n_timesteps: 200000.0
   policy: MlpPolicy
   normalize: true
   n_steps: 2048
@@ -23,27 +23,29 @@ args:
   seed: '0'
   n_envs: None
   subproc: 'True'
-  env_kwargs: '{}'
-  hyperparams: /work/train_runs/ppo_long.yml
-  runs_dir: /work/train_runs/runs_long
+  env_kwargs: '{"config": {"reward": {"time": -0.03}}}'
+  hyperparams: /work/main/train/hyperparams/ppo.yml
+  runs_dir: /work/train_runs/flat2
   eval_freq: '50000'
   eval_episodes: '100'
   checkpoint_freq: '50000'
   resume: None
-  bc_steps: '60000'
+  bc_steps: '150000'
   bc_epochs: '20'
+  bc_noise: '0.25'
   dagger_rounds: '0'
   critic_warmup_steps: '20000'
   progress: 'False'
   device: cpu
+  torch_threads: '1'
 n_envs: 2
-total_timesteps: 1000000
+total_timesteps: 200000
 mca_gym: 0.1.0
 warm_start:
 - round: 0
   driver: expert
-  transitions: 60000
-  episodes: 347
-  success_rate: 0.9942363112391931
-  fit_loss: -2.134993839263916
-warm_start_seconds: 223.94349336624146
+  transitions: 150000
+  episodes: 818
+  success_rate: 0.9975550122249389
+  fit_loss: -1.757172656059265
+warm_start_seconds: 106.48387551307678

@@ -3,9 +3,11 @@
 # can read them too. See baselines/models/TRAINING.md for what was tried and measured.
 # Flat task: lr 1e-4 and 5 epochs, because with 3e-4 and 10 epochs PPO eroded the behaviour-cloned
 # policy (held-apart success 92% -> 46-62%); n_steps 2048 per env for less noisy advantages.
+# 2e5 steps: started from a DART clone, held-apart success is 95-98% from 50k on and no better
+# after 200k (a 400k run: 96, 93, 98, 98, 95, 96, 95, 93%).
 MCA-LimitCycle-v0: &flat
   n_envs: 2
-  n_timesteps: !!float 1e6
+  n_timesteps: !!float 2e5
   policy: 'MlpPolicy'
   normalize: true
   n_steps: 2048
@@ -23,18 +25,19 @@ MCA-LimitCycle-v0: &flat
 MCA-LimitCycle-Dense-v0:
   <<: *flat
 
-# Supervisor task: linear decay from 3e-4; with 1e-4 and 5 epochs it was no better (TRAINING.md).
+# Supervisor task: lin_1e-4 and 5 epochs keep the DART clone's 99-100% held-apart success for
+# 150k steps; lin_3e-4 and 10 epochs eroded it to 94-97% (TRAINING.md).
 MCA-LimitCycle-Supervisor-v0: &supervisor
   n_envs: 2
-  n_timesteps: !!float 3e5
+  n_timesteps: !!float 2e5
   policy: 'MlpPolicy'
   normalize: true
   n_steps: 1024
   batch_size: 256
-  n_epochs: 10
+  n_epochs: 5
   gamma: 0.99
   gae_lambda: 0.95
-  learning_rate: lin_3e-4
+  learning_rate: lin_1e-4
   clip_range: 0.2
   ent_coef: 0.01
   policy_kwargs:
