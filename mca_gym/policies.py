@@ -14,7 +14,6 @@ Policies with controller modes expose them: ``ExpertState.modes``, ``.lyapunov``
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -30,7 +29,7 @@ from mca_gym.controllers.supervisor import (
     remember_obstacles,
     supervise,
 )
-from mca_gym.robot import unicycle_step
+from mca_gym.robot import offset_point, unicycle_step
 from mca_gym.sensors import ObservationLayout
 
 
@@ -147,15 +146,11 @@ class ExpertPolicy:
         if memory.started:  # dead reckoning over the last step with the speeds it applied
             memory.pose = unicycle_step(memory.pose, float(obs["v"]), float(obs["w"]), cfg.dt)
         memory.started = True
-        x, y, theta = memory.pose
-        c, s = math.cos(theta), math.sin(theta)
-
-        def to_frame(px: float, py: float) -> tuple[float, float]:
-            return x + c * px - s * py, y + s * px + c * py
-
-        goal = to_frame(*obs["goal"])
+        goal = offset_point(memory.pose, *obs["goal"])  # robot frame -> episode frame
         seen = [
-            (*to_frame(ox, oy), r) for (ox, oy, r), m in zip(obs["obstacles"], obs["obstacle_mask"], strict=True) if m
+            (*offset_point(memory.pose, ox, oy), r)
+            for (ox, oy, r), m in zip(obs["obstacles"], obs["obstacle_mask"], strict=True)
+            if m
         ]
         sup = memory.supervisor
         remember_obstacles(sup, seen, self.config.match_tolerance)

@@ -13,6 +13,7 @@ from mca_gym.controllers.limit_cycle import CLOCKWISE, COUNTER_CLOCKWISE, circle
 from mca_gym.envs.limit_cycle_env import MCALimitCycleEnv
 from mca_gym.metrics import MODE_UNKNOWN
 from mca_gym.policies import ExpertPolicy, ExpertState
+from mca_gym.robot import offset_point
 from mca_gym.scenarios import Scenario
 
 ATTRACTION, AVOID_CW, AVOID_CCW = 0, 1, 2
@@ -107,9 +108,7 @@ class MCALimitCycleSupervisorEnv(MCALimitCycleEnv):
 
     def _scenario_index(self, ox: float, oy: float) -> int:
         """Index in the scenario of the obstacle at (ox, oy) of the odometry frame (the start pose's)."""
-        x0, y0, theta0 = self.scenario.start
-        c, s = math.cos(theta0), math.sin(theta0)
-        x, y = x0 + c * ox - s * oy, y0 + s * ox + c * oy
+        x, y = offset_point(self.scenario.start, ox, oy)
         centres = self.scenario.obstacle_array[:, :2]
         return int(np.argmin(np.hypot(centres[:, 0] - x, centres[:, 1] - y)))
 
