@@ -9,6 +9,7 @@ pytest.importorskip("stable_baselines3")
 import torch  # noqa: E402
 import yaml  # noqa: E402
 from stable_baselines3 import PPO  # noqa: E402
+from stable_baselines3.common.logger import Logger  # noqa: E402
 
 from baselines.ppo import load_ppo  # noqa: E402
 from mca_gym.evaluation import run_episode  # noqa: E402
@@ -63,9 +64,11 @@ def test_train_save_reload_evaluate(tmp_path, env_id):
 
 
 def test_the_same_seed_trains_the_same_weights(tmp_path):
-    """Warm start (with DART noise) and PPO both draw only from the seed: two runs agree bit for bit."""
+    """Warm start (DART noise), PPO and the cloning term draw only from the seed: two runs agree bit for bit."""
     runs = [
-        _train(tmp_path / name, "MCA-LimitCycle-v0", subproc=False, bc_steps=300, bc_epochs=1, bc_noise=0.2)
+        _train(
+            tmp_path / name, "MCA-LimitCycle-v0", subproc=False, bc_steps=300, bc_epochs=1, bc_noise=0.2, bc_coef=0.5
+        )
         for name in ("a", "b")
     ]
     first, second = (PPO.load(run / "model.zip", device="cpu").policy.state_dict() for run in runs)
@@ -128,6 +131,38 @@ def test_dart_noise_perturbs_what_runs_not_the_labels(env_id):
         np.testing.assert_array_equal(int(state.modes[0]) if supervisor else action, label)
 
 
+@pytest.mark.parametrize("env_id", ["MCA-LimitCycle-v0", "MCA-LimitCycle-Supervisor-v0"])
+def test_cloning_term_moves_only_the_actor_towards_the_labels(env_id):
+    model = PPO("MlpPolicy", gym.make(env_id), n_steps=64, seed=0, device="cpu")
+    model.set_logger(Logger(folder=None, output_formats=[]))
+    env = gym.make(env_id)
+    data = imitation.Demonstrations()
+    imitation._roll_out(
+        env, ExpertPolicy.for_env(env), None, isinstance(env.action_space, gym.spaces.Discrete), 300, 0, data
+    )
+    regulariser = imitation.CloningRegulariser(data, coef=1.0, start=0, seed=0)
+    regulariser.init_callback(model)
+    obs = torch.as_tensor(np.array(data.observations, dtype=np.float32))
+    labels = torch.as_tensor(np.array(data.labels))
+    before = {k: v.clone() for k, v in model.policy.state_dict().items()}
+
+    def loss() -> float:
+        with torch.no_grad():
+            return imitation.cloning_loss(model.policy, obs, labels).item()
+
+    untrained = loss()
+    regulariser._minimise(batches=300)
+    assert loss() < untrained - 0.5
+    value_net = [k for k in before if k.startswith(("value_net", "mlp_extractor.value_net"))]
+    assert value_net and all(torch.equal(before[k], model.policy.state_dict()[k]) for k in value_net)
+
+
+@pytest.mark.parametrize("coef", [-0.1, float("nan")])
+def test_cloning_term_weight_must_be_a_number_at_least_zero(tmp_path, coef):
+    with pytest.raises(SystemExit, match="--bc-coef must be"):
+        _train(tmp_path, "MCA-LimitCycle-v0", subproc=False, bc_steps=100, bc_coef=coef)
+
+
 def test_dart_noise_must_be_a_probability_or_small_std():
     with pytest.raises(ValueError, match="noise"):
         imitation.warm_start(None, "MCA-LimitCycle-v0", steps=10, epochs=1, seed=0, noise=1.5)
@@ -143,8 +178,8 @@ def test_frozen_actor_trains_only_the_critic(tmp_path):
     assert critic and not all(torch.equal(first[k], last[k]) for k in critic)
 
 
-@pytest.mark.parametrize("flag", [{"dagger_rounds": 2}, {"bc_noise": 0.2}])
-def test_dagger_and_dart_need_behaviour_cloning_steps(tmp_path, flag):
+@pytest.mark.parametrize("flag", [{"dagger_rounds": 2}, {"bc_noise": 0.2}, {"bc_coef": 0.5}])
+def test_dagger_dart_and_the_cloning_term_need_behaviour_cloning_steps(tmp_path, flag):
     with pytest.raises(SystemExit, match="needs --bc-steps"):
         _train(tmp_path, "MCA-LimitCycle-v0", subproc=False, **flag)
 

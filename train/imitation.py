@@ -18,6 +18,13 @@ action it executes is perturbed (``noise``), while the label is its clean choice
 then cover the states just off the expert's path, labelled with the correction back, and, unlike
 DAgger's, the expert's memory is of the path actually driven.
 
+``CloningRegulariser`` keeps the demonstrations in play during PPO: after each PPO update it
+takes as many gradient steps on the labels' negative log-likelihood, weighted, as the update took
+on PPO's loss. Alternating the two approximates minimising L_PPO + coef * L_BC, the
+demonstration-augmented policy gradient (Rajeswaran et al., "Learning Complex Dexterous
+Manipulation with Deep Reinforcement Learning and Demonstrations", RSS 2018), which holds the
+policy near the expert where PPO's advantages are too noisy to tell two near-equal paths apart.
+
 Written by hand on the SB3 policy: the ``imitation`` package pins gymnasium ~0.29 and SB3 ~2.2.
 """
 
@@ -29,6 +36,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
 
 from mca_gym.policies import ExpertPolicy
 
@@ -68,7 +76,7 @@ def warm_start(
     dagger_rounds: int = 0,
     env_kwargs: dict[str, Any] | None = None,
     noise: float = 0.0,
-) -> list[RoundReport]:
+) -> tuple[list[RoundReport], Demonstrations]:
     """Behaviour cloning on ``steps`` expert transitions, then ``dagger_rounds`` DAgger rounds.
 
     ``noise`` perturbs what the expert executes in round 0 (DART), never its labels. Flat task:
@@ -83,6 +91,8 @@ def warm_start(
     The rollouts also feed VecNormalize's observation statistics, so the clone sees observations
     scaled as PPO will. Episodes use seeds from ``seed + 500_000`` on, apart from training's
     and evaluation's.
+
+    Returns each round's report and the demonstrations (for ``CloningRegulariser``).
     """
     if steps <= 0:
         raise ValueError(f"warm start needs a positive number of steps, got {steps}")
@@ -114,7 +124,7 @@ def warm_start(
             )
         )
     env.close()
-    return reports
+    return reports, data
 
 
 def _roll_out(
@@ -198,10 +208,75 @@ def _fit(model: Any, data: Demonstrations, epochs: int, seed: int, new: int) -> 
     for _ in range(epochs):
         order = torch.randperm(len(obs_t), generator=generator)
         for batch in order.split(256):
-            loss = -policy.get_distribution(obs_t[batch]).log_prob(labels_t[batch]).mean()
+            loss = cloning_loss(policy, obs_t[batch], labels_t[batch])
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
             losses.append(loss.item())
     policy.set_training_mode(False)
     return float(np.mean(losses[-10:]))
+
+
+def cloning_loss(policy: Any, observations: Any, labels: Any) -> Any:
+    """Mean negative log-likelihood of the expert's labels under the policy (torch scalar)."""
+    return -policy.get_distribution(observations).log_prob(labels).mean()
+
+
+class CloningRegulariser(BaseCallback):
+    """After each PPO update (from step ``start`` on), ``coef`` x the cloning loss, minimised.
+
+    It takes as many minibatch steps (of PPO's batch size, drawn with replacement from
+    ``data``) as the update took, through PPO's own optimizer and gradient clipping, so ``coef``
+    weighs the term against PPO's loss. Observations are scaled with the current VecNormalize
+    statistics at each step. ``start``: the end of a critic-only warm-up, when the actor
+    begins to learn. Logs ``train/bc_loss`` (the unweighted loss).
+    """
+
+    def __init__(self, data: Demonstrations, coef: float, start: int, seed: int) -> None:
+        super().__init__()
+        if coef <= 0.0 or not np.isfinite(coef):
+            raise ValueError(f"the cloning term's weight must be a positive number, got {coef}")
+        if not len(data):
+            raise ValueError("the cloning term needs demonstrations; run a warm start first")
+        self.coef, self.start = coef, start
+        self.observations = np.array(data.observations, dtype=np.float32)
+        self.labels = np.array(data.labels)
+        self.rng = np.random.default_rng(seed)
+        self.updates_seen = 0
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_start(self) -> None:
+        ppo = self.model
+        if ppo._n_updates == self.updates_seen:  # no PPO update since the last call
+            return
+        self.updates_seen = ppo._n_updates
+        if self.num_timesteps < self.start:
+            return
+        self._minimise(ppo.n_epochs * -(-ppo.n_steps * ppo.n_envs // ppo.batch_size))
+
+    def _minimise(self, batches: int) -> None:
+        import torch
+
+        ppo, policy = self.model, self.model.policy
+        normalizer = _normalizer(ppo)
+        losses = []
+        policy.set_training_mode(True)
+        for _ in range(batches):
+            index = self.rng.integers(len(self.observations), size=ppo.batch_size)
+            obs = self.observations[index]
+            if normalizer is not None:
+                obs = normalizer.normalize_obs(obs).astype(np.float32)
+            loss = cloning_loss(
+                policy,
+                torch.as_tensor(obs, device=policy.device),
+                torch.as_tensor(self.labels[index], device=policy.device),
+            )
+            policy.optimizer.zero_grad()
+            (self.coef * loss).backward()
+            torch.nn.utils.clip_grad_norm_(policy.parameters(), ppo.max_grad_norm)
+            policy.optimizer.step()
+            losses.append(loss.item())
+        policy.set_training_mode(False)
+        self.logger.record("train/bc_loss", float(np.mean(losses)))

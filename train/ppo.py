@@ -34,7 +34,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv,
 import mca_gym  # noqa: F401  (registers the env ids)
 from mca_gym.io import atomic_write_bytes, atomic_write_json, atomic_write_text
 from train.cli import parse_env_kwargs
-from train.imitation import warm_start
+from train.imitation import CloningRegulariser, warm_start
 
 HYPERPARAMS = Path(__file__).parent / "hyperparams" / "ppo.yml"
 EVAL_SEED_OFFSET = 1_000_000
@@ -89,6 +89,9 @@ class Args:
     bc_noise: float = 0.0
     """DART noise while the expert demonstrates: action std (flat task) or the probability that a random
     controller runs (supervisor task); the labels stay the expert's clean choices."""
+    bc_coef: float = 0.0
+    """Weight of a cloning term on the warm start's demonstrations kept during PPO (needs bc_steps;
+    0: none). See ``train.imitation.CloningRegulariser``."""
     dagger_rounds: int = 0
     """DAgger rounds after cloning: the clone drives bc_steps steps, the expert labels them (needs bc_steps)."""
     critic_warmup_steps: int = 0
@@ -253,6 +256,10 @@ def main(args: Args) -> Path:
         raise SystemExit("--dagger-rounds needs --bc-steps (the transitions per round)")
     if args.bc_noise and not args.bc_steps:
         raise SystemExit("--bc-noise needs --bc-steps (the noise perturbs the expert's demonstrations)")
+    if args.bc_coef < 0 or not np.isfinite(args.bc_coef):
+        raise SystemExit(f"--bc-coef must be a number >= 0, got {args.bc_coef}")
+    if args.bc_coef and (not args.bc_steps or args.resume is not None):
+        raise SystemExit("--bc-coef needs --bc-steps and a fresh run (it keeps the warm start's demonstrations)")
     hp = load_hyperparams(args.hyperparams, args.env_id)
     env_kwargs = parse_env_kwargs(args.env_kwargs)
     n_envs = args.n_envs or int(hp.get("n_envs", 1))
@@ -296,12 +303,15 @@ def main(args: Args) -> Path:
         "total_timesteps": total,
         "mca_gym": mca_gym.__version__,
     }
+    regulariser = []
     if args.bc_steps and args.resume is None:
-        rounds = warm_start(
+        rounds, demonstrations = warm_start(
             model, args.env_id, args.bc_steps, args.bc_epochs, args.seed, args.dagger_rounds, env_kwargs, args.bc_noise
         )
         config["warm_start"] = [asdict(r) for r in rounds]
         config["warm_start_seconds"] = time.time() - began
+        if args.bc_coef:
+            regulariser = [CloningRegulariser(demonstrations, args.bc_coef, args.critic_warmup_steps, args.seed)]
     atomic_write_text(run / "config.yaml", yaml.safe_dump(config, sort_keys=False))
     evaluator = EvalCallback(
         eval_env,
@@ -318,6 +328,7 @@ def main(args: Args) -> Path:
             Milestone(evaluator, run / "milestones.json", began),
             AtomicCheckpoint(run / "checkpoints", args.checkpoint_freq),
             FrozenActor(args.critic_warmup_steps if args.resume is None else 0),
+            *regulariser,
         ]
     )
     started = time.time()
