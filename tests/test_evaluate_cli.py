@@ -116,3 +116,8 @@ def test_help_is_typed():
 def test_report_figures_by_one_command(tmp_path):
     path = expert_cli.main(expert_cli.Args(scenario="report-two-obstacles", figures=tmp_path))
     assert path.exists() and path.stat().st_size > 10_000
+
+
+def test_torch_threads_must_be_positive():
+    with pytest.raises(SystemExit, match="--torch-threads must be >= 1"):
+        evaluate.evaluate(evaluate.Args(policy=("expert",), episodes=1, progress=False, torch_threads=0))

@@ -79,6 +79,10 @@ class Args:
     """Show a progress bar."""
     env_kwargs: str = "{}"
     """Extra gym.make kwargs as a JSON object, e.g. '{"density": "dense"}' or '{"config": {...}}'."""
+    torch_threads: int = 1
+    """CPU threads of torch for the PPO policies. Their networks see one observation at a time, too
+    little work to split: with 2 threads on 2 busy cores, the idle thread's spinning made the
+    supervisor's evaluation several times slower."""
 
 
 def evaluate(args: Args) -> dict[str, Any]:
@@ -89,6 +93,9 @@ def evaluate(args: Args) -> dict[str, Any]:
             f"unknown policy {unknown}; available: {sorted(baselines.POLICIES)}, or ppo:PATH / "
             "ppo-supervisor:PATH for a model zip written by train.ppo"
         )
+    if args.torch_threads < 1:
+        raise SystemExit(f"--torch-threads must be >= 1, got {args.torch_threads}")
+    _set_torch_threads(args.torch_threads)
     env_kwargs = parse_env_kwargs(args.env_kwargs)
     fixed: list[Scenario] | None = load_scenarios(args.scenarios) if args.scenarios else None
     n = len(fixed) if fixed is not None else args.episodes
@@ -197,6 +204,14 @@ def _figures(result: dict[str, Any], args: Args) -> None:
     for i in range(min(3, len(first))):
         trajectories = {k: v[i].trajectory for k, v in records.items()}
         trajectories_figure(first[i].scenario, trajectories, args.out / f"episode_{i}.png", f"suite episode {i}")
+
+
+def _set_torch_threads(threads: int) -> None:
+    try:
+        import torch
+    except ImportError:  # without torch no PPO policy loads; the scripted ones need no threads
+        return
+    torch.set_num_threads(threads)
 
 
 def _fmt(fmt: str, value: Any) -> str:

@@ -25,7 +25,7 @@ args:
   subproc: 'True'
   env_kwargs: '{"config": {"reward": {"time": -0.03}}}'
   hyperparams: /work/main/train/hyperparams/ppo.yml
-  runs_dir: /work/train_runs/flat2
+  runs_dir: /work/train_runs/flat_bc1.0
   eval_freq: '50000'
   eval_episodes: '100'
   checkpoint_freq: '50000'
@@ -33,6 +33,7 @@ args:
   bc_steps: '150000'
   bc_epochs: '20'
   bc_noise: '0.25'
+  bc_coef: '1.0'
   dagger_rounds: '0'
   critic_warmup_steps: '20000'
   progress: 'False'
@@ -48,4 +49,4 @@ warm_start:
   episodes: 818
   success_rate: 0.9975550122249389
   fit_loss: -1.757172656059265
-warm_start_seconds: 106.48387551307678
+warm_start_seconds: 105.71034073829651
