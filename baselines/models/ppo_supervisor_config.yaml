@@ -22,9 +22,9 @@ args:
   seed: '0'
   n_envs: None
   subproc: 'True'
-  env_kwargs: '{}'
+  env_kwargs: '{"config": {"reward": {"switch": -0.5}}}'
   hyperparams: /work/main/train/hyperparams/ppo.yml
-  runs_dir: /work/train_runs/sup2
+  runs_dir: /work/train_runs/sup_bc0.3_sw-0.5
   eval_freq: '50000'
   eval_episodes: '100'
   checkpoint_freq: '50000'
@@ -32,6 +32,7 @@ args:
   bc_steps: '150000'
   bc_epochs: '20'
   bc_noise: '0.1'
+  bc_coef: '0.3'
   dagger_rounds: '0'
   critic_warmup_steps: '20000'
   progress: 'False'
@@ -47,4 +48,4 @@ warm_start:
   episodes: 836
   success_rate: 0.992822966507177
   fit_loss: 0.02478229030966759
-warm_start_seconds: 116.63162446022034
+warm_start_seconds: 124.33621311187744
