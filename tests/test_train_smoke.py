@@ -124,6 +124,7 @@ def test_dart_noise_perturbs_what_runs_not_the_labels(env_id):
     perturb = imitation._perturbation(0.3, supervisor, np.random.default_rng(0))
     episodes, _, _ = imitation._roll_out(env, ExpertPolicy.for_env(env), None, supervisor, 120, 5, noisy, perturb)
     assert episodes == 0  # one episode throughout, so the replay below needs no reset
+    assert all(noisy.fitted)  # by default every pair is fitted
     assert not np.allclose(clean.observations[-1], noisy.observations[-1])
     replay, state = ExpertPolicy.for_env(env), None
     for i, (obs, label) in enumerate(zip(noisy.observations, noisy.labels, strict=True)):
@@ -161,6 +162,24 @@ def test_cloning_term_moves_only_the_actor_towards_the_labels(env_id):
 def test_cloning_term_weight_must_be_a_number_at_least_zero(tmp_path, coef):
     with pytest.raises(SystemExit, match="--bc-coef must be"):
         _train(tmp_path, "MCA-LimitCycle-v0", subproc=False, bc_steps=100, bc_coef=coef)
+
+
+def test_supervisor_dart_can_leave_out_pairs_whose_previous_controller_was_a_random_one():
+    """With fit_after_random off, exactly the pairs whose observed previous controller is not the expert's go."""
+    import mca_gym
+
+    env = gym.make("MCA-LimitCycle-Supervisor-v0")
+    previous = mca_gym.observation_layout(env.unwrapped).slices["previous_mode"]
+    data = imitation.Demonstrations()
+    perturb = imitation._perturbation(0.3, True, np.random.default_rng(0))
+    episodes, _, _ = imitation._roll_out(env, ExpertPolicy.for_env(env), None, True, 120, 5, data, perturb, False)
+    assert episodes == 0  # one episode: each pair's predecessor is the step before it
+    for i in range(1, len(data)):
+        observed = int(np.argmax(data.observations[i][previous]))
+        assert data.fitted[i] == (observed == data.labels[i - 1]), i
+    assert 0 < data.fitted.count(False) < len(data)
+    obs, labels = data.training_set()
+    assert len(obs) == len(labels) == data.fitted.count(True)
 
 
 def test_dart_noise_must_be_a_probability_or_small_std():

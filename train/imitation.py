@@ -16,7 +16,11 @@ DART (Laskey, Lee, Fox, Dragan and Goldberg, "DART: Noise Injection for Robust I
 Learning", CoRL 2017) is the other answer to compounding errors: the *expert* drives, but the
 action it executes is perturbed (``noise``), while the label is its clean choice. The demonstrations
 then cover the states just off the expert's path, labelled with the correction back, and, unlike
-DAgger's, the expert's memory is of the path actually driven.
+DAgger's, the expert's memory is of the path actually driven. On the supervisor task, the pair
+right after a random controller ran shows that controller as the previous one, with the expert's
+different choice as the label; fitting such pairs teaches the clone to drop a controller it has
+just picked, the one- to three-step blips at mode boundaries. ``fit_after_random=False`` leaves
+them out: the blips go, and more episodes time out (``baselines/models/TRAINING.md``).
 
 ``CloningRegulariser`` keeps the demonstrations in play during PPO: after each PPO update it
 takes as many gradient steps on the labels' negative log-likelihood, weighted, as the update took
@@ -47,9 +51,21 @@ class Demonstrations:
 
     observations: list[np.ndarray] = field(default_factory=list)
     labels: list[Any] = field(default_factory=list)
+    fitted: list[bool] = field(default_factory=list)
+    """Whether each pair is fitted (see ``_roll_out`` for the pairs that are not)."""
 
     def __len__(self) -> int:
         return len(self.observations)
+
+    def append(self, observation: np.ndarray, label: Any, fitted: bool = True) -> None:
+        self.observations.append(observation)
+        self.labels.append(label)
+        self.fitted.append(fitted)
+
+    def training_set(self) -> tuple[np.ndarray, np.ndarray]:
+        """The fitted pairs: float32 observations (raw) and labels."""
+        keep = np.array(self.fitted, dtype=bool)
+        return np.array(self.observations, dtype=np.float32)[keep], np.array(self.labels)[keep]
 
 
 @dataclass
@@ -76,6 +92,7 @@ def warm_start(
     dagger_rounds: int = 0,
     env_kwargs: dict[str, Any] | None = None,
     noise: float = 0.0,
+    fit_after_random: bool = True,
 ) -> tuple[list[RoundReport], Demonstrations]:
     """Behaviour cloning on ``steps`` expert transitions, then ``dagger_rounds`` DAgger rounds.
 
@@ -91,6 +108,9 @@ def warm_start(
     The rollouts also feed VecNormalize's observation statistics, so the clone sees observations
     scaled as PPO will. Episodes use seeds from ``seed + 500_000`` on, apart from training's
     and evaluation's.
+
+    ``fit_after_random`` False (supervisor task): the pair right after a random controller ran
+    is not fitted (see ``_roll_out``).
 
     Returns each round's report and the demonstrations (for ``CloningRegulariser``).
     """
@@ -110,7 +130,7 @@ def warm_start(
     for round_ in range(dagger_rounds + 1):
         clone = None if round_ == 0 else model
         episodes, successes, next_seed = _roll_out(
-            env, expert, clone, supervisor, steps, next_seed, data, perturb if clone is None else None
+            env, expert, clone, supervisor, steps, next_seed, data, perturb if clone is None else None, fit_after_random
         )
         loss = _fit(model, data, epochs, seed + round_, new=steps)
         reports.append(
@@ -136,10 +156,13 @@ def _roll_out(
     first_seed: int,
     data: Demonstrations,
     perturb: Callable[[Any], Any] | None = None,
+    fit_after_random: bool = True,
 ) -> tuple[int, int, int]:
     """Drive ``steps`` steps (expert if ``clone`` is None), labelling every state with the expert.
 
     ``perturb(label) -> executed action`` turns the expert's choice into what runs (DART).
+    ``fit_after_random`` False: on the supervisor task, the pair after a step whose executed
+    controller was not the expert's is kept but not fitted.
 
     Returns (episodes ended, successes among them, next unused seed).
     """
@@ -148,25 +171,33 @@ def _roll_out(
     obs, _ = env.reset(seed=seed)
     state, start = None, np.ones(1, dtype=bool)
     episodes = successes = 0
+    fitted = True
     for _ in range(steps):
         action, state = expert.predict(obs, state, start)
         start[:] = False
         label = int(state.modes[0]) if supervisor else action
-        data.observations.append(obs)
-        data.labels.append(label)
+        data.append(obs, label, fitted)
+        executed = label
         if clone is not None:
             scaled = obs if normalizer is None else normalizer.normalize_obs(obs[None])[0]
             learned, _ = clone.predict(scaled.astype(np.float32), deterministic=True)
-            label = int(learned) if supervisor else learned
+            executed = int(learned) if supervisor else learned
         elif perturb is not None:
-            label = perturb(label)
-        obs, _, terminated, truncated, info = env.step(label)
+            executed = perturb(label)
+        # Supervisor task under DART: the next observation shows the random controller as the
+        # previous one, and its label (the expert's choice) differs from it. Such pairs teach the
+        # clone to leave a controller it has just picked, which it then does after its own early
+        # picks at a mode boundary (1-3-step blips). The states after them carry the expert's
+        # own previous controller again.
+        fitted = fit_after_random or not (supervisor and clone is None and executed != label)
+        obs, _, terminated, truncated, info = env.step(executed)
         if terminated or truncated:
             episodes += 1
             successes += bool(info.get("is_success", False))
             seed += 1
             obs, _ = env.reset(seed=seed)
             start[:] = True
+            fitted = True
     return episodes, successes, seed + 1
 
 
@@ -193,15 +224,16 @@ def _fit(model: Any, data: Demonstrations, epochs: int, seed: int, new: int) -> 
     """
     import torch
 
-    obs = np.array(data.observations, dtype=np.float32)
     normalizer = _normalizer(model)
     if normalizer is not None:
-        normalizer.obs_rms.update(obs[-new:])
+        normalizer.obs_rms.update(np.array(data.observations[-new:], dtype=np.float32))
+    obs, labels = data.training_set()
+    if normalizer is not None:
         obs = normalizer.normalize_obs(obs).astype(np.float32)
     policy = model.policy
     optimizer = torch.optim.Adam(policy.parameters(), lr=1e-3)
     obs_t = torch.as_tensor(obs, device=policy.device)
-    labels_t = torch.as_tensor(np.array(data.labels), device=policy.device)
+    labels_t = torch.as_tensor(labels, device=policy.device)
     generator = torch.Generator().manual_seed(seed)
     losses = []
     policy.set_training_mode(True)
@@ -239,8 +271,7 @@ class CloningRegulariser(BaseCallback):
         if not len(data):
             raise ValueError("the cloning term needs demonstrations; run a warm start first")
         self.coef, self.start = coef, start
-        self.observations = np.array(data.observations, dtype=np.float32)
-        self.labels = np.array(data.labels)
+        self.observations, self.labels = data.training_set()
         self.rng = np.random.default_rng(seed)
         self.updates_seen = 0
 

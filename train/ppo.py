@@ -92,6 +92,10 @@ class Args:
     bc_coef: float = 0.0
     """Weight of a cloning term on the warm start's demonstrations kept during PPO (needs bc_steps;
     0: none). See ``train.imitation.CloningRegulariser``."""
+    bc_fit_after_random: bool = True
+    """Supervisor task with --bc-noise: also fit the pair right after a random controller ran (its
+    observation shows that controller as the previous one). Off: those pairs are left out; that
+    removed the clone's mode blips but added timeouts (TRAINING.md)."""
     dagger_rounds: int = 0
     """DAgger rounds after cloning: the clone drives bc_steps steps, the expert labels them (needs bc_steps)."""
     critic_warmup_steps: int = 0
@@ -306,7 +310,15 @@ def main(args: Args) -> Path:
     regulariser = []
     if args.bc_steps and args.resume is None:
         rounds, demonstrations = warm_start(
-            model, args.env_id, args.bc_steps, args.bc_epochs, args.seed, args.dagger_rounds, env_kwargs, args.bc_noise
+            model,
+            args.env_id,
+            args.bc_steps,
+            args.bc_epochs,
+            args.seed,
+            args.dagger_rounds,
+            env_kwargs,
+            args.bc_noise,
+            args.bc_fit_after_random,
         )
         config["warm_start"] = [asdict(r) for r in rounds]
         config["warm_start_seconds"] = time.time() - began
