@@ -179,8 +179,7 @@ def _roll_out(
         data.append(obs, label, fitted)
         executed = label
         if clone is not None:
-            scaled = obs if normalizer is None else normalizer.normalize_obs(obs[None])[0]
-            learned, _ = clone.predict(scaled.astype(np.float32), deterministic=True)
+            learned, _ = clone.predict(_scaled(normalizer, obs[None])[0], deterministic=True)
             executed = int(learned) if supervisor else learned
         elif perturb is not None:
             executed = perturb(label)
@@ -217,6 +216,12 @@ def _normalizer(model: Any | None) -> Any | None:
     return venv if isinstance(venv, VecNormalize) else None
 
 
+def _scaled(normalizer: Any | None, observations: np.ndarray) -> np.ndarray:
+    """Observations as the policy sees them: VecNormalize-scaled (if any), float32."""
+    scaled = observations if normalizer is None else normalizer.normalize_obs(observations)
+    return np.asarray(scaled, dtype=np.float32)
+
+
 def _fit(model: Any, data: Demonstrations, epochs: int, seed: int, new: int) -> float:
     """Maximise the actor's log-likelihood of the labels (the whole aggregate, ``epochs`` passes).
 
@@ -228,8 +233,7 @@ def _fit(model: Any, data: Demonstrations, epochs: int, seed: int, new: int) -> 
     if normalizer is not None:
         normalizer.obs_rms.update(np.array(data.observations[-new:], dtype=np.float32))
     obs, labels = data.training_set()
-    if normalizer is not None:
-        obs = normalizer.normalize_obs(obs).astype(np.float32)
+    obs = _scaled(normalizer, obs)
     policy = model.policy
     optimizer = torch.optim.Adam(policy.parameters(), lr=1e-3)
     obs_t = torch.as_tensor(obs, device=policy.device)
@@ -296,12 +300,9 @@ class CloningRegulariser(BaseCallback):
         policy.set_training_mode(True)
         for _ in range(batches):
             index = self.rng.integers(len(self.observations), size=ppo.batch_size)
-            obs = self.observations[index]
-            if normalizer is not None:
-                obs = normalizer.normalize_obs(obs).astype(np.float32)
             loss = cloning_loss(
                 policy,
-                torch.as_tensor(obs, device=policy.device),
+                torch.as_tensor(_scaled(normalizer, self.observations[index]), device=policy.device),
                 torch.as_tensor(self.labels[index], device=policy.device),
             )
             policy.optimizer.zero_grad()
