@@ -124,7 +124,7 @@ def test_dart_noise_perturbs_what_runs_not_the_labels(env_id):
     perturb = imitation._perturbation(0.3, supervisor, np.random.default_rng(0))
     episodes, _, _ = imitation._roll_out(env, ExpertPolicy.for_env(env), None, supervisor, 120, 5, noisy, perturb)
     assert episodes == 0  # one episode throughout, so the replay below needs no reset
-    assert all(noisy.fitted)  # by default every pair is fitted
+    assert set(noisy.weights) == {1.0}  # by default every pair is fitted, with the same weight
     assert not np.allclose(clean.observations[-1], noisy.observations[-1])
     replay, state = ExpertPolicy.for_env(env), None
     for i, (obs, label) in enumerate(zip(noisy.observations, noisy.labels, strict=True)):
@@ -164,6 +164,12 @@ def test_cloning_term_weight_must_be_a_number_at_least_zero(tmp_path, coef):
         _train(tmp_path, "MCA-LimitCycle-v0", subproc=False, bc_steps=100, bc_coef=coef)
 
 
+@pytest.mark.parametrize(("weight", "bc_steps"), [(0.0, 100), (float("nan"), 100), (5.0, 0)])
+def test_switch_weight_must_be_positive_and_needs_a_warm_start(tmp_path, weight, bc_steps):
+    with pytest.raises(SystemExit, match="--bc-switch-weight"):
+        _train(tmp_path, "MCA-LimitCycle-Supervisor-v0", subproc=False, bc_steps=bc_steps, bc_switch_weight=weight)
+
+
 def test_supervisor_dart_can_leave_out_pairs_whose_previous_controller_was_a_random_one():
     """With fit_after_random off, exactly the pairs whose observed previous controller is not the expert's go."""
     import mca_gym
@@ -176,10 +182,40 @@ def test_supervisor_dart_can_leave_out_pairs_whose_previous_controller_was_a_ran
     assert episodes == 0  # one episode: each pair's predecessor is the step before it
     for i in range(1, len(data)):
         observed = int(np.argmax(data.observations[i][previous]))
-        assert data.fitted[i] == (observed == data.labels[i - 1]), i
-    assert 0 < data.fitted.count(False) < len(data)
-    obs, labels = data.training_set()
-    assert len(obs) == len(labels) == data.fitted.count(True)
+        assert (data.weights[i] > 0) == (observed == data.labels[i - 1]), i
+    assert 0 < data.weights.count(0.0) < len(data)
+    obs, labels, weights = data.training_set()
+    assert len(obs) == len(labels) == len(weights) == len(data) - data.weights.count(0.0)
+
+
+def test_supervisor_switch_weight_marks_exactly_the_experts_own_switches():
+    """Weight W goes to the pairs whose label differs from the controller the expert itself ran before."""
+    import mca_gym
+
+    env = gym.make("MCA-LimitCycle-Supervisor-v0")
+    previous = mca_gym.observation_layout(env.unwrapped).slices["previous_mode"]
+    data = imitation.Demonstrations()
+    episodes, _, _ = imitation._roll_out(env, ExpertPolicy.for_env(env), None, True, 120, 5, data, switch_weight=8.0)
+    assert episodes == 0
+    switches = [i for i in range(1, len(data)) if data.labels[i] != data.labels[i - 1]]
+    assert switches and [i for i, w in enumerate(data.weights) if w == 8.0] == switches
+    assert all(int(np.argmax(data.observations[i][previous])) == data.labels[i - 1] for i in switches)
+    _, _, weights = data.training_set()
+    assert weights.mean() == pytest.approx(1.0)
+    assert weights.max() / weights.min() == pytest.approx(8.0)
+
+
+def test_weighted_cloning_loss_is_the_weighted_mean_negative_log_likelihood():
+    model = PPO("MlpPolicy", gym.make("MCA-LimitCycle-Supervisor-v0"), n_steps=64, seed=0, device="cpu")
+    obs = torch.as_tensor(np.array([model.observation_space.sample() for _ in range(4)], dtype=np.float32))
+    labels = torch.as_tensor([0, 1, 2, 0])
+    with torch.no_grad():
+        nll = -model.policy.get_distribution(obs).log_prob(labels)
+        weights = torch.as_tensor([0.5, 2.0, 1.0, 0.5])
+        weighted = imitation.cloning_loss(model.policy, obs, labels, weights).item()
+        plain = imitation.cloning_loss(model.policy, obs, labels).item()
+    assert weighted == pytest.approx((weights * nll).mean().item())
+    assert plain == pytest.approx(nll.mean().item())
 
 
 def test_dart_noise_must_be_a_probability_or_small_std():

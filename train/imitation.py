@@ -51,21 +51,30 @@ class Demonstrations:
 
     observations: list[np.ndarray] = field(default_factory=list)
     labels: list[Any] = field(default_factory=list)
-    fitted: list[bool] = field(default_factory=list)
-    """Whether each pair is fitted (see ``_roll_out`` for the pairs that are not)."""
+    weights: list[float] = field(default_factory=list)
+    """Weight of each pair in the cloning loss; 0 leaves it out (see ``_roll_out``)."""
 
     def __len__(self) -> int:
         return len(self.observations)
 
-    def append(self, observation: np.ndarray, label: Any, fitted: bool = True) -> None:
+    def append(self, observation: np.ndarray, label: Any, weight: float = 1.0) -> None:
         self.observations.append(observation)
         self.labels.append(label)
-        self.fitted.append(fitted)
+        self.weights.append(weight)
 
-    def training_set(self) -> tuple[np.ndarray, np.ndarray]:
-        """The fitted pairs: float32 observations (raw) and labels."""
-        keep = np.array(self.fitted, dtype=bool)
-        return np.array(self.observations, dtype=np.float32)[keep], np.array(self.labels)[keep]
+    def training_set(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The fitted pairs: float32 observations (raw), labels, and weights scaled to mean 1.
+
+        Mean 1 keeps the loss on the scale of an unweighted one, so learning rates and the
+        cloning term's ``coef`` mean the same with or without weights.
+        """
+        weights = np.array(self.weights, dtype=np.float32)
+        keep = weights > 0.0
+        return (
+            np.array(self.observations, dtype=np.float32)[keep],
+            np.array(self.labels)[keep],
+            weights[keep] / weights[keep].mean(),
+        )
 
 
 @dataclass
@@ -93,6 +102,7 @@ def warm_start(
     env_kwargs: dict[str, Any] | None = None,
     noise: float = 0.0,
     fit_after_random: bool = True,
+    switch_weight: float = 1.0,
 ) -> tuple[list[RoundReport], Demonstrations]:
     """Behaviour cloning on ``steps`` expert transitions, then ``dagger_rounds`` DAgger rounds.
 
@@ -109,8 +119,9 @@ def warm_start(
     scaled as PPO will. Episodes use seeds from ``seed + 500_000`` on, apart from training's
     and evaluation's.
 
-    ``fit_after_random`` False (supervisor task): the pair right after a random controller ran
-    is not fitted (see ``_roll_out``).
+    Supervisor task: ``fit_after_random`` False leaves out the pair right after a random
+    controller ran; ``switch_weight`` weighs the pairs where the expert switches controller
+    (see ``_roll_out``).
 
     Returns each round's report and the demonstrations (for ``CloningRegulariser``).
     """
@@ -120,6 +131,8 @@ def warm_start(
         raise ValueError(f"dagger_rounds must be >= 0, got {dagger_rounds}")
     if not 0.0 <= noise <= 1.0:
         raise ValueError(f"noise must lie in [0, 1] (action std or switch probability), got {noise}")
+    if not (np.isfinite(switch_weight) and switch_weight > 0.0):
+        raise ValueError(f"switch_weight must be a positive number, got {switch_weight}")
     env = gym.make(env_id, **(env_kwargs or {}))
     supervisor = isinstance(env.action_space, gym.spaces.Discrete)
     expert = ExpertPolicy.for_env(env)
@@ -130,7 +143,16 @@ def warm_start(
     for round_ in range(dagger_rounds + 1):
         clone = None if round_ == 0 else model
         episodes, successes, next_seed = _roll_out(
-            env, expert, clone, supervisor, steps, next_seed, data, perturb if clone is None else None, fit_after_random
+            env,
+            expert,
+            clone,
+            supervisor,
+            steps,
+            next_seed,
+            data,
+            perturb if clone is None else None,
+            fit_after_random,
+            switch_weight,
         )
         loss = _fit(model, data, epochs, seed + round_, new=steps)
         reports.append(
@@ -157,12 +179,15 @@ def _roll_out(
     data: Demonstrations,
     perturb: Callable[[Any], Any] | None = None,
     fit_after_random: bool = True,
+    switch_weight: float = 1.0,
 ) -> tuple[int, int, int]:
     """Drive ``steps`` steps (expert if ``clone`` is None), labelling every state with the expert.
 
     ``perturb(label) -> executed action`` turns the expert's choice into what runs (DART).
-    ``fit_after_random`` False: on the supervisor task, the pair after a step whose executed
-    controller was not the expert's is kept but not fitted.
+    Supervisor task with the expert driving: ``fit_after_random`` False gives the pair after a
+    step whose executed controller was not the expert's weight 0 (kept, not fitted);
+    ``switch_weight`` is the weight of a pair where the expert leaves the controller it ran the
+    step before (its mode switches, about 1 pair in 80).
 
     Returns (episodes ended, successes among them, next unused seed).
     """
@@ -171,24 +196,31 @@ def _roll_out(
     obs, _ = env.reset(seed=seed)
     state, start = None, np.ones(1, dtype=bool)
     episodes = successes = 0
-    fitted = True
+    after_random, own_previous = False, None
     for _ in range(steps):
         action, state = expert.predict(obs, state, start)
         start[:] = False
         label = int(state.modes[0]) if supervisor else action
-        data.append(obs, label, fitted)
+        # Supervisor task under DART: after a random controller the observation shows it as the
+        # previous one, and the label (the expert's choice) differs from it. Such pairs teach the
+        # clone to leave a controller it has just picked, which it then does after its own early
+        # picks at a mode boundary (1-3-step blips).
+        if after_random and not fit_after_random:
+            weight = 0.0
+        elif own_previous is not None and label != own_previous:
+            weight = switch_weight
+        else:
+            weight = 1.0
+        data.append(obs, label, weight)
         executed = label
         if clone is not None:
             learned, _ = clone.predict(_scaled(normalizer, obs[None])[0], deterministic=True)
             executed = int(learned) if supervisor else learned
         elif perturb is not None:
             executed = perturb(label)
-        # Supervisor task under DART: the next observation shows the random controller as the
-        # previous one, and its label (the expert's choice) differs from it. Such pairs teach the
-        # clone to leave a controller it has just picked, which it then does after its own early
-        # picks at a mode boundary (1-3-step blips). The states after them carry the expert's
-        # own previous controller again.
-        fitted = fit_after_random or not (supervisor and clone is None and executed != label)
+        experts_own = supervisor and clone is None and executed == label
+        after_random = supervisor and clone is None and not experts_own
+        own_previous = label if experts_own else None
         obs, _, terminated, truncated, info = env.step(executed)
         if terminated or truncated:
             episodes += 1
@@ -196,7 +228,7 @@ def _roll_out(
             seed += 1
             obs, _ = env.reset(seed=seed)
             start[:] = True
-            fitted = True
+            after_random, own_previous = False, None
     return episodes, successes, seed + 1
 
 
@@ -232,19 +264,20 @@ def _fit(model: Any, data: Demonstrations, epochs: int, seed: int, new: int) -> 
     normalizer = _normalizer(model)
     if normalizer is not None:
         normalizer.obs_rms.update(np.array(data.observations[-new:], dtype=np.float32))
-    obs, labels = data.training_set()
+    obs, labels, weights = data.training_set()
     obs = _scaled(normalizer, obs)
     policy = model.policy
     optimizer = torch.optim.Adam(policy.parameters(), lr=1e-3)
     obs_t = torch.as_tensor(obs, device=policy.device)
     labels_t = torch.as_tensor(labels, device=policy.device)
+    weights_t = torch.as_tensor(weights, device=policy.device)
     generator = torch.Generator().manual_seed(seed)
     losses = []
     policy.set_training_mode(True)
     for _ in range(epochs):
         order = torch.randperm(len(obs_t), generator=generator)
         for batch in order.split(256):
-            loss = cloning_loss(policy, obs_t[batch], labels_t[batch])
+            loss = cloning_loss(policy, obs_t[batch], labels_t[batch], weights_t[batch])
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
@@ -253,9 +286,10 @@ def _fit(model: Any, data: Demonstrations, epochs: int, seed: int, new: int) -> 
     return float(np.mean(losses[-10:]))
 
 
-def cloning_loss(policy: Any, observations: Any, labels: Any) -> Any:
-    """Mean negative log-likelihood of the expert's labels under the policy (torch scalar)."""
-    return -policy.get_distribution(observations).log_prob(labels).mean()
+def cloning_loss(policy: Any, observations: Any, labels: Any, weights: Any | None = None) -> Any:
+    """Mean (``weights``-weighted) negative log-likelihood of the expert's labels under the policy (torch scalar)."""
+    log_likelihood = policy.get_distribution(observations).log_prob(labels)
+    return -(log_likelihood if weights is None else weights * log_likelihood).mean()
 
 
 class CloningRegulariser(BaseCallback):
@@ -275,7 +309,7 @@ class CloningRegulariser(BaseCallback):
         if not len(data):
             raise ValueError("the cloning term needs demonstrations; run a warm start first")
         self.coef, self.start = coef, start
-        self.observations, self.labels = data.training_set()
+        self.observations, self.labels, self.weights = data.training_set()
         self.rng = np.random.default_rng(seed)
         self.updates_seen = 0
 
@@ -304,6 +338,7 @@ class CloningRegulariser(BaseCallback):
                 policy,
                 torch.as_tensor(_scaled(normalizer, self.observations[index]), device=policy.device),
                 torch.as_tensor(self.labels[index], device=policy.device),
+                torch.as_tensor(self.weights[index], device=policy.device),
             )
             policy.optimizer.zero_grad()
             (self.coef * loss).backward()

@@ -96,6 +96,10 @@ class Args:
     """Supervisor task with --bc-noise: also fit the pair right after a random controller ran (its
     observation shows that controller as the previous one). Off: those pairs are left out; that
     removed the clone's mode blips but added timeouts (TRAINING.md)."""
+    bc_switch_weight: float = 1.0
+    """Supervisor task: weight in the cloning loss of the demonstrations where the expert switches
+    controller (about 1 pair in 80), so the clone learns the mode boundaries as sharply as the
+    modes' interiors."""
     dagger_rounds: int = 0
     """DAgger rounds after cloning: the clone drives bc_steps steps, the expert labels them (needs bc_steps)."""
     critic_warmup_steps: int = 0
@@ -262,6 +266,10 @@ def main(args: Args) -> Path:
         raise SystemExit("--bc-noise needs --bc-steps (the noise perturbs the expert's demonstrations)")
     if args.bc_coef < 0 or not np.isfinite(args.bc_coef):
         raise SystemExit(f"--bc-coef must be a number >= 0, got {args.bc_coef}")
+    if not (np.isfinite(args.bc_switch_weight) and args.bc_switch_weight > 0):
+        raise SystemExit(f"--bc-switch-weight must be a positive number, got {args.bc_switch_weight}")
+    if args.bc_switch_weight != 1.0 and not args.bc_steps:
+        raise SystemExit("--bc-switch-weight needs --bc-steps (it weighs the warm start's demonstrations)")
     if args.bc_coef and (not args.bc_steps or args.resume is not None):
         raise SystemExit("--bc-coef needs --bc-steps and a fresh run (it keeps the warm start's demonstrations)")
     hp = load_hyperparams(args.hyperparams, args.env_id)
@@ -319,6 +327,7 @@ def main(args: Args) -> Path:
             env_kwargs,
             args.bc_noise,
             args.bc_fit_after_random,
+            args.bc_switch_weight,
         )
         config["warm_start"] = [asdict(r) for r in rounds]
         config["warm_start_seconds"] = time.time() - began
