@@ -143,6 +143,9 @@ def test_a_policy_with_goal_frame_features_trains_saves_and_reloads(tmp_path):
     assert isinstance(policy.model.policy.features_extractor, GoalFrameFeatures)
     assert policy.normalizer is None
     assert run_episode(env, policy, seed=0).metrics.steps > 0
+    (run / "model_vecnormalize.pkl").write_bytes(b"statistics of some other model")
+    with pytest.raises(ValueError, match="raw observations"):
+        load_ppo(run / "model.zip", env=env)
 
 
 @pytest.mark.parametrize(

@@ -42,6 +42,9 @@ class GoalFrameFeatures(BaseFeaturesExtractor):
     Empty slots give zeros. ``D`` saturates at the sensor's goal range, as in the observation.
     """
 
+    needs_raw_observation = True
+    """It undoes the env's scaling itself; ``baselines.ppo.load_ppo`` refuses normalisation statistics."""
+
     def __init__(self, observation_space: gym.spaces.Box, layout: ObservationLayout) -> None:
         if observation_space.shape != (layout.size,):
             raise ValueError(
