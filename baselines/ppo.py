@@ -39,7 +39,7 @@ def load_ppo(path: str | Path, device: str = "cpu", env: Any | None = None) -> P
     Raises:
         FileNotFoundError: the zip is missing; the message says how to train or fetch one.
         ValueError: the model's observation or action space is not ``env``'s (trained on another
-            task or observation layout), or statistics lie beside a model that reads raw observations.
+            task or observation layout).
     """
     from stable_baselines3 import PPO
 
@@ -59,10 +59,5 @@ def load_ppo(path: str | Path, device: str = "cpu", env: Any | None = None) -> P
                     "evaluate it on the task it was trained on, or retrain it with python -m train.ppo"
                 )
     stats = path.with_name(path.stem + "_vecnormalize.pkl")
-    if stats.exists() and getattr(model.policy.features_extractor, "needs_raw_observation", False):
-        raise ValueError(
-            f"PPO model {path} reads raw observations ({type(model.policy.features_extractor).__name__}), "
-            f"but normalisation statistics {stats} lie beside it; they belong to another model: remove them"
-        )
     normalizer = pickle.loads(stats.read_bytes()) if stats.exists() else None
     return PPOPolicy(model, normalizer)

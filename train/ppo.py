@@ -31,10 +31,9 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalC
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize
 
-import mca_gym  # registers the env ids
+import mca_gym  # noqa: F401  (registers the env ids)
 from mca_gym.io import atomic_write_bytes, atomic_write_json, atomic_write_text
 from train.cli import parse_env_kwargs
-from train.features import EXTRACTORS
 from train.imitation import CloningRegulariser, warm_start
 
 HYPERPARAMS = Path(__file__).parent / "hyperparams" / "ppo.yml"
@@ -130,23 +129,6 @@ def schedule(value: Any) -> Any:
         initial = float(value[4:])
         return lambda progress_remaining: progress_remaining * initial
     return value
-
-
-def policy_kwargs(hp: dict[str, Any], env_id: str, env_kwargs: dict[str, Any]) -> dict[str, Any] | None:
-    """The file's ``policy_kwargs``, with a named feature extractor resolved and given the env's layout."""
-    kwargs = dict(hp.get("policy_kwargs") or {})
-    name = kwargs.get("features_extractor_class")
-    if name is None:
-        return kwargs or None
-    if name not in EXTRACTORS:
-        raise SystemExit(f"unknown features_extractor_class {name!r}; known: {sorted(EXTRACTORS)}")
-    if hp.get("normalize", False):
-        raise SystemExit(f"{name} decodes the env's own scaling and needs the raw observation: set normalize: false")
-    env = gym.make(env_id, **env_kwargs)
-    kwargs["features_extractor_class"] = EXTRACTORS[name]
-    kwargs["features_extractor_kwargs"] = {"layout": mca_gym.observation_layout(env)}
-    env.close()
-    return kwargs
 
 
 def make_vec_env(env_id: str, n_envs: int, seed: int, subproc: bool, env_kwargs: dict[str, Any]) -> VecEnv:
@@ -319,7 +301,7 @@ def main(args: Args) -> Path:
             device=args.device,
             verbose=0,
             tensorboard_log=str(run / "tb"),
-            policy_kwargs=policy_kwargs(hp, args.env_id, env_kwargs),
+            policy_kwargs=hp.get("policy_kwargs"),
             **ppo_kwargs,
         )
     if normalize:  # evaluation shares the training statistics, without updating them
