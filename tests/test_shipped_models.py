@@ -25,3 +25,17 @@ def test_a_model_on_the_wrong_task_is_a_clear_error():
 
     with pytest.raises(ValueError, match="evaluate it on the task it was trained on"):
         load_ppo(SHIPPED["ppo"], env=gym.make("MCA-LimitCycle-Supervisor-v0"))
+
+
+@pytest.mark.parametrize("name", ["ppo", "ppo-supervisor"])
+def test_shipped_statistics_are_there_exactly_when_the_model_was_trained_normalised(name):
+    """A stale VecNormalize pickle beside a model trained on raw observations would garble its inputs."""
+    import yaml
+
+    from baselines.ppo import SHIPPED
+
+    zip_path = SHIPPED[name]
+    config = yaml.safe_load(zip_path.with_name(zip_path.stem + "_config.yaml").read_text())
+    stats = zip_path.with_name(zip_path.stem + "_vecnormalize.pkl")
+    assert stats.exists() == bool(config["hyperparams"].get("normalize", False))
+    assert config["env_id"] == baselines.env_id_for(name, "MCA-LimitCycle-v0")

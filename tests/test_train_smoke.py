@@ -40,23 +40,18 @@ def _train(tmp_path, env_id, **overrides):
 @pytest.mark.parametrize("env_id", ["MCA-LimitCycle-v0", "MCA-LimitCycle-Supervisor-v0"])
 def test_train_save_reload_evaluate(tmp_path, env_id):
     run = _train(tmp_path, env_id, subproc=env_id == "MCA-LimitCycle-v0")
-    for name in (
-        "model.zip",
-        "model_vecnormalize.pkl",
-        "config.yaml",
-        "evaluations.npz",
-        "learning_curve.png",
-        "timing.json",
-    ):
+    normalised = bool(ppo.load_hyperparams(ppo.HYPERPARAMS, env_id).get("normalize", False))
+    stats = ["model_vecnormalize.pkl"] if normalised else []
+    for name in ("model.zip", *stats, "config.yaml", "evaluations.npz", "learning_curve.png", "timing.json"):
         assert (run / name).stat().st_size > 0, name
+    assert (run / "model_vecnormalize.pkl").exists() == normalised
+    checkpoints = [f"model_{steps}{suffix}" for steps in (1024, 2048) for suffix in (".zip", "_vecnormalize.pkl")]
     assert sorted(p.name for p in (run / "checkpoints").iterdir()) == [
-        "model_1024.zip",
-        "model_1024_vecnormalize.pkl",
-        "model_2048.zip",
-        "model_2048_vecnormalize.pkl",
+        name for name in checkpoints if normalised or name.endswith(".zip")
     ]
     assert any((run / "tb").rglob("events.out.tfevents.*"))
     policy = load_ppo(run / "model.zip")
+    assert (policy.normalizer is not None) == normalised
     env = gym.make(env_id)
     for seed in range(3):
         record = run_episode(env, policy, seed=seed)

@@ -20,7 +20,12 @@ DAgger's, the expert's memory is of the path actually driven. On the supervisor 
 right after a random controller ran shows that controller as the previous one, with the expert's
 different choice as the label; fitting such pairs teaches the clone to drop a controller it has
 just picked, the one- to three-step blips at mode boundaries. ``fit_after_random=False`` leaves
-them out: the blips go, and more episodes time out (``baselines/models/TRAINING.md``).
+them out: the blips go, and more episodes time out (``baselines/models/TRAINING.md``): the
+previous controller, which the observation holds, is the label in nearly every pair, and the
+pairs where the expert switches (1.4% of them) are too few to learn where an avoidance ends.
+``switch_weight`` weighs those pairs up in the loss, as keyframe-focused imitation does with
+the frames where the expert's action changes (Wen et al., "Keyframe-Focused Visual Imitation
+Learning", ICML 2021).
 
 ``CloningRegulariser`` keeps the demonstrations in play during PPO: after each PPO update it
 takes as many gradient steps on the labels' negative log-likelihood, weighted, as the update took
@@ -187,7 +192,7 @@ def _roll_out(
     Supervisor task with the expert driving: ``fit_after_random`` False gives the pair after a
     step whose executed controller was not the expert's weight 0 (kept, not fitted);
     ``switch_weight`` is the weight of a pair where the expert leaves the controller it ran the
-    step before (its mode switches, about 1 pair in 80).
+    step before (its mode switches, 1.4% of the pairs).
 
     Returns (episodes ended, successes among them, next unused seed).
     """

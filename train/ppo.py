@@ -17,6 +17,7 @@ from __future__ import annotations
 import json
 import os
 import time
+import warnings
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -98,8 +99,8 @@ class Args:
     removed the clone's mode blips but added timeouts (TRAINING.md)."""
     bc_switch_weight: float = 1.0
     """Supervisor task: weight in the cloning loss of the demonstrations where the expert switches
-    controller (about 1 pair in 80), so the clone learns the mode boundaries as sharply as the
-    modes' interiors."""
+    controller (1.4% of the pairs); 10 for the shipped supervisor: without it the clone, which
+    sees the previous controller, held avoidances past their end (TRAINING.md)."""
     dagger_rounds: int = 0
     """DAgger rounds after cloning: the clone drives bc_steps steps, the expert labels them (needs bc_steps)."""
     critic_warmup_steps: int = 0
@@ -353,7 +354,12 @@ def main(args: Args) -> Path:
         ]
     )
     started = time.time()
-    model.learn(total, callback=callbacks, progress_bar=args.progress, reset_num_timesteps=args.resume is None)
+    with warnings.catch_warnings():
+        # Without VecNormalize, SB3 warns that the training envs (subprocesses) and the evaluation
+        # env (in-process) differ in type; that matters only for syncing normalisation statistics,
+        # which the evaluation env here shares by reference when there are any.
+        warnings.filterwarnings("ignore", message="Training and eval env are not of the same type")
+        model.learn(total, callback=callbacks, progress_bar=args.progress, reset_num_timesteps=args.resume is None)
     save_run(model, run, "model")
     atomic_write_json(
         run / "timing.json",

@@ -3,7 +3,7 @@ hyperparams:
   n_envs: 2
   n_timesteps: 200000.0
   policy: MlpPolicy
-  normalize: true
+  normalize: false
   n_steps: 1024
   batch_size: 256
   n_epochs: 5
@@ -24,7 +24,7 @@ args:
   subproc: 'True'
   env_kwargs: '{"config": {"reward": {"switch": -0.5}}}'
   hyperparams: /work/main/train/hyperparams/ppo.yml
-  runs_dir: /work/train_runs/sup_bc0.3_sw-0.5
+  runs_dir: /work/train_runs/sup_final
   eval_freq: '50000'
   eval_episodes: '100'
   checkpoint_freq: '50000'
@@ -33,6 +33,8 @@ args:
   bc_epochs: '20'
   bc_noise: '0.1'
   bc_coef: '0.3'
+  bc_fit_after_random: 'False'
+  bc_switch_weight: '10.0'
   dagger_rounds: '0'
   critic_warmup_steps: '20000'
   progress: 'False'
@@ -47,5 +49,5 @@ warm_start:
   transitions: 150000
   episodes: 836
   success_rate: 0.992822966507177
-  fit_loss: 0.02478229030966759
-warm_start_seconds: 124.33621311187744
+  fit_loss: 0.10863781496882438
+warm_start_seconds: 109.58184885978699

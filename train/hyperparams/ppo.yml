@@ -26,12 +26,14 @@ MCA-LimitCycle-Dense-v0:
   <<: *flat
 
 # Supervisor task: lin_1e-4 and 5 epochs keep the DART clone's 99-100% held-apart success for
-# 150k steps; lin_3e-4 and 10 epochs eroded it to 94-97% (TRAINING.md).
+# 150k steps; lin_3e-4 and 10 epochs eroded it to 94-97% (TRAINING.md). No VecNormalize: the
+# observation is already scaled to [-1, 1], and with the same warm start and seed the run without
+# it succeeded in 99.5-100% of held-apart episodes against 98-98.5% with it (TRAINING.md).
 MCA-LimitCycle-Supervisor-v0: &supervisor
   n_envs: 2
   n_timesteps: !!float 2e5
   policy: 'MlpPolicy'
-  normalize: true
+  normalize: false
   n_steps: 1024
   batch_size: 256
   n_epochs: 5
