@@ -165,6 +165,12 @@ def test_switch_weight_must_be_positive_and_needs_a_warm_start(tmp_path, weight,
         _train(tmp_path, "MCA-LimitCycle-Supervisor-v0", subproc=False, bc_steps=bc_steps, bc_switch_weight=weight)
 
 
+@pytest.mark.parametrize("flag", [{"bc_switch_weight": 5.0}, {"bc_fit_after_random": False}])
+def test_switch_flags_are_refused_on_the_flat_task(tmp_path, flag):
+    with pytest.raises(SystemExit, match="supervisor task only"):
+        _train(tmp_path, "MCA-LimitCycle-v0", subproc=False, bc_steps=100, **flag)
+
+
 def test_supervisor_dart_can_leave_out_pairs_whose_previous_controller_was_a_random_one():
     """With fit_after_random off, exactly the pairs whose observed previous controller is not the expert's go."""
     import mca_gym

@@ -275,6 +275,14 @@ def main(args: Args) -> Path:
         raise SystemExit("--bc-coef needs --bc-steps and a fresh run (it keeps the warm start's demonstrations)")
     hp = load_hyperparams(args.hyperparams, args.env_id)
     env_kwargs = parse_env_kwargs(args.env_kwargs)
+    if args.bc_switch_weight != 1.0 or not args.bc_fit_after_random:
+        probe = gym.make(args.env_id, **env_kwargs)
+        if not isinstance(probe.action_space, gym.spaces.Discrete):
+            raise SystemExit(
+                "--bc-switch-weight and --no-bc-fit-after-random weigh controller switches, so they apply "
+                f"to the supervisor task only; {args.env_id} has action space {probe.action_space}"
+            )
+        probe.close()
     n_envs = args.n_envs or int(hp.get("n_envs", 1))
     total = args.total_timesteps or int(float(hp["n_timesteps"]))
     run = args.runs_dir / f"{args.env_id}__{args.seed}__{int(time.time())}"
