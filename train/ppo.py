@@ -99,7 +99,7 @@ class Args:
     removed the clone's mode blips but added timeouts (TRAINING.md)."""
     bc_switch_weight: float = 1.0
     """Supervisor task: weight in the cloning loss of the demonstrations where the expert switches
-    controller (1.4% of the pairs); 20 for the shipped supervisor: without it the clone, which
+    controller (1.4% of the pairs); 10 for the shipped supervisor: without it the clone, which
     sees the previous controller, held avoidances past their end (TRAINING.md)."""
     dagger_rounds: int = 0
     """DAgger rounds after cloning: the clone drives bc_steps steps, the expert labels them (needs bc_steps)."""

@@ -24,7 +24,7 @@ args:
   subproc: 'True'
   env_kwargs: '{"config": {"reward": {"switch": -0.5}}}'
   hyperparams: /work/main/train/hyperparams/ppo.yml
-  runs_dir: /work/train_runs/sup_w20
+  runs_dir: /work/train_runs/sup_final
   eval_freq: '50000'
   eval_episodes: '100'
   checkpoint_freq: '50000'
@@ -34,7 +34,7 @@ args:
   bc_noise: '0.1'
   bc_coef: '0.3'
   bc_fit_after_random: 'False'
-  bc_switch_weight: '20.0'
+  bc_switch_weight: '10.0'
   dagger_rounds: '0'
   critic_warmup_steps: '20000'
   progress: 'False'
@@ -49,5 +49,5 @@ warm_start:
   transitions: 150000
   episodes: 836
   success_rate: 0.992822966507177
-  fit_loss: 0.15084560364484786
-warm_start_seconds: 101.69527554512024
+  fit_loss: 0.10863781496882438
+warm_start_seconds: 109.58184885978699
