@@ -25,7 +25,14 @@ previous controller, which the observation holds, is the label in nearly every p
 pairs where the expert switches (1.4% of them) are too few to learn where an avoidance ends.
 ``switch_weight`` weighs those pairs up in the loss, as keyframe-focused imitation does with
 the frames where the expert's action changes (Wen et al., "Keyframe-Focused Visual Imitation
-Learning", ICML 2021).
+Learning", ICML 2021), and with them each episode's first pair, whose observation holds no
+previous controller. A clone that misses such a frame switches late, and is then where the
+expert never was: still in the old controller past the switch point. ``lag`` puts those states
+in the demonstrations, DART aimed at that error: where the expert switches, the old controller
+runs one more step with probability ``lag`` (again at the next step, so lags are geometric),
+and the next pair shows the old controller with the expert's new choice as the label. Unlike a
+random controller, a lag never shows the clone a controller the expert did not run just before,
+so it teaches no early exits.
 
 ``CloningRegulariser`` keeps the demonstrations in play during PPO: after each PPO update it
 takes as many gradient steps on the labels' negative log-likelihood, weighted, as the update took
@@ -108,6 +115,7 @@ def warm_start(
     noise: float = 0.0,
     fit_after_random: bool = True,
     switch_weight: float = 1.0,
+    lag: float = 0.0,
 ) -> tuple[list[RoundReport], Demonstrations]:
     """Behaviour cloning on ``steps`` expert transitions, then ``dagger_rounds`` DAgger rounds.
 
@@ -126,7 +134,10 @@ def warm_start(
 
     Supervisor task: ``fit_after_random`` False leaves out the pair right after a random
     controller ran; ``switch_weight`` weighs the pairs where the expert switches controller
-    (see ``_roll_out``).
+    (see ``_roll_out``); ``lag`` is the probability that, where the expert switches, the
+    controller of the step before runs once more (and again at the next step, so lags are
+    geometric): the pair after a lag shows the old controller with the expert's new choice as
+    the label, the state a clone reaches when it switches late.
 
     Returns each round's report and the demonstrations (for ``CloningRegulariser``).
     """
@@ -138,13 +149,19 @@ def warm_start(
         raise ValueError(f"noise must lie in [0, 1] (action std or switch probability), got {noise}")
     if not (np.isfinite(switch_weight) and switch_weight > 0.0):
         raise ValueError(f"switch_weight must be a positive number, got {switch_weight}")
+    if not 0.0 <= lag < 1.0:
+        raise ValueError(f"lag must be a probability in [0, 1), got {lag}")
     env = gym.make(env_id, **(env_kwargs or {}))
     supervisor = isinstance(env.action_space, gym.spaces.Discrete)
+    if lag and not supervisor:
+        raise ValueError(f"lag delays controller switches, so it needs the supervisor task, not {env_id}")
     expert = ExpertPolicy.for_env(env)
     data = Demonstrations()
     reports = []
     next_seed = seed + 500_000
-    perturb = _perturbation(noise, supervisor, np.random.default_rng(seed))
+    rng = np.random.default_rng(seed)
+    perturb = _perturbation(noise, supervisor, rng)
+    lags = (lambda: rng.random() < lag) if lag else None
     for round_ in range(dagger_rounds + 1):
         clone = None if round_ == 0 else model
         episodes, successes, next_seed = _roll_out(
@@ -158,6 +175,7 @@ def warm_start(
             perturb if clone is None else None,
             fit_after_random,
             switch_weight,
+            lags if clone is None else None,
         )
         loss = _fit(model, data, epochs, seed + round_, new=steps)
         reports.append(
@@ -185,14 +203,17 @@ def _roll_out(
     perturb: Callable[[Any], Any] | None = None,
     fit_after_random: bool = True,
     switch_weight: float = 1.0,
+    lags: Callable[[], bool] | None = None,
 ) -> tuple[int, int, int]:
     """Drive ``steps`` steps (expert if ``clone`` is None), labelling every state with the expert.
 
     ``perturb(label) -> executed action`` turns the expert's choice into what runs (DART).
     Supervisor task with the expert driving: ``fit_after_random`` False gives the pair after a
-    step whose executed controller was not the expert's weight 0 (kept, not fitted);
+    step where a random controller ran instead of the expert's weight 0 (kept, not fitted);
     ``switch_weight`` is the weight of a pair where the expert leaves the controller it ran the
-    step before (its mode switches, 1.4% of the pairs).
+    step before (its mode switches, 1.4% of the pairs) and of an episode's first pair, where the
+    observation holds no previous controller. ``lags()`` True makes an expert's switch wait one
+    step, the controller it left running again; the pair after it weighs 1.
 
     Returns (episodes ended, successes among them, next unused seed).
     """
@@ -201,7 +222,7 @@ def _roll_out(
     obs, _ = env.reset(seed=seed)
     state, start = None, np.ones(1, dtype=bool)
     episodes = successes = 0
-    after_random, own_previous = False, None
+    after_random, after_lag, own_previous, episode_start = False, False, None, supervisor
     for _ in range(steps):
         action, state = expert.predict(obs, state, start)
         start[:] = False
@@ -212,20 +233,25 @@ def _roll_out(
         # picks at a mode boundary (1-3-step blips).
         if after_random and not fit_after_random:
             weight = 0.0
-        elif own_previous is not None and label != own_previous:
+        elif after_lag:  # a correction of the perturbation, not one of the expert's own switches
+            weight = 1.0
+        elif episode_start or (own_previous is not None and label != own_previous):
             weight = switch_weight
         else:
             weight = 1.0
         data.append(obs, label, weight)
-        executed = label
+        executed, lagged = label, False
         if clone is not None:
             learned, _ = clone.predict(_scaled(normalizer, obs[None])[0], deterministic=True)
             executed = int(learned) if supervisor else learned
+        elif lags is not None and own_previous not in (None, label) and lags():
+            executed, lagged = own_previous, True
         elif perturb is not None:
             executed = perturb(label)
         experts_own = supervisor and clone is None and executed == label
-        after_random = supervisor and clone is None and not experts_own
-        own_previous = label if experts_own else None
+        after_random = supervisor and clone is None and not (experts_own or lagged)
+        own_previous = executed if experts_own or lagged else None
+        after_lag, episode_start = lagged, False
         obs, _, terminated, truncated, info = env.step(executed)
         if terminated or truncated:
             episodes += 1
@@ -233,7 +259,7 @@ def _roll_out(
             seed += 1
             obs, _ = env.reset(seed=seed)
             start[:] = True
-            after_random, own_previous = False, None
+            after_random, after_lag, own_previous, episode_start = False, False, None, supervisor
     return episodes, successes, seed + 1
 
 
@@ -320,6 +346,11 @@ class CloningRegulariser(BaseCallback):
 
     def _on_step(self) -> bool:
         return True
+
+    def _on_training_end(self) -> None:
+        # the last PPO update has no rollout after it; without this the saved model would lack
+        # its cloning steps and differ from the policy of the last checkpoint by one PPO update
+        self._on_rollout_start()
 
     def _on_rollout_start(self) -> None:
         ppo = self.model

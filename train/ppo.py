@@ -99,8 +99,14 @@ class Args:
     removed the clone's mode blips but added timeouts (TRAINING.md)."""
     bc_switch_weight: float = 1.0
     """Supervisor task: weight in the cloning loss of the demonstrations where the expert switches
-    controller (1.4% of the pairs); 10 for the shipped supervisor: without it the clone, which
-    sees the previous controller, held avoidances past their end (TRAINING.md)."""
+    controller (1.4% of the pairs) and of each episode's first one; 10 for the shipped
+    supervisor: without it the clone, which sees the previous controller, held avoidances past
+    their end (TRAINING.md)."""
+    bc_lag: float = 0.0
+    """Supervisor task: probability that, where the demonstrating expert switches controller, the
+    previous controller runs one more step (repeated, so lags are geometric). The pair after a
+    lag shows the old controller with the expert's switch as the label (weight 1): a late
+    switch, the clone's own error, and its correction."""
     dagger_rounds: int = 0
     """DAgger rounds after cloning: the clone drives bc_steps steps, the expert labels them (needs bc_steps)."""
     critic_warmup_steps: int = 0
@@ -275,11 +281,15 @@ def main(args: Args) -> Path:
         raise SystemExit("--bc-coef needs --bc-steps and a fresh run (it keeps the warm start's demonstrations)")
     hp = load_hyperparams(args.hyperparams, args.env_id)
     env_kwargs = parse_env_kwargs(args.env_kwargs)
-    if args.bc_switch_weight != 1.0 or not args.bc_fit_after_random:
+    if not 0.0 <= args.bc_lag < 1.0:
+        raise SystemExit(f"--bc-lag must be a probability in [0, 1), got {args.bc_lag}")
+    if args.bc_lag and not args.bc_steps:
+        raise SystemExit("--bc-lag needs --bc-steps (it delays the demonstrating expert's switches)")
+    if args.bc_switch_weight != 1.0 or not args.bc_fit_after_random or args.bc_lag:
         probe = gym.make(args.env_id, **env_kwargs)
         if not isinstance(probe.action_space, gym.spaces.Discrete):
             raise SystemExit(
-                "--bc-switch-weight and --no-bc-fit-after-random weigh controller switches, so they apply "
+                "--bc-switch-weight, --no-bc-fit-after-random and --bc-lag act on controller switches, so they apply "
                 f"to the supervisor task only; {args.env_id} has action space {probe.action_space}"
             )
         probe.close()
@@ -337,6 +347,7 @@ def main(args: Args) -> Path:
             args.bc_noise,
             args.bc_fit_after_random,
             args.bc_switch_weight,
+            args.bc_lag,
         )
         config["warm_start"] = [asdict(r) for r in rounds]
         config["warm_start_seconds"] = time.time() - began

@@ -23,18 +23,19 @@ args:
   n_envs: None
   subproc: 'True'
   env_kwargs: '{"config": {"reward": {"switch": -0.5}}}'
-  hyperparams: /work/main/train/hyperparams/ppo.yml
-  runs_dir: /work/train_runs/sup_final
+  hyperparams: /work/snap4/train/hyperparams/ppo.yml
+  runs_dir: /work/train_runs/sup_lagw1_0.5
   eval_freq: '50000'
   eval_episodes: '100'
   checkpoint_freq: '50000'
   resume: None
-  bc_steps: '150000'
+  bc_steps: '400000'
   bc_epochs: '20'
   bc_noise: '0.1'
   bc_coef: '0.3'
   bc_fit_after_random: 'False'
   bc_switch_weight: '10.0'
+  bc_lag: '0.5'
   dagger_rounds: '0'
   critic_warmup_steps: '20000'
   progress: 'False'
@@ -46,8 +47,8 @@ mca_gym: 0.1.0
 warm_start:
 - round: 0
   driver: expert
-  transitions: 150000
-  episodes: 836
-  success_rate: 0.992822966507177
-  fit_loss: 0.10863781496882438
-warm_start_seconds: 109.58184885978699
+  transitions: 400000
+  episodes: 2219
+  success_rate: 0.9887336638125281
+  fit_loss: 0.08572708256542683
+warm_start_seconds: 253.40622329711914
