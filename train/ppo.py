@@ -248,14 +248,14 @@ def learning_curve(evaluations: Path, out: Path, title: str) -> None:
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4))
     steps = data["timesteps"]
-    ax.plot(steps, data["results"].mean(axis=1), color="tab:blue", label="mean return")
+    ax.plot(steps, data["results"].mean(axis=1), "o-", color="tab:blue", label="mean return")
     ax.set_xlabel("environment steps")
     ax.set_ylabel("return", color="tab:blue")
     if "successes" in data and len(data["successes"]):
         twin = ax.twinx()
-        twin.plot(steps, 100 * data["successes"].mean(axis=1), color="tab:green", label="success %")
+        twin.plot(steps, 100 * data["successes"].mean(axis=1), "s-", color="tab:green", label="success %")
         twin.set_ylabel("success %", color="tab:green")
-        twin.set_ylim(0, 100)
+        twin.set_ylim(0, 105)  # headroom, so a curve at 100% is not drawn on the frame
     ax.set_title(title)
     fig.tight_layout()
     save_figure(fig, out)
