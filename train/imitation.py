@@ -222,8 +222,9 @@ def _roll_out(
     obs, _ = env.reset(seed=seed)
     state, start = None, np.ones(1, dtype=bool)
     episodes = successes = 0
-    after_random, after_lag, own_previous, episode_start = False, False, None, supervisor
+    after_random, after_lag, own_previous = False, False, None
     for _ in range(steps):
+        first_pick = supervisor and bool(start[0])  # no previous controller in the observation
         action, state = expert.predict(obs, state, start)
         start[:] = False
         label = int(state.modes[0]) if supervisor else action
@@ -235,7 +236,7 @@ def _roll_out(
             weight = 0.0
         elif after_lag:  # a correction of the perturbation, not one of the expert's own switches
             weight = 1.0
-        elif episode_start or (own_previous is not None and label != own_previous):
+        elif first_pick or (own_previous is not None and label != own_previous):
             weight = switch_weight
         else:
             weight = 1.0
@@ -251,7 +252,7 @@ def _roll_out(
         experts_own = supervisor and clone is None and executed == label
         after_random = supervisor and clone is None and not (experts_own or lagged)
         own_previous = executed if experts_own or lagged else None
-        after_lag, episode_start = lagged, False
+        after_lag = lagged
         obs, _, terminated, truncated, info = env.step(executed)
         if terminated or truncated:
             episodes += 1
@@ -259,7 +260,7 @@ def _roll_out(
             seed += 1
             obs, _ = env.reset(seed=seed)
             start[:] = True
-            after_random, after_lag, own_previous, episode_start = False, False, None, supervisor
+            after_random, after_lag, own_previous = False, False, None
     return episodes, successes, seed + 1
 
 
