@@ -1,4 +1,4 @@
-"""Warm starts from the expert: demonstrations, DART and lag perturbations, pair weights, cloning losses."""
+"""Warm starts from the expert: demonstrations, DART, lag and wrong-side perturbations, pair weights, cloning losses."""
 
 import gymnasium as gym
 import numpy as np
@@ -150,11 +150,44 @@ def test_lag_runs_the_old_controller_where_the_expert_switches():
     assert set(weights[own_decisions]) == {8.0} and set(weights[~own_decisions]) == {1.0}
 
 
-def test_lag_needs_the_supervisor_task_and_a_probability():
+def test_wrong_side_runs_the_other_avoidance_where_the_expert_enters_one():
+    """After a wrong side the observation shows the other avoidance, and the label is the expert's side."""
+    env = gym.make("MCA-LimitCycle-Supervisor-v0")
+    previous = mca_gym.observation_layout(env.unwrapped).slices["previous_mode"]
+    rng = np.random.default_rng(0)
+    data = imitation.Demonstrations()
+    imitation._roll_out(
+        env,
+        ExpertPolicy.for_env(env),
+        None,
+        True,
+        1500,
+        5,
+        data,
+        switch_weight=8.0,
+        wrong_sides=lambda: rng.random() < 0.5,
+    )
+    obs = np.array(data.observations)
+    ran = np.where(obs[:, previous].max(axis=1) > 0.5, obs[:, previous].argmax(axis=1), -1)
+    labels, weights = np.array(data.labels), np.array(data.weights)
+    detours = [i for i in range(1, len(data)) if ran[i] != -1 and ran[i] != labels[i - 1]]
+    assert detours, "no entry ran the other side"
+    for i in detours:  # entered from attraction, on the side opposite to the expert's
+        assert ran[i - 1] == 0 and {int(ran[i]), int(labels[i - 1])} == {1, 2}
+        assert weights[i] == 1.0  # a correction, not one of the expert's own decisions
+    # without a lag the wrong side runs one step: the next pair's previous controller is the expert's
+    assert all(ran[i + 1] == labels[i] for i in detours if i + 1 < len(data) and ran[i + 1] != -1)
+
+
+def test_lag_and_wrong_side_need_the_supervisor_task_and_a_probability():
     with pytest.raises(ValueError, match="supervisor task"):
         imitation.warm_start(None, "MCA-LimitCycle-v0", steps=10, epochs=1, seed=0, lag=0.5)
     with pytest.raises(ValueError, match="lag must be"):
         imitation.warm_start(None, "MCA-LimitCycle-Supervisor-v0", steps=10, epochs=1, seed=0, lag=1.0)
+    with pytest.raises(ValueError, match="supervisor task"):
+        imitation.warm_start(None, "MCA-LimitCycle-v0", steps=10, epochs=1, seed=0, wrong_side=0.5)
+    with pytest.raises(ValueError, match="wrong_side must be"):
+        imitation.warm_start(None, "MCA-LimitCycle-Supervisor-v0", steps=10, epochs=1, seed=0, wrong_side=1.5)
 
 
 def test_weighted_cloning_loss_is_the_weighted_mean_negative_log_likelihood():

@@ -102,7 +102,15 @@ def test_lag_must_be_a_probability_and_needs_a_warm_start(tmp_path, lag, bc_step
         _train(tmp_path, "MCA-LimitCycle-Supervisor-v0", subproc=False, bc_steps=bc_steps, bc_lag=lag)
 
 
-@pytest.mark.parametrize("flag", [{"bc_switch_weight": 5.0}, {"bc_fit_after_random": False}, {"bc_lag": 0.3}])
+@pytest.mark.parametrize(("p", "bc_steps"), [(-0.1, 100), (1.5, 100), (float("nan"), 100), (0.5, 0)])
+def test_wrong_side_must_be_a_probability_and_needs_a_warm_start(tmp_path, p, bc_steps):
+    with pytest.raises(SystemExit, match="--bc-wrong-side"):
+        _train(tmp_path, "MCA-LimitCycle-Supervisor-v0", subproc=False, bc_steps=bc_steps, bc_wrong_side=p)
+
+
+@pytest.mark.parametrize(
+    "flag", [{"bc_switch_weight": 5.0}, {"bc_fit_after_random": False}, {"bc_lag": 0.3}, {"bc_wrong_side": 0.3}]
+)
 def test_switch_flags_are_refused_on_the_flat_task(tmp_path, flag):
     with pytest.raises(SystemExit, match="supervisor task only"):
         _train(tmp_path, "MCA-LimitCycle-v0", subproc=False, bc_steps=100, **flag)

@@ -32,7 +32,10 @@ in the demonstrations, DART aimed at that error: where the expert switches, the 
 runs one more step with probability ``lag`` (again at the next step, so lags are geometric),
 and the next pair shows the old controller with the expert's new choice as the label. Unlike a
 random controller, a lag never shows the clone a controller the expert did not run just before,
-so it teaches no early exits.
+so it teaches no early exits. ``wrong_side`` aims at the clone's other error, entering an
+avoidance on the side the expert does not take: where the expert enters one, the other side
+runs instead with that probability, and the next pair shows it with the expert's side as the
+label (held on, like a late switch, with probability ``lag``).
 
 ``CloningRegulariser`` keeps the demonstrations in play during PPO: after each PPO update it
 takes as many gradient steps on the labels' negative log-likelihood, weighted, as the update took
@@ -54,7 +57,10 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
+from mca_gym.envs.supervisor_env import ATTRACTION, AVOID_CCW, AVOID_CW
 from mca_gym.policies import ExpertPolicy
+
+_OTHER_SIDE = {AVOID_CW: AVOID_CCW, AVOID_CCW: AVOID_CW}
 
 
 @dataclass
@@ -116,6 +122,7 @@ def warm_start(
     fit_after_random: bool = True,
     switch_weight: float = 1.0,
     lag: float = 0.0,
+    wrong_side: float = 0.0,
 ) -> tuple[list[RoundReport], Demonstrations]:
     """Behaviour cloning on ``steps`` expert transitions, then ``dagger_rounds`` DAgger rounds.
 
@@ -137,7 +144,10 @@ def warm_start(
     (see ``_roll_out``); ``lag`` is the probability that, where the expert switches, the
     controller of the step before runs once more (and again at the next step, so lags are
     geometric): the pair after a lag shows the old controller with the expert's new choice as
-    the label, the state a clone reaches when it switches late.
+    the label, the state a clone reaches when it switches late; ``wrong_side`` is the probability
+    that, where the expert enters an avoidance from attraction, the other side runs instead
+    (then kept with probability ``lag`` per step, as a late switch back), the state a clone
+    reaches when it enters on the wrong side.
 
     Returns each round's report and the demonstrations (for ``CloningRegulariser``).
     """
@@ -151,10 +161,14 @@ def warm_start(
         raise ValueError(f"switch_weight must be a positive number, got {switch_weight}")
     if not 0.0 <= lag < 1.0:
         raise ValueError(f"lag must be a probability in [0, 1), got {lag}")
+    if not 0.0 <= wrong_side <= 1.0:
+        raise ValueError(f"wrong_side must be a probability in [0, 1], got {wrong_side}")
     env = gym.make(env_id, **(env_kwargs or {}))
     supervisor = isinstance(env.action_space, gym.spaces.Discrete)
-    if lag and not supervisor:
-        raise ValueError(f"lag delays controller switches, so it needs the supervisor task, not {env_id}")
+    if (lag or wrong_side) and not supervisor:
+        raise ValueError(
+            f"lag and wrong_side perturb controller switches, so they need the supervisor task, not {env_id}"
+        )
     expert = ExpertPolicy.for_env(env)
     data = Demonstrations()
     reports = []
@@ -162,6 +176,7 @@ def warm_start(
     rng = np.random.default_rng(seed)
     perturb = _perturbation(noise, supervisor, rng)
     lags = (lambda: rng.random() < lag) if lag else None
+    wrong_sides = (lambda: rng.random() < wrong_side) if wrong_side else None
     for round_ in range(dagger_rounds + 1):
         clone = None if round_ == 0 else model
         episodes, successes, next_seed = _roll_out(
@@ -176,6 +191,7 @@ def warm_start(
             fit_after_random,
             switch_weight,
             lags if clone is None else None,
+            wrong_sides if clone is None else None,
         )
         loss = _fit(model, data, epochs, seed + round_, new=steps)
         reports.append(
@@ -204,6 +220,7 @@ def _roll_out(
     fit_after_random: bool = True,
     switch_weight: float = 1.0,
     lags: Callable[[], bool] | None = None,
+    wrong_sides: Callable[[], bool] | None = None,
 ) -> tuple[int, int, int]:
     """Drive ``steps`` steps (expert if ``clone`` is None), labelling every state with the expert.
 
@@ -213,7 +230,8 @@ def _roll_out(
     ``switch_weight`` is the weight of a pair where the expert leaves the controller it ran the
     step before (its mode switches, 1.4% of the pairs) and of an episode's first pair, where the
     observation holds no previous controller. ``lags()`` True makes an expert's switch wait one
-    step, the controller it left running again; the pair after it weighs 1.
+    step, the controller it left running again; ``wrong_sides()`` True makes an expert's entry
+    into an avoidance run the other side. The pair after either weighs 1.
 
     Returns (episodes ended, successes among them, next unused seed).
     """
@@ -222,7 +240,7 @@ def _roll_out(
     obs, _ = env.reset(seed=seed)
     state, start = None, np.ones(1, dtype=bool)
     episodes = successes = 0
-    after_random, after_lag, own_previous = False, False, None
+    after_random, after_detour, own_previous = False, False, None
     for _ in range(steps):
         first_pick = supervisor and bool(start[0])  # no previous controller in the observation
         action, state = expert.predict(obs, state, start)
@@ -234,25 +252,28 @@ def _roll_out(
         # picks at a mode boundary (1-3-step blips).
         if after_random and not fit_after_random:
             weight = 0.0
-        elif after_lag:  # a correction of the perturbation, not one of the expert's own switches
+        elif after_detour:  # a correction of the perturbation, not one of the expert's own switches
             weight = 1.0
         elif first_pick or (own_previous is not None and label != own_previous):
             weight = switch_weight
         else:
             weight = 1.0
         data.append(obs, label, weight)
-        executed, lagged = label, False
+        # a detour is a lag or a wrong side: an error of the clone's kind, corrected at the next pair
+        executed, detour = label, False
         if clone is not None:
             learned, _ = clone.predict(_scaled(normalizer, obs[None])[0], deterministic=True)
             executed = int(learned) if supervisor else learned
         elif lags is not None and own_previous not in (None, label) and lags():
-            executed, lagged = own_previous, True
+            executed, detour = own_previous, True
+        elif wrong_sides is not None and own_previous == ATTRACTION and label in _OTHER_SIDE and wrong_sides():
+            executed, detour = _OTHER_SIDE[label], True
         elif perturb is not None:
             executed = perturb(label)
         experts_own = supervisor and clone is None and executed == label
-        after_random = supervisor and clone is None and not (experts_own or lagged)
-        own_previous = executed if experts_own or lagged else None
-        after_lag = lagged
+        after_random = supervisor and clone is None and not (experts_own or detour)
+        own_previous = executed if experts_own or detour else None
+        after_detour = detour
         obs, _, terminated, truncated, info = env.step(executed)
         if terminated or truncated:
             episodes += 1
@@ -260,7 +281,7 @@ def _roll_out(
             seed += 1
             obs, _ = env.reset(seed=seed)
             start[:] = True
-            after_random, after_lag, own_previous = False, False, None
+            after_random, after_detour, own_previous = False, False, None
     return episodes, successes, seed + 1
 
 

@@ -107,6 +107,10 @@ class Args:
     previous controller runs one more step (repeated, so lags are geometric). The pair after a
     lag shows the old controller with the expert's switch as the label (weight 1): a late
     switch, the clone's own error, and its correction."""
+    bc_wrong_side: float = 0.0
+    """Supervisor task: probability that, where the demonstrating expert enters an avoidance, the
+    other side runs instead (kept on with probability --bc-lag per step). The pair after shows
+    the wrong side with the expert's side as the label (weight 1): the clone's other error."""
     dagger_rounds: int = 0
     """DAgger rounds after cloning: the clone drives bc_steps steps, the expert labels them (needs bc_steps)."""
     critic_warmup_steps: int = 0
@@ -281,15 +285,19 @@ def main(args: Args) -> Path:
         raise SystemExit("--bc-coef needs --bc-steps and a fresh run (it keeps the warm start's demonstrations)")
     hp = load_hyperparams(args.hyperparams, args.env_id)
     env_kwargs = parse_env_kwargs(args.env_kwargs)
-    if not 0.0 <= args.bc_lag < 1.0:
+    if not 0.0 <= args.bc_lag < 1.0:  # a lag of 1 would never let the expert switch
         raise SystemExit(f"--bc-lag must be a probability in [0, 1), got {args.bc_lag}")
-    if args.bc_lag and not args.bc_steps:
-        raise SystemExit("--bc-lag needs --bc-steps (it delays the demonstrating expert's switches)")
-    if args.bc_switch_weight != 1.0 or not args.bc_fit_after_random or args.bc_lag:
+    if not 0.0 <= args.bc_wrong_side <= 1.0:
+        raise SystemExit(f"--bc-wrong-side must be a probability in [0, 1], got {args.bc_wrong_side}")
+    for flag, p in (("--bc-lag", args.bc_lag), ("--bc-wrong-side", args.bc_wrong_side)):
+        if p and not args.bc_steps:
+            raise SystemExit(f"{flag} needs --bc-steps (it perturbs the demonstrating expert's switches)")
+    if args.bc_switch_weight != 1.0 or not args.bc_fit_after_random or args.bc_lag or args.bc_wrong_side:
         probe = gym.make(args.env_id, **env_kwargs)
         if not isinstance(probe.action_space, gym.spaces.Discrete):
             raise SystemExit(
-                "--bc-switch-weight, --no-bc-fit-after-random and --bc-lag act on controller switches, so they apply "
+                "--bc-switch-weight, --no-bc-fit-after-random, --bc-lag and --bc-wrong-side act on controller "
+                "switches, so they apply "
                 f"to the supervisor task only; {args.env_id} has action space {probe.action_space}"
             )
         probe.close()
@@ -348,6 +356,7 @@ def main(args: Args) -> Path:
             args.bc_fit_after_random,
             args.bc_switch_weight,
             args.bc_lag,
+            args.bc_wrong_side,
         )
         config["warm_start"] = [asdict(r) for r in rounds]
         config["warm_start_seconds"] = time.time() - began
