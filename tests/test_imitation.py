@@ -1,4 +1,4 @@
-"""Warm starts from the expert: demonstrations, DART, lag and wrong-side perturbations, pair weights, cloning losses."""
+"""Warm starts from the expert: demonstrations, DART, lag and wrong-side perturbations, side pairs, weights, losses."""
 
 import gymnasium as gym
 import numpy as np
@@ -201,6 +201,45 @@ def test_weighted_cloning_loss_is_the_weighted_mean_negative_log_likelihood():
         plain = imitation.cloning_loss(model.policy, obs, labels).item()
     assert weighted == pytest.approx((weights * nll).mean().item())
     assert plain == pytest.approx(nll.mean().item())
+
+
+def test_side_pairs_copy_the_avoidance_states_as_entries_with_the_side_as_label():
+    """Where the expert holds an avoidance, a side pair follows: same state, previous shown as attraction."""
+    env = gym.make("MCA-LimitCycle-Supervisor-v0")
+    previous = mca_gym.observation_layout(env.unwrapped).slices["previous_mode"]
+    data = imitation.Demonstrations()
+    imitation._roll_out(env, ExpertPolicy.for_env(env), None, True, 1000, 5, data, side_weight=2.0)
+    obs, labels, weights = np.array(data.observations), np.array(data.labels), np.array(data.weights)
+    side = np.flatnonzero(labels >= imitation.SIDE_LABEL_OFFSET)
+    held = [i for i in range(len(data)) if labels[i] in (1, 2) and obs[i, previous].argmax() == labels[i]]
+    assert len(side) == len(held) > 0 and np.array_equal(side, np.array(held) + 1)
+    for i in side:
+        assert labels[i] == labels[i - 1] + imitation.SIDE_LABEL_OFFSET and weights[i] == 2.0
+        assert np.array_equal(obs[i, previous], [1.0, 0.0, 0.0])  # shown as attraction, as at an entry
+        rest = np.ones(obs.shape[1], dtype=bool)
+        rest[previous] = False
+        assert np.array_equal(obs[i, rest], obs[i - 1, rest])
+
+
+def test_side_labels_count_only_the_side_given_avoidance():
+    """log p(side) - log(p(cw) + p(ccw)): the attraction probability does not enter."""
+    model = PPO("MlpPolicy", gym.make("MCA-LimitCycle-Supervisor-v0"), n_steps=64, seed=0, device="cpu")
+    obs = torch.as_tensor(np.array([model.observation_space.sample() for _ in range(4)], dtype=np.float32))
+    labels = torch.as_tensor([0, 1, 1 + imitation.SIDE_LABEL_OFFSET, 2 + imitation.SIDE_LABEL_OFFSET])
+    with torch.no_grad():
+        p = model.policy.get_distribution(obs).distribution.probs
+        expected = -torch.log(
+            torch.stack([p[0, 0], p[1, 1], p[2, 1] / (p[2, 1] + p[2, 2]), p[3, 2] / (p[3, 1] + p[3, 2])])
+        )
+        loss = imitation.cloning_loss(model.policy, obs, labels).item()
+    assert loss == pytest.approx(expected.mean().item(), rel=1e-5)
+
+
+def test_side_weight_needs_the_supervisor_task_and_a_non_negative_number():
+    with pytest.raises(ValueError, match="supervisor task"):
+        imitation.warm_start(None, "MCA-LimitCycle-v0", steps=10, epochs=1, seed=0, side_weight=1.0)
+    with pytest.raises(ValueError, match="side_weight must be"):
+        imitation.warm_start(None, "MCA-LimitCycle-Supervisor-v0", steps=10, epochs=1, seed=0, side_weight=-1.0)
 
 
 def test_dart_noise_must_be_a_probability_or_small_std():

@@ -108,8 +108,21 @@ def test_wrong_side_must_be_a_probability_and_needs_a_warm_start(tmp_path, p, bc
         _train(tmp_path, "MCA-LimitCycle-Supervisor-v0", subproc=False, bc_steps=bc_steps, bc_wrong_side=p)
 
 
+@pytest.mark.parametrize(("weight", "bc_steps"), [(-1.0, 100), (float("nan"), 100), (1.0, 0)])
+def test_side_weight_must_be_non_negative_and_needs_a_warm_start(tmp_path, weight, bc_steps):
+    with pytest.raises(SystemExit, match="--bc-side-weight"):
+        _train(tmp_path, "MCA-LimitCycle-Supervisor-v0", subproc=False, bc_steps=bc_steps, bc_side_weight=weight)
+
+
 @pytest.mark.parametrize(
-    "flag", [{"bc_switch_weight": 5.0}, {"bc_fit_after_random": False}, {"bc_lag": 0.3}, {"bc_wrong_side": 0.3}]
+    "flag",
+    [
+        {"bc_switch_weight": 5.0},
+        {"bc_fit_after_random": False},
+        {"bc_lag": 0.3},
+        {"bc_wrong_side": 0.3},
+        {"bc_side_weight": 1.0},
+    ],
 )
 def test_switch_flags_are_refused_on_the_flat_task(tmp_path, flag):
     with pytest.raises(SystemExit, match="supervisor task only"):

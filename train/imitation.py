@@ -37,6 +37,17 @@ avoidance on the side the expert does not take: where the expert enters one, the
 runs instead with that probability, and the next pair shows it with the expert's side as the
 label (held on, like a late switch, with probability ``lag``).
 
+``side_weight`` adds data for the side decision itself. The clone picks the other side at about
+one in ten of the expert's entries (seeds 900,000 on), while the observation alone fixes the
+expert's side in all but 2% of them: the side is a shortest-path question over the sensed
+obstacles, and the entries (0.7% of the pairs) are few examples of it. At every step where the
+expert holds an avoidance, the side it holds is a label for that question too. A *side pair*
+copies that observation with the previous controller shown as attraction (as at an entry) and
+fits only the side given avoidance, log p(side) - log(p(cw) + p(ccw)), so it says nothing about
+*whether* to avoid there. Measured (``baselines/models/TRAINING.md``): side pairs of weight 1
+raised closed-loop success, yet the clone's side at the expert's entry states stayed as often
+wrong as without them, so what they change is not yet understood.
+
 ``CloningRegulariser`` keeps the demonstrations in play during PPO: after each PPO update it
 takes as many gradient steps on the labels' negative log-likelihood, weighted, as the update took
 on PPO's loss. Alternating the two approximates minimising L_PPO + coef * L_BC, the
@@ -61,6 +72,8 @@ from mca_gym.envs.supervisor_env import ATTRACTION, AVOID_CCW, AVOID_CW
 from mca_gym.policies import ExpertPolicy
 
 _OTHER_SIDE = {AVOID_CW: AVOID_CCW, AVOID_CCW: AVOID_CW}
+SIDE_LABEL_OFFSET = 3
+"""A supervisor label ``side + 3`` (4: cw, 5: ccw) is a side pair's: the side given avoidance."""
 
 
 @dataclass
@@ -123,6 +136,7 @@ def warm_start(
     switch_weight: float = 1.0,
     lag: float = 0.0,
     wrong_side: float = 0.0,
+    side_weight: float = 0.0,
 ) -> tuple[list[RoundReport], Demonstrations]:
     """Behaviour cloning on ``steps`` expert transitions, then ``dagger_rounds`` DAgger rounds.
 
@@ -147,7 +161,8 @@ def warm_start(
     the label, the state a clone reaches when it switches late; ``wrong_side`` is the probability
     that, where the expert enters an avoidance from attraction, the other side runs instead
     (then kept with probability ``lag`` per step, as a late switch back), the state a clone
-    reaches when it enters on the wrong side.
+    reaches when it enters on the wrong side; ``side_weight`` > 0 adds a side pair of that weight
+    for every pair where the expert holds an avoidance (module docstring).
 
     Returns each round's report and the demonstrations (for ``CloningRegulariser``).
     """
@@ -165,9 +180,12 @@ def warm_start(
         raise ValueError(f"wrong_side must be a probability in [0, 1], got {wrong_side}")
     env = gym.make(env_id, **(env_kwargs or {}))
     supervisor = isinstance(env.action_space, gym.spaces.Discrete)
-    if (lag or wrong_side) and not supervisor:
+    if not (np.isfinite(side_weight) and side_weight >= 0.0):
+        raise ValueError(f"side_weight must be a number >= 0, got {side_weight}")
+    if (lag or wrong_side or side_weight) and not supervisor:
         raise ValueError(
-            f"lag and wrong_side perturb controller switches, so they need the supervisor task, not {env_id}"
+            f"lag, wrong_side and side_weight act on avoidance sides and switches, so they need the supervisor "
+            f"task, not {env_id}"
         )
     expert = ExpertPolicy.for_env(env)
     data = Demonstrations()
@@ -192,6 +210,7 @@ def warm_start(
             switch_weight,
             lags if clone is None else None,
             wrong_sides if clone is None else None,
+            side_weight if clone is None else 0.0,
         )
         loss = _fit(model, data, epochs, seed + round_, new=steps)
         reports.append(
@@ -221,6 +240,7 @@ def _roll_out(
     switch_weight: float = 1.0,
     lags: Callable[[], bool] | None = None,
     wrong_sides: Callable[[], bool] | None = None,
+    side_weight: float = 0.0,
 ) -> tuple[int, int, int]:
     """Drive ``steps`` steps (expert if ``clone`` is None), labelling every state with the expert.
 
@@ -231,7 +251,8 @@ def _roll_out(
     step before (its mode switches, 1.4% of the pairs) and of an episode's first pair, where the
     observation holds no previous controller. ``lags()`` True makes an expert's switch wait one
     step, the controller it left running again; ``wrong_sides()`` True makes an expert's entry
-    into an avoidance run the other side. The pair after either weighs 1.
+    into an avoidance run the other side. The pair after either weighs 1. ``side_weight`` > 0:
+    where the expert holds the avoidance it ran the step before, a side pair of that weight too.
 
     Returns (episodes ended, successes among them, next unused seed).
     """
@@ -259,6 +280,8 @@ def _roll_out(
         else:
             weight = 1.0
         data.append(obs, label, weight)
+        if side_weight and label in _OTHER_SIDE and label == own_previous:
+            data.append(_as_entry(obs, env), label + SIDE_LABEL_OFFSET, side_weight)
         # a detour is a lag or a wrong side: an error of the clone's kind, corrected at the next pair
         executed, detour = label, False
         if clone is not None:
@@ -283,6 +306,15 @@ def _roll_out(
             start[:] = True
             after_random, after_detour, own_previous = False, False, None
     return episodes, successes, seed + 1
+
+
+def _as_entry(obs: np.ndarray, env: gym.Env) -> np.ndarray:
+    """``obs`` with the previous controller shown as attraction, as where an avoidance begins."""
+    previous = env.unwrapped.layout.slices["previous_mode"]
+    entry = obs.copy()
+    entry[previous] = 0.0
+    entry[previous.start + ATTRACTION] = 1.0
+    return entry
 
 
 def _perturbation(noise: float, supervisor: bool, rng: np.random.Generator) -> Callable[[Any], Any] | None:
@@ -340,9 +372,27 @@ def _fit(model: Any, data: Demonstrations, epochs: int, seed: int, new: int) -> 
 
 
 def cloning_loss(policy: Any, observations: Any, labels: Any, weights: Any | None = None) -> Any:
-    """Mean (``weights``-weighted) negative log-likelihood of the expert's labels under the policy (torch scalar)."""
-    log_likelihood = policy.get_distribution(observations).log_prob(labels)
-    return -(log_likelihood if weights is None else weights * log_likelihood).mean()
+    """Mean (``weights``-weighted) negative log-likelihood of the expert's labels under the policy (torch scalar).
+
+    Side labels (``side + SIDE_LABEL_OFFSET``, supervisor task) count the side given avoidance:
+    log p(side) - log(p(cw) + p(ccw)).
+    """
+    import torch
+
+    distribution = policy.get_distribution(observations)
+    if labels.dtype.is_floating_point or not bool((labels >= SIDE_LABEL_OFFSET).any()):
+        return _weighted_mean(-distribution.log_prob(labels), weights)
+    side = labels >= SIDE_LABEL_OFFSET
+    actions = torch.where(side, labels - SIDE_LABEL_OFFSET, labels)
+    log_probs = distribution.distribution.logits  # normalised: log p of each controller
+    given_avoidance = log_probs.gather(1, actions[:, None])[:, 0] - torch.logsumexp(
+        log_probs[:, [AVOID_CW, AVOID_CCW]], dim=1
+    )
+    return _weighted_mean(-torch.where(side, given_avoidance, distribution.log_prob(actions)), weights)
+
+
+def _weighted_mean(losses: Any, weights: Any | None) -> Any:
+    return (losses if weights is None else weights * losses).mean()
 
 
 class CloningRegulariser(BaseCallback):

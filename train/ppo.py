@@ -111,6 +111,10 @@ class Args:
     """Supervisor task: probability that, where the demonstrating expert enters an avoidance, the
     other side runs instead (kept on with probability --bc-lag per step). The pair after shows
     the wrong side with the expert's side as the label (weight 1): the clone's other error."""
+    bc_side_weight: float = 0.0
+    """Supervisor task: weight of a side pair added wherever the demonstrating expert holds an
+    avoidance: the observation with the previous controller shown as attraction, fitted only on
+    the side given avoidance (0: none). See ``train.imitation``."""
     dagger_rounds: int = 0
     """DAgger rounds after cloning: the clone drives bc_steps steps, the expert labels them (needs bc_steps)."""
     critic_warmup_steps: int = 0
@@ -292,12 +296,22 @@ def main(args: Args) -> Path:
     for flag, p in (("--bc-lag", args.bc_lag), ("--bc-wrong-side", args.bc_wrong_side)):
         if p and not args.bc_steps:
             raise SystemExit(f"{flag} needs --bc-steps (it perturbs the demonstrating expert's switches)")
-    if args.bc_switch_weight != 1.0 or not args.bc_fit_after_random or args.bc_lag or args.bc_wrong_side:
+    if not (np.isfinite(args.bc_side_weight) and args.bc_side_weight >= 0.0):
+        raise SystemExit(f"--bc-side-weight must be a number >= 0, got {args.bc_side_weight}")
+    if args.bc_side_weight and not args.bc_steps:
+        raise SystemExit("--bc-side-weight needs --bc-steps (it adds pairs to the warm start's demonstrations)")
+    if (
+        args.bc_switch_weight != 1.0
+        or not args.bc_fit_after_random
+        or args.bc_lag
+        or args.bc_wrong_side
+        or args.bc_side_weight
+    ):
         probe = gym.make(args.env_id, **env_kwargs)
         if not isinstance(probe.action_space, gym.spaces.Discrete):
             raise SystemExit(
-                "--bc-switch-weight, --no-bc-fit-after-random, --bc-lag and --bc-wrong-side act on controller "
-                "switches, so they apply "
+                "--bc-switch-weight, --no-bc-fit-after-random, --bc-lag, --bc-wrong-side and --bc-side-weight act "
+                "on controller switches and sides, so they apply "
                 f"to the supervisor task only; {args.env_id} has action space {probe.action_space}"
             )
         probe.close()
@@ -357,6 +371,7 @@ def main(args: Args) -> Path:
             args.bc_switch_weight,
             args.bc_lag,
             args.bc_wrong_side,
+            args.bc_side_weight,
         )
         config["warm_start"] = [asdict(r) for r in rounds]
         config["warm_start_seconds"] = time.time() - began
