@@ -44,9 +44,9 @@ obstacles, and the entries (0.7% of the pairs) are few examples of it. At every 
 expert holds an avoidance, the side it holds is a label for that question too. A *side pair*
 copies that observation with the previous controller shown as attraction (as at an entry) and
 fits only the side given avoidance, log p(side) - log(p(cw) + p(ccw)), so it says nothing about
-*whether* to avoid there. Measured (``baselines/models/TRAINING.md``): side pairs of weight 1
-raised closed-loop success, yet the clone's side at the expert's entry states stayed as often
-wrong as without them, so what they change is not yet understood.
+*whether* to avoid there. Measured (``baselines/models/TRAINING.md``): with weight 1, success
+moved within the spread between seeds, and the clone's side at the expert's entry states
+stayed as often wrong as without them. Off by default; the shipped model does not use them.
 
 ``CloningRegulariser`` keeps the demonstrations in play during PPO: after each PPO update it
 takes as many gradient steps on the labels' negative log-likelihood, weighted, as the update took

@@ -23,8 +23,8 @@ args:
   n_envs: None
   subproc: 'True'
   env_kwargs: '{"config": {"reward": {"switch": -0.5}}}'
-  hyperparams: /work/snap6/train/hyperparams/ppo.yml
-  runs_dir: /work/train_runs/side_1
+  hyperparams: /work/snap4/train/hyperparams/ppo.yml
+  runs_dir: /work/train_runs/sup_lagw1_0.5
   eval_freq: '50000'
   eval_episodes: '100'
   checkpoint_freq: '50000'
@@ -36,8 +36,6 @@ args:
   bc_fit_after_random: 'False'
   bc_switch_weight: '10.0'
   bc_lag: '0.5'
-  bc_wrong_side: '0.0'
-  bc_side_weight: '1.0'
   dagger_rounds: '0'
   critic_warmup_steps: '20000'
   progress: 'False'
@@ -49,8 +47,8 @@ mca_gym: 0.1.0
 warm_start:
 - round: 0
   driver: expert
-  transitions: 518597
+  transitions: 400000
   episodes: 2219
   success_rate: 0.9887336638125281
-  fit_loss: 0.08663305528461933
-warm_start_seconds: 313.2206292152405
+  fit_loss: 0.08572708256542683
+warm_start_seconds: 253.40622329711914
