@@ -178,10 +178,10 @@ def warm_start(
         raise ValueError(f"lag must be a probability in [0, 1), got {lag}")
     if not 0.0 <= wrong_side <= 1.0:
         raise ValueError(f"wrong_side must be a probability in [0, 1], got {wrong_side}")
-    env = gym.make(env_id, **(env_kwargs or {}))
-    supervisor = isinstance(env.action_space, gym.spaces.Discrete)
     if not (np.isfinite(side_weight) and side_weight >= 0.0):
         raise ValueError(f"side_weight must be a number >= 0, got {side_weight}")
+    env = gym.make(env_id, **(env_kwargs or {}))
+    supervisor = isinstance(env.action_space, gym.spaces.Discrete)
     if (lag or wrong_side or side_weight) and not supervisor:
         raise ValueError(
             f"lag, wrong_side and side_weight act on avoidance sides and switches, so they need the supervisor "

@@ -293,13 +293,15 @@ def main(args: Args) -> Path:
         raise SystemExit(f"--bc-lag must be a probability in [0, 1), got {args.bc_lag}")
     if not 0.0 <= args.bc_wrong_side <= 1.0:
         raise SystemExit(f"--bc-wrong-side must be a probability in [0, 1], got {args.bc_wrong_side}")
-    for flag, p in (("--bc-lag", args.bc_lag), ("--bc-wrong-side", args.bc_wrong_side)):
-        if p and not args.bc_steps:
-            raise SystemExit(f"{flag} needs --bc-steps (it perturbs the demonstrating expert's switches)")
     if not (np.isfinite(args.bc_side_weight) and args.bc_side_weight >= 0.0):
         raise SystemExit(f"--bc-side-weight must be a number >= 0, got {args.bc_side_weight}")
-    if args.bc_side_weight and not args.bc_steps:
-        raise SystemExit("--bc-side-weight needs --bc-steps (it adds pairs to the warm start's demonstrations)")
+    for flag, value in (
+        ("--bc-lag", args.bc_lag),
+        ("--bc-wrong-side", args.bc_wrong_side),
+        ("--bc-side-weight", args.bc_side_weight),
+    ):
+        if value and not args.bc_steps:
+            raise SystemExit(f"{flag} needs --bc-steps (it acts on the warm start's demonstrations)")
     if (
         args.bc_switch_weight != 1.0
         or not args.bc_fit_after_random
