@@ -28,9 +28,10 @@ import tyro
 
 import mca_gym  # noqa: F401
 from mca_gym.actions import from_command
+from mca_gym.controllers import Mode
 from mca_gym.controllers.attraction import AttractionConfig, lyapunov_attraction_command
 from mca_gym.controllers.limit_cycle import LimitCycleConfig, limit_cycle_command, obstacle_frame
-from mca_gym.controllers.supervisor import MODE_ATTRACTION, MODE_AVOID_CCW, MODE_AVOID_CW, heading_intrusion
+from mca_gym.controllers.supervisor import heading_intrusion
 from mca_gym.planning.glc import GLCConfig, Plan, glc_star
 from mca_gym.planning.lc_segment import PlanningScene
 from mca_gym.policies import ControllerState, ExpertPolicy
@@ -45,7 +46,7 @@ class _Follow:
     pose: tuple[float, float, float]
     index: int = 0
     prev_x_prime: float = -math.inf
-    mode: int = MODE_ATTRACTION
+    mode: Mode = Mode.ATTRACTION
     lyapunov: float = 0.0
     since_replan: float = 0.0
     replans: int = 0
@@ -66,10 +67,12 @@ class GLCState(ControllerState):
     def __len__(self) -> int:
         return len(self.episodes)
 
-    def _controller(self, i: int) -> tuple[int, float, int | None]:
+    def _controller(self, i: int) -> tuple[int, float, int]:
         e = self.episodes[i]
+        if e.use_expert or not e.plan.feasible:
+            return e.mode, e.lyapunov, int(e.fallback.avoided[0]) if e.fallback is not None else -1
         wp = e.plan.waypoints[e.index] if e.index < len(e.plan.waypoints) else None
-        return e.mode, e.lyapunov, wp.obstacle if wp is not None and wp.kind == "limit-cycle" else None
+        return e.mode, e.lyapunov, wp.obstacle if wp is not None and wp.kind == "limit-cycle" else -1
 
 
 class GLCPolicy:
@@ -144,10 +147,10 @@ class GLCPolicy:
             r_c = f.scenario.obstacles[wp.obstacle][2] + f.scenario.robot_radius + self.config.safety_margin
             lc = replace(self.avoidance, mu_rc2=wp.mu * r_c**2)
             v, w, f.lyapunov = limit_cycle_command(f.pose, (ox, oy), r_c, wp.direction, robot.v_max, robot.w_max, lc)
-            f.mode = MODE_AVOID_CW if wp.direction > 0 else MODE_AVOID_CCW
+            f.mode = Mode.AVOID_CW if wp.direction > 0 else Mode.AVOID_CCW
             return v, w
         v, w, f.lyapunov = lyapunov_attraction_command(f.pose, goal, robot.v_max, robot.w_max, self.attraction)
-        f.mode = MODE_ATTRACTION
+        f.mode = Mode.ATTRACTION
         return v, w
 
     def _unsafe_ahead(self, f: _Follow) -> bool:

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from mca_gym.controllers.limit_cycle import LimitCycleConfig, circle_radii
-from mca_gym.metrics import MODE_NAMES
+from mca_gym.controllers.mode import Mode
 from mca_gym.scenarios import Scenario
 
 _MODE_COLOURS = {-1: "0.3", 0: "tab:blue", 1: "tab:orange", 2: "tab:green"}
@@ -61,7 +61,7 @@ def episode_figure(scenario: Scenario, record: Any, path: str | Path, title: str
     for k in range(len(modes)):
         ax_path.plot(traj[k : k + 2, 0], traj[k : k + 2, 1], color=_MODE_COLOURS.get(int(modes[k]), "0.3"), lw=2)
     handles = [
-        plt.Line2D([], [], color=c, lw=2, label=MODE_NAMES[m]) for m, c in _MODE_COLOURS.items() if m in set(modes)
+        plt.Line2D([], [], color=c, lw=2, label=Mode(m).label) for m, c in _MODE_COLOURS.items() if m in set(modes)
     ]
     ax_path.legend(handles=handles, loc="best", fontsize=8)
     ax_path.set_title(title or scenario.name or "episode")
@@ -76,7 +76,7 @@ def episode_figure(scenario: Scenario, record: Any, path: str | Path, title: str
         ax = fig.add_subplot(grid[row, 1])
         if name == "controller indicator":
             ax.step(t, values, where="post", color="k")
-            ax.set_yticks(sorted(MODE_NAMES), [MODE_NAMES[m] for m in sorted(MODE_NAMES)], fontsize=7)
+            ax.set_yticks([int(m) for m in Mode], [m.label for m in Mode], fontsize=7)
         else:
             ax.plot(t, values, color="k", lw=1)
         ax.set_ylabel(label)

@@ -1,7 +1,9 @@
 """Per-step info and per-episode metrics (DESIGN section 6), computed here for every policy.
 
-The env owns one :class:`EpisodeTracker` per episode and builds ``info`` from it, so a PPO
-agent, the MCA expert and a random policy are scored by the same code:
+The env owns the physical counts of an episode (:class:`EpisodeTracker`, or its batched form in
+``mca_gym.vector``); the evaluation loop owns the acting policy's controller counts
+(:class:`ControllerTracker`); :func:`episode_metrics` turns both into the numbers below, so a
+PPO agent, the MCA expert and a random policy are scored by the same code in every loop:
 
 =====================  ==========================================================================
 success                goal reached before the time limit, no collision, never left the arena
@@ -21,10 +23,8 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
-MODE_UNKNOWN = -1
-"""``info["mode"]`` when the acting policy has no controller modes."""
-MODE_NAMES = {MODE_UNKNOWN: "unknown", 0: "attraction", 1: "avoid-cw", 2: "avoid-ccw"}
-"""Controller ids of the MCA (DESIGN section 3, supervisor action)."""
+from mca_gym.controllers.mode import Mode
+
 STEERING_THRESHOLD = 0.1
 """Fraction of w_max above which w counts for steering reversals."""
 
@@ -53,8 +53,53 @@ class EpisodeMetrics:
         return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in asdict(self).items()}
 
 
+def episode_metrics(
+    *,
+    success: bool,
+    collision: bool,
+    out_of_bounds: bool,
+    truncated: bool,
+    steps: int,
+    path_length: float,
+    min_clearance: float,
+    steering_reversals: int,
+    dt: float,
+    optimal_length: float = math.nan,
+    switches: int = 0,
+    obstacles_avoided: int = 0,
+) -> EpisodeMetrics:
+    """The one place where an episode's counts become DESIGN section 6 metrics.
+
+    ``truncated`` marks a time-limit end; ``optimal_length`` [m] is the exact reference (NaN:
+    unknown, so no path ratio); ``switches`` and ``obstacles_avoided`` come from the acting
+    policy's controller facts (0 for a policy without modes).
+    """
+    failed = collision or out_of_bounds
+    ratio = path_length / optimal_length if success and optimal_length > 0 else math.nan
+    return EpisodeMetrics(
+        success=bool(success),
+        collision=bool(collision),
+        out_of_bounds=bool(out_of_bounds),
+        timeout=bool(truncated and not (success or failed)),
+        steps=int(steps),
+        path_length=float(path_length),
+        optimal_length=float(optimal_length),
+        path_ratio=float(ratio),
+        switches=int(switches),
+        obstacles_avoided=int(obstacles_avoided),
+        switches_per_obstacle=int(switches) / max(1, int(obstacles_avoided)),
+        steering_reversals=int(steering_reversals),
+        min_clearance=float(min_clearance),
+        time_to_goal=float(steps) * dt if success else math.nan,
+    )
+
+
 class EpisodeTracker:
-    """Accumulates one episode's metrics step by step."""
+    """Accumulates one episode's physical counts step by step (owned by the env).
+
+    :class:`mca_gym.vector.BatchTracker` is the same bookkeeping over N worlds in arrays; a test
+    holds the two together.
+    """
 
     def __init__(self, dt: float, w_max: float, robot_radius: float) -> None:
         self.dt = dt
@@ -63,10 +108,7 @@ class EpisodeTracker:
         self.steps = 0
         self.path_length = 0.0
         self.min_clearance = math.inf
-        self.mode = MODE_UNKNOWN
-        self.switches = 0
         self.steering_reversals = 0
-        self.avoided: set[int] = set()
         self.success = self.collision = self.out_of_bounds = False
         self._last_sign = 0
 
@@ -76,8 +118,8 @@ class EpisodeTracker:
         self.min_clearance = min(self.min_clearance, clearance)
         return clearance
 
-    def step(self, travelled: float, w: float, mode: int = MODE_UNKNOWN, avoided: int | None = None) -> bool:
-        """Record one control step; returns whether the controller switched at this step."""
+    def step(self, travelled: float, w: float) -> None:
+        """Record one control step: distance travelled [m] and applied angular speed [rad/s]."""
         self.steps += 1
         self.path_length += travelled
         if abs(w) > self._w_threshold:
@@ -85,33 +127,51 @@ class EpisodeTracker:
             if self._last_sign and sign != self._last_sign:
                 self.steering_reversals += 1
             self._last_sign = sign
-        switched = self.steps > 1 and mode != MODE_UNKNOWN and self.mode != MODE_UNKNOWN and mode != self.mode
-        self.switches += switched
-        self.mode = mode
-        if avoided is not None and mode in (1, 2):
-            self.avoided.add(avoided)
-        return switched
 
-    def metrics(self, optimal_length: float = math.nan, truncated: bool = False) -> EpisodeMetrics:
-        """Summary of the episode so far; ``truncated`` marks a time-limit end."""
-        ratio = self.path_length / optimal_length if self.success and optimal_length > 0 else math.nan
-        n_avoided = len(self.avoided)
-        return EpisodeMetrics(
+    def metrics(
+        self, optimal_length: float = math.nan, truncated: bool = False, controller: ControllerTracker | None = None
+    ) -> EpisodeMetrics:
+        """Summary of the episode so far; ``controller``: the acting policy's mode counts."""
+        return episode_metrics(
             success=self.success,
             collision=self.collision,
             out_of_bounds=self.out_of_bounds,
-            timeout=truncated and not (self.success or self.collision or self.out_of_bounds),
+            truncated=truncated,
             steps=self.steps,
             path_length=self.path_length,
-            optimal_length=optimal_length,
-            path_ratio=ratio,
-            switches=self.switches,
-            obstacles_avoided=n_avoided,
-            switches_per_obstacle=self.switches / max(1, n_avoided),
-            steering_reversals=self.steering_reversals,
             min_clearance=self.min_clearance,
-            time_to_goal=self.steps * self.dt if self.success else math.nan,
+            steering_reversals=self.steering_reversals,
+            dt=self.dt,
+            optimal_length=optimal_length,
+            switches=0 if controller is None else controller.switches,
+            obstacles_avoided=0 if controller is None else len(controller.avoided),
         )
+
+
+class ControllerTracker:
+    """Switches and avoided obstacles of one episode, from the acting policy's controller facts.
+
+    Fed by the evaluation loop (``mca_gym.evaluation``) from the policy's ``state`` (or, on the
+    supervisor task, from the env's ``info["mode"]``, which is its action): the env itself never
+    depends on who drives it.
+    """
+
+    def __init__(self) -> None:
+        self.steps = 0
+        self.mode = Mode.UNKNOWN
+        self.switches = 0
+        self.avoided: set[int] = set()
+
+    def step(self, mode: int, avoided: int | None = None) -> bool:
+        """Record the mode that acted in one step; returns whether it differs from the previous step's."""
+        mode = Mode(int(mode))
+        self.steps += 1
+        switched = self.steps > 1 and mode != Mode.UNKNOWN and self.mode != Mode.UNKNOWN and mode != self.mode
+        self.switches += switched
+        self.mode = mode
+        if avoided is not None and avoided >= 0 and mode.is_avoidance:
+            self.avoided.add(int(avoided))
+        return switched
 
 
 def summarize(episodes: list[EpisodeMetrics], wall_times: list[float] | None = None) -> dict[str, float]:

@@ -1,52 +1,41 @@
 """The scripted MCA expert as an SB3-style policy: ``predict(obs, state, episode_start)``.
 
-The expert acts on the **observation alone** (DESIGN section 4): it decodes the goal and the
-nearest obstacles from the observation, integrates its own odometry from the observed (v, w)
-(the env integrates the exact unicycle arc, so this dead reckoning is exact), keeps a map of the
-obstacles it has seen, and runs the supervisor of ``mca_gym.controllers.supervisor``. All of
-that per-episode memory lives in the returned ``state`` and is reset by ``episode_start``, so one
-policy object drives a vector env and ``evaluate_policy`` scores it like PPO.
+The expert acts on the **observation alone** (DESIGN section 4) through
+:class:`mca_gym.controllers.mca.MCA`: odometry from the observed (v, w), a map of the obstacles
+seen so far, and the supervisor's rules. Its per-env memory lives in the returned ``state`` and
+is reset by ``episode_start``, so one policy object drives a single env, a vector env
+(``gym.make_vec``) or an SB3 ``VecEnv``, and ``evaluate_policy`` scores it like PPO.
 
-Policies with controller modes expose them: ``ExpertState.modes``, ``.lyapunov`` and
-``.avoided`` per env; the evaluation loop forwards them to the env with
-``env.unwrapped.report_controller`` so ``info["mode"]`` and the switch counts are exact.
+**Controller facts belong to the policy.** A policy with controller modes returns a state with
+three documented per-env fields, which ``mca_gym.evaluation`` hands to the metrics module:
+
+=============  =====================================================================
+``modes``      (N,) int: the ``Mode`` that produced this call's action
+``lyapunov``   (N,) float: V of that controller (V1 [m^2] or V2 [rad^2])
+``avoided``    (N,) int: the policy's own id of the avoided obstacle, -1 in attraction
+=============  =====================================================================
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from mca_gym.actions import from_command
 from mca_gym.config import EnvConfig, make_env_config
-from mca_gym.controllers.attraction import PIDState, pid_attraction_command
-from mca_gym.controllers.supervisor import (
-    SupervisorConfig,
-    SupervisorMemory,
-    remember_blocked_points,
-    remember_obstacles,
-    supervise,
-)
-from mca_gym.robot import offset_point, unicycle_step
+from mca_gym.controllers.mca import MCA, MCAMemory
+from mca_gym.controllers.mode import Mode
+from mca_gym.controllers.supervisor import SupervisorConfig
 from mca_gym.sensors import ObservationLayout
-
-
-@dataclass
-class _EpisodeMemory:
-    pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    """Odometry pose in the episode frame (origin and heading of the start pose)."""
-    supervisor: SupervisorMemory = field(default_factory=SupervisorMemory)
-    pid: PIDState = field(default_factory=PIDState)
-    started: bool = False
 
 
 class ControllerState:
     """Per-env state of a policy with controller modes; subclasses say how to read one env's."""
 
-    def _controller(self, i: int) -> tuple[int, float, int | None]:
-        """(mode, V of the active controller, avoided obstacle id or None) of env i."""
+    def _controller(self, i: int) -> tuple[int, float, int]:
+        """(mode, V of the active controller, avoided obstacle id or -1) of env i."""
         raise NotImplementedError
 
     def __len__(self) -> int:
@@ -54,36 +43,65 @@ class ControllerState:
 
     @property
     def modes(self) -> np.ndarray:
-        """Active controller per env: 0 attraction, 1 avoid-cw, 2 avoid-ccw."""
-        return np.array([self._controller(i)[0] for i in range(len(self))])
+        """Active controller per env (``Mode`` values)."""
+        return np.array([self._controller(i)[0] for i in range(len(self))], dtype=np.int64)
 
     @property
     def lyapunov(self) -> np.ndarray:
         """V of the active controller per env (V1 [m^2] or V2 [rad^2])."""
-        return np.array([self._controller(i)[1] for i in range(len(self))])
+        return np.array([self._controller(i)[1] for i in range(len(self))], dtype=np.float64)
 
     @property
-    def avoided(self) -> list[int | None]:
-        """The policy's own id of the avoided obstacle per env, None in attraction."""
-        return [self._controller(i)[2] for i in range(len(self))]
+    def avoided(self) -> np.ndarray:
+        """The policy's own id of the avoided obstacle per env, -1 in attraction."""
+        return np.array([self._controller(i)[2] for i in range(len(self))], dtype=np.int64)
 
 
 @dataclass
 class ExpertState(ControllerState):
     """Per-env memory of the expert, returned and taken back by ``predict``."""
 
-    episodes: list[_EpisodeMemory]
+    episodes: list[MCAMemory]
+    ended: np.ndarray
+    """Next-step autoreset only: env i returned its terminal observation; it starts anew at the next call."""
 
     def __len__(self) -> int:
         return len(self.episodes)
 
-    def _controller(self, i: int) -> tuple[int, float, int | None]:
+    def _controller(self, i: int) -> tuple[int, float, int]:
         sup = self.episodes[i].supervisor
-        return sup.mode, sup.lyapunov, sup.active
+        if self.ended[i]:
+            return Mode.UNKNOWN, 0.0, -1
+        return int(sup.mode), sup.lyapunov, -1 if sup.active is None else sup.active
+
+
+def env_facts(env: Any) -> tuple[EnvConfig, ObservationLayout, bool]:
+    """(config, observation layout, next-step autoreset?) of a single env, a vector env or an SB3 VecEnv.
+
+    Raises:
+        ValueError: ``env`` is none of these, or not an mca-gym env.
+    """
+    target = env
+    if hasattr(env, "get_attr") and not hasattr(env, "layout"):  # SB3 VecEnv (same-step autoreset)
+        return env.get_attr("config", [0])[0], env.get_attr("layout", [0])[0], False
+    if hasattr(env, "envs") and not hasattr(env, "layout"):  # Gymnasium's SyncVectorEnv over single envs
+        target = env.envs[0]
+    base = getattr(target, "unwrapped", target)
+    if not (hasattr(base, "config") and hasattr(base, "layout")):
+        raise ValueError(f"{type(env).__name__} is not an mca-gym env (no config and observation layout)")
+    mode = getattr(env, "metadata", {}).get("autoreset_mode")
+    next_step = hasattr(env, "num_envs") and not hasattr(env, "get_attr") and str(mode).endswith("NEXT_STEP")
+    return base.config, base.layout, next_step
 
 
 class ExpertPolicy:
     """Adouane's limit-cycle MCA (Lyapunov attraction + limit-cycle avoidance + supervisor).
+
+    ``episode_start`` follows SB3: True at env i where the last step ended an episode (``done``),
+    and at the first call. Under Gymnasium's next-step autoreset (``next_step_autoreset``, set by
+    :meth:`for_env` from a vector env's metadata) the observation returned with ``done`` is the
+    terminal one and the env ignores the next action; the expert then returns a stop command for
+    that env and starts its new episode at the following call, on the reset observation.
 
     Args:
         env_config: the env's config (``env.unwrapped.config``), for the observation scaling,
@@ -92,6 +110,7 @@ class ExpertPolicy:
         attraction: ``"lyapunov"`` (u = -K M^-1 e) or ``"pid"`` (the report's PID variant).
         layout: the env's observation layout (``env.unwrapped.layout``); default: the one of
             ``env_config`` without the supervisor task's previous-mode entries.
+        next_step_autoreset: read ``episode_start`` as described above.
     """
 
     def __init__(
@@ -100,18 +119,20 @@ class ExpertPolicy:
         config: SupervisorConfig | None = None,
         attraction: str = "lyapunov",
         layout: ObservationLayout | None = None,
+        next_step_autoreset: bool = False,
     ) -> None:
-        if attraction not in ("lyapunov", "pid"):
-            raise ValueError(f"attraction must be 'lyapunov' or 'pid', got {attraction!r}")
         self.env_config = env_config if isinstance(env_config, EnvConfig) else make_env_config(env_config)
-        self.config = config or SupervisorConfig()
-        self.attraction = attraction
         self.layout = layout or ObservationLayout(self.env_config.sensor, self.env_config.robot)
+        self.mca = MCA(self.env_config, self.layout, config, attraction)
+        self.config = self.mca.config
+        self.attraction = attraction
+        self.next_step_autoreset = next_step_autoreset
 
     @classmethod
     def for_env(cls, env: Any, **kwargs: Any) -> ExpertPolicy:
-        """An expert matched to ``env``'s config and observation layout (never reads the map)."""
-        return cls(env.unwrapped.config, layout=env.unwrapped.layout, **kwargs)
+        """An expert matched to ``env`` (single, vector or SB3 VecEnv): config, layout, autoreset mode."""
+        config, layout, next_step = env_facts(env)
+        return cls(config, layout=layout, next_step_autoreset=next_step, **kwargs)
 
     def predict(
         self,
@@ -124,64 +145,24 @@ class ExpertPolicy:
         obs = np.asarray(observation, dtype=np.float64)
         batched = obs.ndim == 2
         obs = np.atleast_2d(obs)
-        if obs.shape[1] != self.layout.size or not np.all(np.isfinite(obs)):
+        if obs.ndim != 2 or obs.shape[1] != self.layout.size or not np.all(np.isfinite(obs)):
             raise ValueError(
                 f"observation must be finite with {self.layout.size} entries per env, got shape {obs.shape}"
             )
         n = obs.shape[0]
         if state is None or len(state.episodes) != n:
-            state = ExpertState([_EpisodeMemory() for _ in range(n)])
+            state = ExpertState([MCAMemory() for _ in range(n)], np.zeros(n, dtype=bool))
         starts = np.ones(n, dtype=bool) if episode_start is None else np.asarray(episode_start, dtype=bool).reshape(n)
         decoded = self.layout.decode(obs)
-        commands = np.empty((n, 2))
+        commands = np.zeros((n, 2))
         for i in range(n):
-            if starts[i] and state.episodes[i].started:
-                state.episodes[i] = _EpisodeMemory()
-            commands[i] = self._act(state.episodes[i], {k: v[i] for k, v in decoded.items()})
+            memory = state.episodes[i]
+            if state.ended[i] or (starts[i] and memory.started and not self.next_step_autoreset):
+                memory = state.episodes[i] = MCAMemory()
+                state.ended[i] = False
+            elif starts[i] and memory.started:  # next-step autoreset: this is the terminal observation
+                state.ended[i] = True
+                continue
+            commands[i] = self.mca.act(memory, {k: v[i] for k, v in decoded.items()})
         actions = from_command(commands[:, 0], commands[:, 1], self.env_config.robot)
         return (actions if batched else actions[0]), state
-
-    def _act(self, memory: _EpisodeMemory, obs: dict[str, np.ndarray]) -> tuple[float, float]:
-        cfg, robot = self.env_config, self.env_config.robot
-        if memory.started:  # dead reckoning over the last step with the speeds it applied
-            memory.pose = unicycle_step(memory.pose, float(obs["v"]), float(obs["w"]), cfg.dt)
-        memory.started = True
-        goal = offset_point(memory.pose, *obs["goal"])  # robot frame -> episode frame
-        seen = [
-            (*offset_point(memory.pose, ox, oy), r)
-            for (ox, oy, r), m in zip(obs["obstacles"], obs["obstacle_mask"], strict=True)
-            if m
-        ]
-        sup = memory.supervisor
-        remember_obstacles(sup, seen, self.config.match_tolerance)
-        remember_blocked_points(sup, self._unexplained_returns(obs["lidar"], memory.pose, sup.obstacles))
-        attract = None
-        if self.attraction == "pid":
-
-            def attract(pose: tuple[float, float, float], target: tuple[float, float]) -> tuple[float, float, float]:
-                v, w, lyapunov, memory.pid = pid_attraction_command(
-                    pose, target, memory.pid, cfg.dt, robot.v_max, robot.w_max, self.config.attraction
-                )
-                return v, w, lyapunov
-
-        return supervise(
-            memory.pose, goal, float(obs["robot_radius"]), sup, cfg.dt, robot.v_max, robot.w_max, self.config, attract
-        )
-
-    def _unexplained_returns(
-        self, ranges: np.ndarray, pose: tuple[float, float, float], obstacles: list[tuple[float, float, float]]
-    ) -> np.ndarray:
-        """Lidar hit points (episode frame) that lie on no known obstacle circle: walls, unseen obstacles."""
-        hit = ranges < self.env_config.sensor.lidar_range * 0.999
-        if not hit.any():
-            return np.empty((0, 2))
-        x, y, theta = pose
-        angles = theta + self.layout.beam_angles[hit]
-        points = np.stack([x + ranges[hit] * np.cos(angles), y + ranges[hit] * np.sin(angles)], axis=1)
-        if obstacles:
-            circles = np.array(obstacles)
-            gap = np.abs(
-                np.hypot(*(points[:, None, :] - circles[None, :, :2]).transpose(2, 0, 1)) - circles[None, :, 2]
-            )
-            points = points[gap.min(axis=1) > 0.02]
-        return points

@@ -15,7 +15,7 @@ import numpy as np
 
 from mca_gym.config import RenderConfig
 from mca_gym.controllers.limit_cycle import circle_radii
-from mca_gym.metrics import MODE_NAMES
+from mca_gym.controllers.mode import Mode
 from mca_gym.scenarios import Scenario
 
 _MODE_COLOURS = {-1: (60, 60, 60), 0: (30, 120, 220), 1: (220, 90, 30), 2: (40, 160, 70)}
@@ -73,7 +73,7 @@ class Renderer:
         pg.draw.circle(surface, colour, px(x, y), max(2, int(round(rr * scale))))
         tip = (x + 1.5 * rr * math.cos(theta), y + 1.5 * rr * math.sin(theta))
         pg.draw.line(surface, (0, 0, 0), px(x, y), px(*tip), 2)
-        self._label(surface, f"mode: {MODE_NAMES.get(mode, str(mode))}", colour)
+        self._label(surface, f"mode: {Mode(mode).label}", colour)
 
         if self.mode == "human":
             if self._window is None:

@@ -49,21 +49,15 @@ def test_make_with_passive_checker(spec):
     env.close()
 
 
-def test_info_keys_and_types_stable():
-    env = gym.make("MCA-LimitCycle-v0")
+@pytest.mark.parametrize("env_id", ["MCA-LimitCycle-v0", "MCA-LimitCycle-Supervisor-v0"])
+def test_info_keys_and_types_stable(env_id):
+    env = gym.make(env_id)
     _, info0 = env.reset(seed=0)
     types = {k: type(v) for k, v in info0.items()}
-    assert set(info0) >= {
-        "is_success",
-        "collision",
-        "distance_to_goal",
-        "path_length",
-        "min_clearance",
-        "mode",
-        "switches",
-        "lyapunov",
-        "reward_terms",
-    }
+    keys = {"is_success", "collision", "out_of_bounds", "distance_to_goal", "path_length", "min_clearance"}
+    # the flat task's controller facts belong to the policy; the supervisor task's action is the mode
+    controller = {"mode", "switches", "lyapunov", "avoided"} if "Supervisor" in env_id else set()
+    assert set(info0) == keys | controller | {"reward_terms"}
     for _ in range(30):
         _, reward, terminated, truncated, info = env.step(env.action_space.sample())
         assert {k: type(v) for k, v in info.items()} == types

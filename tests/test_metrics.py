@@ -4,22 +4,33 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from mca_gym.metrics import MODE_UNKNOWN, EpisodeTracker
+from mca_gym.controllers import Mode
+from mca_gym.metrics import ControllerTracker, EpisodeTracker
 
 
 def test_switches_count_changes_of_mode_only():
-    t = EpisodeTracker(dt=0.1, w_max=2.0, robot_radius=0.2)
+    t = ControllerTracker()
     for mode in [0, 0, 1, 1, 0, 2, 2, 0]:
-        t.step(0.05, 0.0, mode, avoided=7 if mode else None)
+        t.step(mode, avoided=7 if mode else -1)
     assert t.switches == 4
     assert t.avoided == {7}
 
 
 def test_unknown_mode_never_switches():
-    t = EpisodeTracker(dt=0.1, w_max=2.0, robot_radius=0.2)
+    t = ControllerTracker()
     for _ in range(5):
-        t.step(0.05, 0.0, MODE_UNKNOWN)
+        t.step(Mode.UNKNOWN)
     assert t.switches == 0
+
+
+def test_controller_counts_reach_the_episode_metrics():
+    t, c = EpisodeTracker(dt=0.1, w_max=2.0, robot_radius=0.2), ControllerTracker()
+    for mode, avoided in [(0, -1), (1, 3), (1, 3), (0, -1), (2, 5), (0, -1)]:
+        t.step(0.05, 0.0)
+        c.step(mode, avoided)
+    m = t.metrics(controller=c)
+    assert (m.switches, m.obstacles_avoided, m.switches_per_obstacle) == (4, 2, 2.0)
+    assert t.metrics().switches == 0  # a policy without modes
 
 
 def test_steering_reversals_ignore_small_w():
@@ -34,7 +45,7 @@ def test_metrics_of_a_successful_episode():
     t = EpisodeTracker(dt=0.1, w_max=2.0, robot_radius=0.2)
     t.observe_clearance(1.0)
     for _ in range(40):
-        t.step(0.05, 0.0, 0)
+        t.step(0.05, 0.0)
         t.observe_clearance(0.5)
     t.success = True
     m = t.metrics(optimal_length=1.6)

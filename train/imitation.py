@@ -68,10 +68,10 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-from mca_gym.envs.supervisor_env import ATTRACTION, AVOID_CCW, AVOID_CW
+from mca_gym.controllers.mode import Mode
 from mca_gym.policies import ExpertPolicy
 
-_OTHER_SIDE = {AVOID_CW: AVOID_CCW, AVOID_CCW: AVOID_CW}
+_OTHER_SIDE = {Mode.AVOID_CW: Mode.AVOID_CCW, Mode.AVOID_CCW: Mode.AVOID_CW}
 SIDE_LABEL_OFFSET = 3
 """A supervisor label ``side + 3`` (4: cw, 5: ccw) is a side pair's: the side given avoidance."""
 
@@ -289,7 +289,7 @@ def _roll_out(
             executed = int(learned) if supervisor else learned
         elif lags is not None and own_previous not in (None, label) and lags():
             executed, detour = own_previous, True
-        elif wrong_sides is not None and own_previous == ATTRACTION and label in _OTHER_SIDE and wrong_sides():
+        elif wrong_sides is not None and own_previous == Mode.ATTRACTION and label in _OTHER_SIDE and wrong_sides():
             executed, detour = _OTHER_SIDE[label], True
         elif perturb is not None:
             executed = perturb(label)
@@ -313,7 +313,7 @@ def _as_entry(obs: np.ndarray, env: gym.Env) -> np.ndarray:
     previous = env.unwrapped.layout.slices["previous_mode"]
     entry = obs.copy()
     entry[previous] = 0.0
-    entry[previous.start + ATTRACTION] = 1.0
+    entry[previous.start + Mode.ATTRACTION] = 1.0
     return entry
 
 
@@ -386,7 +386,7 @@ def cloning_loss(policy: Any, observations: Any, labels: Any, weights: Any | Non
     actions = torch.where(side, labels - SIDE_LABEL_OFFSET, labels)
     log_probs = distribution.distribution.logits  # normalised: log p of each controller
     given_avoidance = log_probs.gather(1, actions[:, None])[:, 0] - torch.logsumexp(
-        log_probs[:, [AVOID_CW, AVOID_CCW]], dim=1
+        log_probs[:, [Mode.AVOID_CW, Mode.AVOID_CCW]], dim=1
     )
     return _weighted_mean(-torch.where(side, given_avoidance, distribution.log_prob(actions)), weights)
 

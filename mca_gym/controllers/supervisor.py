@@ -68,13 +68,11 @@ from mca_gym.controllers.limit_cycle import (
     limit_cycle_command,
     obstacle_frame,
 )
+from mca_gym.controllers.mode import Mode
 from mca_gym.planning.shortest_path import shortest_path
 from mca_gym.robot import Pose, wrap_angle
 
-MODE_ATTRACTION = 0
-MODE_AVOID_CW = 1
-MODE_AVOID_CCW = 2
-_MODE_OF_DIRECTION = {CLOCKWISE: MODE_AVOID_CW, COUNTER_CLOCKWISE: MODE_AVOID_CCW}
+_MODE_OF_DIRECTION = {CLOCKWISE: Mode.AVOID_CW, COUNTER_CLOCKWISE: Mode.AVOID_CCW}
 
 
 @dataclass(frozen=True)
@@ -120,7 +118,7 @@ class SupervisorMemory:
     """Smallest goal distance so far [m]."""
     stalled_for: float = 0.0
     """Time in avoidance since the last progress [s]."""
-    mode: int = MODE_ATTRACTION
+    mode: Mode = Mode.ATTRACTION
     lyapunov: float = 0.0
 
 
@@ -216,7 +214,7 @@ def supervise(
             v, w, memory.lyapunov = lyapunov_attraction_command(pose, goal, v_max, w_max, cfg.attraction)
         else:
             v, w, memory.lyapunov = attract(pose, goal)
-        memory.mode = MODE_ATTRACTION
+        memory.mode = Mode.ATTRACTION
         memory.best_distance = min(memory.best_distance, goal_distance)
         return v, w
 

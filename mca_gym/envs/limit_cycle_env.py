@@ -11,14 +11,14 @@ from gymnasium import spaces
 
 from mca_gym.actions import to_command
 from mca_gym.config import EnvConfig, make_env_config
-from mca_gym.metrics import MODE_NAMES, MODE_UNKNOWN, EpisodeMetrics, EpisodeTracker
+from mca_gym.controllers.mode import Mode
+from mca_gym.metrics import ControllerTracker, EpisodeMetrics, EpisodeTracker
 from mca_gym.robot import limit_command
 from mca_gym.scenarios import Scenario, resolve_scenario, sample_scenario
 from mca_gym.sensors import ObservationLayout, Sensors
 from mca_gym.world import World
 
 _RESET_OPTIONS = ("scenario",)
-_NO_REPORT: tuple[int, float | None, int | None] = (MODE_UNKNOWN, None, None)
 
 
 class MCALimitCycleEnv(gym.Env):
@@ -56,8 +56,8 @@ class MCALimitCycleEnv(gym.Env):
     ## Rewards
     Sum of the named terms in ``info["reward_terms"]`` (weights in ``RewardConfig``):
     ``progress`` = 1.0 x (previous - current goal distance [m]); ``time`` = -0.01 per step;
-    ``collision`` = -10 on touching an obstacle or leaving the arena; ``goal`` = +10 on success;
-    ``switch`` = 0 here (the supervisor task penalises controller changes).
+    ``collision`` = -10 on touching an obstacle or leaving the arena; ``goal`` = +10 on success.
+    The reward depends on the state and the action only, never on who drives.
 
     ## Starting State
     ``reset(seed=...)`` draws a scenario from ``self.np_random`` (``mca_gym.sample_scenario``):
@@ -73,15 +73,18 @@ class MCALimitCycleEnv(gym.Env):
 
     ## Info
     Every step, same keys and types: ``is_success``, ``collision``, ``out_of_bounds`` (bool);
-    ``distance_to_goal``, ``path_length``, ``min_clearance`` [m] (float); ``mode``,
-    ``switches`` (int; mode -1 = no controller modes); ``lyapunov`` (float: V of the active
-    controller; without one, the attraction function V1 = d^2 / 2 of the centre's goal
-    distance d); ``reward_terms`` (dict of float).
+    ``distance_to_goal``, ``path_length``, ``min_clearance`` [m] (float); ``reward_terms``
+    (dict of float). Controller facts (mode, switches, V of the acting controller) belong to
+    the policy that has them: ``mca_gym.evaluation`` reads them from its ``state``.
 
     ## Arguments
     ``gym.make("MCA-LimitCycle-v0", config={...}, density="dense", scenario="name")``:
     ``config`` is an ``EnvConfig`` or a nested dict (unknown keys raise); ``density`` selects a
     generator preset; ``scenario`` fixes the scenario of every reset.
+
+    ## Vectorized environment
+    ``gym.make_vec(id, num_envs=N)`` returns ``mca_gym.vector.MCAVectorEnv``: the same episodes
+    (sub-env i of ``reset(seed=s)`` is this env's ``reset(seed=s + i)``) stepped in numpy.
 
     ## Version History
     * v0: initial version.
@@ -112,7 +115,6 @@ class MCALimitCycleEnv(gym.Env):
         self._world: World | None = None
         self._renderer: Any = None
         self._optimal_length: float | None = None
-        self._report = _NO_REPORT
 
     # -- public, documented accessors ---------------------------------------------------------
     @property
@@ -145,20 +147,12 @@ class MCALimitCycleEnv(gym.Env):
         """Robot centre positions [m] of the episode so far, start included."""
         return self._trajectory
 
-    def report_controller(self, mode: int, lyapunov: float | None = None, avoided: int | None = None) -> None:
-        """Declare the controller the acting policy runs for the next ``step`` (policies with modes).
+    def episode_metrics(self, truncated: bool = False, controller: ControllerTracker | None = None) -> EpisodeMetrics:
+        """DESIGN section 6 metrics of the current episode.
 
-        Sets ``info["mode"]``, ``info["lyapunov"]`` and the switch / obstacles-avoided counts of
-        that step; without a report a step counts as mode -1 (no modes). ``avoided`` is the
-        policy's own id of the avoided obstacle. Through a vector env: ``env_method``.
+        ``controller``: the acting policy's mode counts (``mca_gym.evaluation`` keeps them).
         """
-        if mode not in MODE_NAMES:
-            raise ValueError(f"mode must be one of {sorted(MODE_NAMES)}, got {mode!r}")
-        self._report = (int(mode), None if lyapunov is None else float(lyapunov), avoided)
-
-    def episode_metrics(self, truncated: bool = False) -> EpisodeMetrics:
-        """DESIGN section 6 metrics of the current episode."""
-        return self._tracker.metrics(self.optimal_length, truncated)
+        return self._tracker.metrics(self.optimal_length, truncated, controller)
 
     # -- gym API ----------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -180,9 +174,8 @@ class MCALimitCycleEnv(gym.Env):
         if self._world is None:
             raise RuntimeError("call reset() before step()")
         v_cmd, w_cmd = to_command(action, self.config.robot)
-        mode, lyapunov, avoided = self._report
-        self._report = _NO_REPORT
-        return self._advance(v_cmd, w_cmd, mode, lyapunov, avoided)
+        obs, terms, terminated = self._advance(v_cmd, w_cmd)
+        return obs, sum(terms.values()), terminated, False, self._info(terms)
 
     def render(self):
         if self.render_mode is None:
@@ -192,7 +185,7 @@ class MCALimitCycleEnv(gym.Env):
             from mca_gym.render import Renderer
 
             self._renderer = Renderer(self.config.render, self.render_mode, self.metadata["render_fps"])
-        return self._renderer.draw(self.scenario, self._trajectory, self.pose, self._tracker.mode)
+        return self._renderer.draw(self.scenario, self._trajectory, self.pose, self._render_mode_id())
 
     def close(self) -> None:
         if self._renderer is not None:
@@ -200,7 +193,11 @@ class MCALimitCycleEnv(gym.Env):
             self._renderer = None
 
     # -- internals (shared with the supervisor task) ----------------------------------------------
-    _reward_names = ("progress", "time", "collision", "goal", "switch")
+    _reward_names: tuple[str, ...] = ("progress", "time", "collision", "goal")
+
+    def _render_mode_id(self) -> int:
+        """The controller drawn in a frame: none here (the supervisor task shows its action)."""
+        return Mode.UNKNOWN
 
     def _start_episode(self, scenario: Scenario) -> None:
         self._scenario = scenario
@@ -210,19 +207,16 @@ class MCALimitCycleEnv(gym.Env):
         self._tracker = EpisodeTracker(self.config.dt, self.config.robot.w_max, scenario.robot_radius)
         self._v = self._w = 0.0
         self._trajectory = [scenario.start[:2]]
-        self._lyapunov: float | None = None
-        self._report = _NO_REPORT
 
-    def _advance(self, v_cmd: float, w_cmd: float, mode: int, lyapunov: float | None, avoided: int | None):
-        """Apply a command, step the world, and return the gym step tuple."""
+    def _advance(self, v_cmd: float, w_cmd: float) -> tuple[np.ndarray, dict[str, float], bool]:
+        """Apply a command [m/s, rad/s], step the world; returns (obs, reward terms, terminated)."""
         cfg, robot = self.config, self.config.robot
         self._v, self._w = limit_command(
             self._v, self._w, v_cmd, w_cmd, cfg.dt, robot.v_max, robot.w_max, robot.a_max, robot.alpha_max
         )
         collided, travelled, pose = self._world.step(self._v, self._w, cfg.dt, cfg.substeps)
         tracker = self._tracker
-        switched = tracker.step(travelled, self._w, mode, avoided)
-        self._lyapunov = lyapunov
+        tracker.step(travelled, self._w)
         self._trajectory.append(pose[:2])
         previous = self._distance
         obs = self._observe(pose)
@@ -235,10 +229,8 @@ class MCALimitCycleEnv(gym.Env):
             "time": weights.time,
             "collision": weights.collision if (collided or tracker.out_of_bounds) else 0.0,
             "goal": weights.goal if tracker.success else 0.0,
-            "switch": weights.switch if switched else 0.0,
         }
-        terminated = tracker.success or collided or tracker.out_of_bounds
-        return obs, sum(terms.values()), terminated, False, self._info(terms)
+        return obs, terms, tracker.success or collided or tracker.out_of_bounds
 
     def _observe(self, pose: tuple[float, float, float]) -> np.ndarray:
         x, y, theta = pose
@@ -255,8 +247,5 @@ class MCALimitCycleEnv(gym.Env):
             "distance_to_goal": self._distance,
             "path_length": t.path_length,
             "min_clearance": t.min_clearance,
-            "mode": t.mode,
-            "switches": t.switches,
-            "lyapunov": 0.5 * self._distance**2 if self._lyapunov is None else self._lyapunov,
             "reward_terms": terms,
         }

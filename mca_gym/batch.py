@@ -1,0 +1,215 @@
+"""The batched core's kernels: N worlds in numpy arrays, the same geometry as the single env.
+
+Every shape is a circle or a box, so the batched core computes exactly what pymunk and
+:class:`mca_gym.sensors.Sensors` compute for one world (tests hold each pair together):
+
+* :func:`unicycle_chord`: the exact arc displacement of :func:`mca_gym.robot.unicycle_displacement`;
+* :func:`swept_contact`: pymunk's ``segment_query_first`` of a disc against circles (Chipmunk's
+  ``cpShapeSegmentQuery``: contact at alpha 0 when the start already touches, else the first
+  root of the swept-circle quadratic in [0, 1));
+* :class:`BatchSensors`: the observation of ``Sensors.observe`` for N poses at once;
+* :class:`BatchTracker`: the bookkeeping of :class:`mca_gym.metrics.EpisodeTracker`.
+
+Obstacles are held padded to the largest count among the worlds (``valid`` masks the padding).
+Only elementwise operations and reductions along the obstacle or beam axes are used, so the
+result for one world never depends on the others in the batch.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from mca_gym.config import RobotConfig, SensorConfig
+from mca_gym.metrics import STEERING_THRESHOLD
+from mca_gym.robot import _SMALL_TURN
+from mca_gym.sensors import ObservationLayout
+
+
+def unicycle_chord(theta: np.ndarray, v: np.ndarray, w: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact displacement [m] over dt [s] at constant (v, w) from heading theta, (N,) arrays."""
+    turn = w * dt
+    straight = np.abs(turn) < _SMALL_TURN
+    mid = theta + 0.5 * turn
+    with np.errstate(divide="ignore", invalid="ignore"):
+        radius = v / w
+        arc_x = radius * (np.sin(theta + turn) - np.sin(theta))
+        arc_y = radius * (np.cos(theta) - np.cos(theta + turn))
+    step = v * dt
+    return np.where(straight, step * np.cos(mid), arc_x), np.where(straight, step * np.sin(mid), arc_y)
+
+
+def swept_contact(
+    ax: np.ndarray,
+    ay: np.ndarray,
+    bx: np.ndarray,
+    by: np.ndarray,
+    centres: np.ndarray,
+    radii: np.ndarray,
+    robot_radius: np.ndarray,
+    valid: np.ndarray,
+) -> np.ndarray:
+    """First contact alpha in [0, 1) of a disc swept from a to b against circles; inf: none.
+
+    Args:
+        ax, ay, bx, by: (N,) segment ends [m].
+        centres: (N, M, 2) circle centres [m]; radii: (N, M) [m]; valid: (N, M) bool.
+        robot_radius: (N,) disc radius [m].
+    """
+    dax, day = ax[:, None] - centres[..., 0], ay[:, None] - centres[..., 1]
+    dbx, dby = bx[:, None] - centres[..., 0], by[:, None] - centres[..., 1]
+    rr = robot_radius[:, None]
+    rsum = radii + rr
+    aa = dax * dax + day * day
+    ab = dax * dbx + day * dby
+    qa = aa - 2.0 * ab + (dbx * dbx + dby * dby)
+    qb = ab - aa
+    det = qb * qb - qa * (aa - rsum * rsum)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (-qb - np.sqrt(det)) / qa
+    swept = (det >= 0.0) & (t >= 0.0) & (t < 1.0)
+    touching = np.sqrt(aa) - radii <= rr  # Chipmunk's point query at the start comes first
+    alpha = np.where(touching, 0.0, np.where(swept, t, np.inf))
+    return np.min(np.where(valid, alpha, np.inf), axis=1, initial=np.inf)
+
+
+class BatchSensors:
+    """``Sensors.observe`` for N worlds: goal, ego, k nearest obstacles and lidar, float32 in [-1, 1]."""
+
+    def __init__(self, sensor: SensorConfig, robot: RobotConfig, previous_mode: bool = False) -> None:
+        self.layout = ObservationLayout(sensor, robot, previous_mode)
+        self.cfg = sensor
+        self._inv_v = 1.0 / robot.v_max
+        self._inv_w = 1.0 / robot.w_max
+        angles = self.layout.beam_angles
+        self._beam_cos, self._beam_sin = np.cos(angles), np.sin(angles)
+        self._lidar = self.layout.slices["lidar"]
+
+    def observe(
+        self,
+        pose: np.ndarray,
+        v: np.ndarray,
+        w: np.ndarray,
+        goal: np.ndarray,
+        bounds: np.ndarray,
+        robot_radius: np.ndarray,
+        centres: np.ndarray,
+        radii: np.ndarray,
+        valid: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(obs (N, D) float32, nearest obstacle surface distance (N,) [m], goal distance (N,) [m]).
+
+        pose (N, 3); v, w (N,); goal (N, 2); bounds (N, 4); robot_radius (N,); centres (N, M, 2),
+        radii (N, M), valid (N, M).
+        """
+        cfg = self.cfg
+        n = pose.shape[0]
+        x, y, theta = pose[:, 0], pose[:, 1], pose[:, 2]
+        c, s = np.cos(theta), np.sin(theta)
+        out = np.zeros((n, self.layout.size), dtype=np.float32)
+        gx, gy = goal[:, 0] - x, goal[:, 1] - y
+        goal_distance = np.hypot(gx, gy)
+        out[:, 0] = np.minimum(goal_distance / cfg.goal_range, 1.0)
+        at_goal = goal_distance <= 0.0
+        safe = np.where(at_goal, 1.0, goal_distance)
+        out[:, 1] = np.where(at_goal, 1.0, (c * gx + s * gy) / safe)
+        out[:, 2] = np.where(at_goal, 0.0, (c * gy - s * gx) / safe)
+        out[:, 3] = v * self._inv_v
+        out[:, 4] = w * self._inv_w
+        out[:, 5] = robot_radius / cfg.radius_scale
+
+        # beam directions in the world frame (N, B), walls first (as in Sensors.observe)
+        dx = c[:, None] * self._beam_cos - s[:, None] * self._beam_sin
+        dy = s[:, None] * self._beam_cos + c[:, None] * self._beam_sin
+        inv_x, inv_y = 1.0 / (dx + 1e-300), 1.0 / (dy + 1e-300)
+        x0, y0, x1, y1 = (bounds[:, k : k + 1] for k in range(4))
+        xc, yc = x[:, None], y[:, None]
+        lidar = np.minimum(
+            np.maximum((x0 - xc) * inv_x, (x1 - xc) * inv_x), np.maximum((y0 - yc) * inv_y, (y1 - yc) * inv_y)
+        )
+        nearest = np.full(n, math.inf)
+        if valid.shape[1]:
+            rx, ry = centres[..., 0] - xc, centres[..., 1] - yc  # (N, M)
+            radii_sq = radii * radii
+            offset_sq = rx * rx + ry * ry - radii_sq
+            along = rx[..., None] * dx[:, None, :] + ry[..., None] * dy[:, None, :]  # (N, M, B)
+            ahead = (along >= np.sqrt(np.maximum(offset_sq, 0.0))[..., None]) & valid[..., None]
+            hit = along - np.sqrt(np.maximum(along * along - offset_sq[..., None], 0.0))
+            np.minimum(lidar, np.min(hit, axis=1, where=ahead, initial=np.inf), out=lidar)
+            surface = np.where(valid, np.sqrt(offset_sq + radii_sq) - radii, np.inf)
+            nearest = surface.min(axis=1)
+            self._fill_slots(out, rx, ry, radii, surface, c, s)
+        np.minimum(np.maximum(lidar, 0.0, out=lidar), cfg.lidar_range, out=lidar)
+        out[:, self._lidar] = lidar * (1.0 / cfg.lidar_range)
+        return out, nearest, goal_distance
+
+    def _fill_slots(
+        self,
+        out: np.ndarray,
+        rx: np.ndarray,
+        ry: np.ndarray,
+        radii: np.ndarray,
+        surface: np.ndarray,
+        c: np.ndarray,
+        s: np.ndarray,
+    ) -> None:
+        """The k nearest obstacles within lidar range (robot frame) into their slots; the rest stay zero."""
+        cfg = self.cfg
+        k = min(cfg.n_obstacles, surface.shape[1])
+        if k == 0:
+            return
+        order = np.argsort(surface, axis=1, kind="stable")[:, :k]
+        pick = np.take_along_axis
+        near = pick(surface, order, axis=1) <= cfg.lidar_range  # padding is inf: never near
+        sx, sy = pick(rx, order, axis=1), pick(ry, order, axis=1)
+        cc, ss = c[:, None], s[:, None]
+        slots = np.stack(
+            [
+                (sx * cc + sy * ss) / cfg.position_scale,
+                (sy * cc - sx * ss) / cfg.position_scale,
+                pick(radii, order, axis=1) / cfg.radius_scale,
+                np.ones_like(sx),
+            ],
+            axis=-1,
+        )
+        slots[~near] = 0.0
+        out[:, 6 : 6 + 4 * k] = slots.reshape(out.shape[0], 4 * k)
+
+
+class BatchTracker:
+    """Per-episode physical counts of N worlds (the arrays of ``EpisodeTracker``)."""
+
+    def __init__(self, n: int, dt: float, w_max: float) -> None:
+        self.dt = dt
+        self._w_threshold = STEERING_THRESHOLD * w_max
+        self.steps = np.zeros(n, dtype=np.int64)
+        self.path_length = np.zeros(n)
+        self.min_clearance = np.full(n, math.inf)
+        self.steering_reversals = np.zeros(n, dtype=np.int64)
+        self.last_sign = np.zeros(n, dtype=np.int64)
+        self.success = np.zeros(n, dtype=bool)
+        self.collision = np.zeros(n, dtype=bool)
+        self.out_of_bounds = np.zeros(n, dtype=bool)
+
+    def restart(self, mask: np.ndarray) -> None:
+        """Start new episodes in the worlds of ``mask``."""
+        self.steps[mask] = 0
+        self.path_length[mask] = 0.0
+        self.min_clearance[mask] = math.inf
+        self.steering_reversals[mask] = 0
+        self.last_sign[mask] = 0
+        self.success[mask] = self.collision[mask] = self.out_of_bounds[mask] = False
+
+    def step(self, mask: np.ndarray, travelled: np.ndarray, w: np.ndarray) -> None:
+        """Record one control step in the worlds of ``mask``: distance [m] and applied w [rad/s]."""
+        self.steps += mask
+        self.path_length += np.where(mask, travelled, 0.0)
+        steering = mask & (np.abs(w) > self._w_threshold)
+        sign = np.where(w > 0, 1, -1)
+        self.steering_reversals += steering & (self.last_sign != 0) & (sign != self.last_sign)
+        self.last_sign = np.where(steering, sign, self.last_sign)
+
+    def observe_clearance(self, mask: np.ndarray, surface: np.ndarray, robot_radius: np.ndarray) -> None:
+        """Fold in the nearest obstacle surface distance [m] of the worlds of ``mask``."""
+        self.min_clearance = np.where(mask, np.minimum(self.min_clearance, surface - robot_radius), self.min_clearance)

@@ -1,0 +1,116 @@
+"""The MCA run on observations: odometry, obstacle memory and the supervisor, for one world.
+
+One component, used by the expert policy (``mca_gym.policies``) and by the supervisor task
+(``mca_gym.envs.supervisor_env``), so neither reaches into the other. It acts on the
+**observation alone** (DESIGN section 4): it decodes the goal and the nearest obstacles,
+integrates its own odometry from the observed (v, w) (the env integrates the exact unicycle arc,
+so this dead reckoning is exact), keeps a map of the obstacles it has seen, and runs
+:func:`mca_gym.controllers.supervisor.supervise`. All per-episode memory is in
+:class:`MCAMemory`; the controller facts of a step are its ``supervisor.mode``, ``.lyapunov``
+and ``.active``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from mca_gym.config import EnvConfig
+from mca_gym.controllers.attraction import PIDState, pid_attraction_command
+from mca_gym.controllers.supervisor import (
+    SupervisorConfig,
+    SupervisorMemory,
+    remember_blocked_points,
+    remember_obstacles,
+    supervise,
+)
+from mca_gym.robot import Pose, offset_point, unicycle_step
+from mca_gym.sensors import ObservationLayout
+
+ATTRACTIONS = ("lyapunov", "pid")
+"""Attraction controllers: u = -K M^-1 e, or the report's PID variant."""
+
+
+@dataclass
+class MCAMemory:
+    """Per-episode memory of the MCA in one world."""
+
+    pose: Pose = (0.0, 0.0, 0.0)
+    """Odometry pose in the episode frame (origin and heading of the start pose)."""
+    supervisor: SupervisorMemory = field(default_factory=SupervisorMemory)
+    pid: PIDState = field(default_factory=PIDState)
+    started: bool = False
+    """Whether a step was taken (the next one integrates odometry first)."""
+
+
+class MCA:
+    """Adouane's limit-cycle MCA on decoded observations of one env layout.
+
+    Args:
+        env_config: the env's config, for dt, the speed limits and the lidar range.
+        layout: the env's observation layout (beam angles).
+        config: supervisor and controller parameters.
+        attraction: one of :data:`ATTRACTIONS`.
+    """
+
+    def __init__(
+        self,
+        env_config: EnvConfig,
+        layout: ObservationLayout,
+        config: SupervisorConfig | None = None,
+        attraction: str = "lyapunov",
+    ) -> None:
+        if attraction not in ATTRACTIONS:
+            raise ValueError(f"attraction must be one of {ATTRACTIONS}, got {attraction!r}")
+        self.env_config = env_config
+        self.layout = layout
+        self.config = config or SupervisorConfig()
+        self.attraction = attraction
+
+    def act(self, memory: MCAMemory, obs: dict[str, Any]) -> tuple[float, float]:
+        """One control step from one decoded observation (``layout.decode``); returns (v [m/s], w [rad/s])."""
+        cfg, robot = self.env_config, self.env_config.robot
+        if memory.started:  # dead reckoning over the last step with the speeds it applied
+            memory.pose = unicycle_step(memory.pose, float(obs["v"]), float(obs["w"]), cfg.dt)
+        memory.started = True
+        goal = offset_point(memory.pose, *obs["goal"])  # robot frame -> episode frame
+        seen = [
+            (*offset_point(memory.pose, ox, oy), r)
+            for (ox, oy, r), m in zip(obs["obstacles"].tolist(), obs["obstacle_mask"].tolist(), strict=True)
+            if m
+        ]
+        sup = memory.supervisor
+        remember_obstacles(sup, seen, self.config.match_tolerance)
+        remember_blocked_points(sup, self._unexplained_returns(obs["lidar"], memory.pose, sup.obstacles))
+        attract = None
+        if self.attraction == "pid":
+
+            def attract(pose: Pose, target: tuple[float, float]) -> tuple[float, float, float]:
+                v, w, lyapunov, memory.pid = pid_attraction_command(
+                    pose, target, memory.pid, cfg.dt, robot.v_max, robot.w_max, self.config.attraction
+                )
+                return v, w, lyapunov
+
+        return supervise(
+            memory.pose, goal, float(obs["robot_radius"]), sup, cfg.dt, robot.v_max, robot.w_max, self.config, attract
+        )
+
+    def _unexplained_returns(
+        self, ranges: np.ndarray, pose: Pose, obstacles: list[tuple[float, float, float]]
+    ) -> np.ndarray:
+        """Lidar hit points (episode frame) that lie on no known obstacle circle: walls, unseen obstacles."""
+        hit = ranges < self.env_config.sensor.lidar_range * 0.999
+        if not hit.any():
+            return np.empty((0, 2))
+        x, y, theta = pose
+        angles = theta + self.layout.beam_angles[hit]
+        points = np.stack([x + ranges[hit] * np.cos(angles), y + ranges[hit] * np.sin(angles)], axis=1)
+        if obstacles:
+            circles = np.array(obstacles)
+            gap = np.abs(
+                np.hypot(*(points[:, None, :] - circles[None, :, :2]).transpose(2, 0, 1)) - circles[None, :, 2]
+            )
+            points = points[gap.min(axis=1) > 0.02]
+        return points

@@ -1,0 +1,446 @@
+"""``MCAVectorEnv``: N worlds of an mca-gym id stepped at once in numpy (DESIGN section 8).
+
+    import gymnasium as gym, mca_gym
+    envs = gym.make_vec("MCA-LimitCycle-v0", num_envs=256)        # this class
+    obs, infos = envs.reset(seed=0)       # sub-env i runs gym.make(id).reset(seed=0 + i)'s episode
+
+The same episodes as ``gym.make``: scenarios come from :func:`mca_gym.scenarios.sample_scenario`
+with one generator per sub-env, the robot obeys the same :func:`mca_gym.robot.limit_command`,
+and the kernels of :mod:`mca_gym.batch` compute the exact geometry pymunk computes for the single
+env (swept disc against circles, box arena) and the same observation. A test pins obs (1e-5),
+rewards, terminations and step counts to ``gym.make`` over many seeded episodes.
+
+Autoreset (``metadata["autoreset_mode"]``): ``NEXT_STEP`` by default, as Gymnasium's own vector
+envs: the step after an episode ends resets that sub-env (its action is ignored, reward 0).
+``SAME_STEP`` resets in the ending step and puts the terminal obs and info in ``final_obs`` and
+``final_info``. ``DISABLED`` leaves it to the caller (``reset(options={"reset_mask": mask})``).
+
+Infos are Gymnasium's dict of (N,) arrays with ``_key`` masks: every step the single env's keys
+(``is_success``, ``collision``, ``out_of_bounds``, ``distance_to_goal``, ``path_length``,
+``min_clearance``, ``reward_terms``); when an episode ends, ``episode`` (``r`` return, ``l``
+length, ``t`` wall seconds, as ``RecordEpisodeStatistics``) and ``episode_metrics`` (the
+DESIGN section 6 counts that need no reference path).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from mca_gym.batch import BatchSensors, BatchTracker, swept_contact, unicycle_chord
+from mca_gym.config import EnvConfig, make_env_config
+from mca_gym.metrics import ControllerTracker, EpisodeMetrics, episode_metrics
+from mca_gym.scenarios import Scenario, resolve_scenario, sample_scenario
+
+_RESET_OPTIONS = ("scenarios", "reset_mask")
+_MODES = {m.value: m for m in AutoresetMode}
+
+
+class MCAVectorEnv(VectorEnv):
+    """N worlds of ``MCA-LimitCycle-v0`` (or its variants) in arrays; continuous (v, w) actions.
+
+    Args:
+        num_envs: number of worlds N.
+        config, density, scenario: as for ``gym.make`` (``scenario`` fixes every sub-env's scenario).
+        max_episode_steps: time limit per sub-env [steps] (the registration's 600 by default).
+        autoreset_mode: ``"NextStep"`` (default), ``"SameStep"`` or ``"Disabled"``, or the enum.
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+    _observes_previous_mode = False
+
+    def __init__(
+        self,
+        num_envs: int,
+        config: EnvConfig | Mapping[str, Any] | None = None,
+        density: str | None = None,
+        scenario: Scenario | Mapping[str, Any] | str | None = None,
+        max_episode_steps: int | None = None,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        render_mode: str | None = None,
+    ) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) or num_envs < 1:
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        if render_mode is not None:
+            raise ValueError("MCAVectorEnv does not render; use gym.make(id, render_mode=...) for frames")
+        mode = _MODES.get(autoreset_mode, autoreset_mode) if isinstance(autoreset_mode, str) else autoreset_mode
+        if not isinstance(mode, AutoresetMode):
+            raise ValueError(f"autoreset_mode must be one of {sorted(_MODES)}, got {autoreset_mode!r}")
+        from mca_gym import MAX_EPISODE_STEPS
+
+        limit = MAX_EPISODE_STEPS if max_episode_steps is None else max_episode_steps
+        if isinstance(limit, bool) or not isinstance(limit, int | np.integer) or limit < 1:
+            raise ValueError(f"max_episode_steps must be an integer >= 1, got {max_episode_steps!r}")
+        self.num_envs = n = int(num_envs)
+        self.max_episode_steps = int(limit)
+        self.config = make_env_config(config, **({} if density is None else {"density": density}))
+        self.metadata = {**self.metadata, "autoreset_mode": mode}
+        self.render_mode = None
+        self._fixed = None if scenario is None else resolve_scenario(scenario)
+        self._sensors = BatchSensors(self.config.sensor, self.config.robot, self._observes_previous_mode)
+        self.layout = self._sensors.layout
+        self.single_observation_space = spaces.Box(-1.0, 1.0, (self.layout.size,), np.float32)
+        self.observation_space = batch_space(self.single_observation_space, n)
+        self._define_action_space()
+        self._rngs = [seeding.np_random()[0] for _ in range(n)]
+        self._scenarios: list[Scenario | None] = [None] * n
+        self._optimal: dict[int, float] = {}
+        self._pose = np.zeros((n, 3))
+        self._v, self._w = np.zeros(n), np.zeros(n)
+        self._goal, self._bounds, self._robot_radius = np.zeros((n, 2)), np.zeros((n, 4)), np.ones(n)
+        self._centres, self._radii, self._valid = np.zeros((n, 0, 2)), np.zeros((n, 0)), np.zeros((n, 0), bool)
+        self._distance = np.zeros(n)
+        self._tracker = BatchTracker(n, self.config.dt, self.config.robot.w_max)
+        self._returns, self._started_at = np.zeros(n), np.zeros(n)
+        self._ended = np.zeros(n, dtype=bool)
+        self._obs = np.zeros((n, self.layout.size), dtype=np.float32)
+        self._was_reset = False
+
+    def _define_action_space(self) -> None:
+        self.single_action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+
+    # -- documented accessors ----------------------------------------------------------------------
+    @property
+    def scenarios(self) -> list[Scenario]:
+        """The scenario of each sub-env's current episode."""
+        if not self._was_reset:
+            raise RuntimeError("call reset() before reading the scenarios")
+        return list(self._scenarios)  # type: ignore[arg-type]
+
+    @property
+    def poses(self) -> np.ndarray:
+        """(N, 3) robot poses (x [m], y [m], theta [rad]); theta is continuous (not wrapped)."""
+        return self._pose.copy()
+
+    def optimal_length(self, i: int) -> float:
+        """Exact shortest length [m] to reach sub-env i's goal region (``Scenario.optimal_length``), cached."""
+        key = id(self._scenarios[i])
+        if key not in self._optimal:
+            self._optimal[key] = self.scenarios[i].optimal_length(self.config.goal_radius)
+        return self._optimal[key]
+
+    def episode_metrics(
+        self, i: int, truncated: bool = False, controller: ControllerTracker | None = None
+    ) -> EpisodeMetrics:
+        """DESIGN section 6 metrics of sub-env i's current (or just ended) episode.
+
+        ``controller``: the acting policy's mode counts (``mca_gym.evaluation`` keeps them).
+        """
+        t = self._tracker
+        return episode_metrics(
+            success=t.success[i],
+            collision=t.collision[i],
+            out_of_bounds=t.out_of_bounds[i],
+            truncated=truncated,
+            steps=t.steps[i],
+            path_length=t.path_length[i],
+            min_clearance=t.min_clearance[i],
+            steering_reversals=t.steering_reversals[i],
+            dt=self.config.dt,
+            optimal_length=self.optimal_length(i),
+            switches=0 if controller is None else controller.switches,
+            obstacles_avoided=0 if controller is None else len(controller.avoided),
+        )
+
+    # -- VectorEnv API ------------------------------------------------------------------------------
+    def reset(self, *, seed: int | Sequence[int | None] | None = None, options: dict[str, Any] | None = None):
+        """Reset every sub-env, or those of ``options["reset_mask"]``; returns (obs (N, D), infos)."""
+        n = self.num_envs
+        options = {} if options is None else options
+        if not isinstance(options, Mapping) or any(not isinstance(k, str) for k in options):
+            raise ValueError(f"options must be a dict with keys among {list(_RESET_OPTIONS)}, got {options!r}")
+        unknown = sorted(set(options) - set(_RESET_OPTIONS))
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {unknown}; valid: {list(_RESET_OPTIONS)}")
+        mask = self._reset_mask(options.get("reset_mask"))
+        seeds = self._seeds(seed)
+        given = self._given_scenarios(options.get("scenarios"), mask)
+        for i in np.flatnonzero(mask):  # everything is checked: now the state changes
+            if seeds[i] is not None:
+                self._rngs[i] = seeding.np_random(seeds[i])[0]
+        self._start(mask, given)
+        self._was_reset = True
+        return self._obs.copy(), self._step_info(self._zero_terms(), np.ones(n, dtype=bool))
+
+    def step(self, actions: Any):
+        """Step every sub-env (NEXT_STEP: those whose episode ended are reset instead)."""
+        if not self._was_reset:
+            raise RuntimeError("call reset() before step()")
+        v_cmd, w_cmd = self._commands(actions)
+        mode = self.metadata["autoreset_mode"]
+        if mode == AutoresetMode.DISABLED and self._ended.any():
+            raise ValueError(
+                f"sub-env(s) {np.flatnonzero(self._ended).tolist()} ended and autoreset is disabled; "
+                "reset them first with reset(options={'reset_mask': mask})"
+            )
+        resetting = self._ended.copy() if mode == AutoresetMode.NEXT_STEP else np.zeros(self.num_envs, bool)
+        active = ~resetting
+        obs, terms, terminated = self._advance(active, v_cmd, w_cmd)
+        reward = ((terms["progress"] + terms["time"]) + terms["collision"]) + terms["goal"]
+        reward = np.where(active, reward, 0.0)
+        truncated = active & (self._tracker.steps >= self.max_episode_steps)
+        ended = terminated | truncated
+        self._returns += reward
+        infos = self._step_info(terms, active)
+        if ended.any():
+            self._end_info(infos, ended, truncated & ~terminated)
+        if resetting.any():
+            self._start(resetting, [None] * self.num_envs)
+            reset_terms = self._zero_terms()
+            for key, value in self._step_info(reset_terms, resetting).items():
+                _merge(infos, key, value, resetting)
+        if mode == AutoresetMode.SAME_STEP and ended.any():
+            infos["final_obs"] = np.array([obs[i] if ended[i] else None for i in range(self.num_envs)], dtype=object)
+            infos["_final_obs"] = ended.copy()
+            infos["final_info"] = {k: v for k, v in infos.items() if not k.startswith("final")}
+            infos["_final_info"] = ended.copy()
+            self._start(ended, [None] * self.num_envs)
+            for key, value in self._step_info(self._zero_terms(), ended).items():
+                _merge(infos, key, value, ended)
+            self._ended[:] = False
+        else:
+            self._ended = ended
+        return self._obs.copy(), reward, terminated, truncated, infos
+
+    def close_extras(self, **kwargs: Any) -> None:
+        """Nothing to release: no processes, no windows."""
+
+    # -- internals --------------------------------------------------------------------------------
+    def _reset_mask(self, value: Any) -> np.ndarray:
+        if value is None:
+            return np.ones(self.num_envs, dtype=bool)
+        mask = np.asarray(value)
+        if mask.shape != (self.num_envs,) or mask.dtype != bool:
+            raise ValueError(f"reset_mask must be a bool array of shape ({self.num_envs},), got {value!r}")
+        return mask.copy()
+
+    def _seeds(self, seed: Any) -> list[int | None]:
+        n = self.num_envs
+        if seed is None:
+            return [None] * n
+        if isinstance(seed, int | np.integer) and not isinstance(seed, bool):
+            if seed < 0:
+                raise ValueError(f"seed must be >= 0, got {seed}")
+            return [int(seed) + i for i in range(n)]
+        if isinstance(seed, Sequence) and len(seed) == n:
+            bad = [
+                i
+                for i, s in enumerate(seed)
+                if s is not None and (isinstance(s, bool) or not isinstance(s, int | np.integer) or s < 0)
+            ]
+            if not bad:
+                return [None if s is None else int(s) for s in seed]
+        raise ValueError(f"seed must be None, an int >= 0 or a list of {n} ints >= 0 (or None), got {seed!r}")
+
+    def _given_scenarios(self, value: Any, mask: np.ndarray) -> list[Scenario | None]:
+        n = self.num_envs
+        if value is None:
+            return [None] * n
+        if isinstance(value, str | bytes | Mapping) or not isinstance(value, Sequence) or len(value) != n:
+            raise ValueError(f"options['scenarios'] must be a list of {n} scenarios (dict, Scenario, name or None)")
+        given: list[Scenario | None] = []
+        for i, spec in enumerate(value):
+            if spec is None or not mask[i]:
+                given.append(None)
+                continue
+            try:
+                given.append(self._checked(resolve_scenario(spec)))
+            except ValueError as err:
+                raise ValueError(f"options['scenarios'][{i}]: {err}") from None
+        return given
+
+    def _checked(self, scenario: Scenario) -> Scenario:
+        """A scenario the observation can represent (the check ``Sensors.set_scene`` makes)."""
+        largest = max([scenario.robot_radius, *(r for _, _, r in scenario.obstacles)])
+        if largest > self.config.sensor.radius_scale:
+            raise ValueError(
+                f"a radius of {largest} m exceeds sensor.radius_scale = {self.config.sensor.radius_scale} m, so "
+                "the observation could not represent it; raise sensor.radius_scale"
+            )
+        return scenario
+
+    def _start(self, mask: np.ndarray, given: list[Scenario | None]) -> None:
+        """New episodes in the sub-envs of ``mask`` (given scenario, else the fixed one, else sampled)."""
+        index = np.flatnonzero(mask)
+        chosen = {}
+        for i in index:
+            scenario = given[i] or self._fixed
+            chosen[i] = self._checked(scenario or sample_scenario(self._rngs[i], self.config.generator))
+        width = max([len(s.obstacles) for s in chosen.values()], default=0)
+        if width > self._valid.shape[1]:  # padding grows to the largest map seen, never shrinks
+            pad = width - self._valid.shape[1]
+            self._centres = np.pad(self._centres, ((0, 0), (0, pad), (0, 0)))
+            self._radii = np.pad(self._radii, ((0, 0), (0, pad)))
+            self._valid = np.pad(self._valid, ((0, 0), (0, pad)))
+        for i, s in chosen.items():
+            self._scenarios[i] = s
+            self._pose[i] = s.start
+            self._goal[i], self._bounds[i], self._robot_radius[i] = s.goal, s.bounds, s.robot_radius
+            m = len(s.obstacles)
+            self._valid[i] = False
+            self._centres[i] = 0.0
+            self._radii[i] = 0.0
+            if m:
+                arr = s.obstacle_array
+                self._centres[i, :m], self._radii[i, :m], self._valid[i, :m] = arr[:, :2], arr[:, 2], True
+        self._optimal = {k: v for k, v in self._optimal.items() if k in {id(s) for s in self._scenarios}}
+        self._v[mask] = self._w[mask] = 0.0
+        self._tracker.restart(mask)
+        self._returns[mask] = 0.0
+        self._started_at[mask] = time.perf_counter()
+        self._ended[mask] = False
+        self._observe(mask)
+
+    def _commands(self, actions: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Validated, clipped actions (N, 2) -> (v [m/s], w [rad/s]); as ``mca_gym.actions.to_command``."""
+        try:
+            arr = np.asarray(actions, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"actions must be an array of shape ({self.num_envs}, 2) of numbers (v, w)") from None
+        if arr.shape != (self.num_envs, 2):
+            raise ValueError(f"actions must have shape ({self.num_envs}, 2) = (num_envs, (v, w)), got {arr.shape}")
+        bad = np.flatnonzero(~np.isfinite(arr).all(axis=1))
+        if len(bad):
+            raise ValueError(f"actions must be finite; row(s) {bad.tolist()} hold NaN or inf: {arr[bad].tolist()}")
+        robot = self.config.robot
+        a = np.clip(arr, -1.0, 1.0)
+        return 0.5 * (a[:, 0] + 1.0) * robot.v_max, a[:, 1] * robot.w_max
+
+    def _advance(
+        self, active: np.ndarray, v_cmd: np.ndarray, w_cmd: np.ndarray
+    ) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]:
+        """Limit the commands, sweep the worlds of ``active``; returns (obs, reward terms, terminated)."""
+        cfg, robot = self.config, self.config.robot
+        v = np.minimum(np.maximum(v_cmd, 0.0), robot.v_max)
+        w = np.minimum(np.maximum(w_cmd, -robot.w_max), robot.w_max)
+        dv, dw = robot.a_max * cfg.dt, robot.alpha_max * cfg.dt
+        v = self._v + np.minimum(np.maximum(v - self._v, -dv), dv)
+        w = self._w + np.minimum(np.maximum(w - self._w, -dw), dw)
+        self._v, self._w = np.where(active, v, self._v), np.where(active, w, self._w)
+        collided, travelled = self._sweep(active)
+        pose = self._pose
+        x0, y0, x1, y1 = self._bounds.T
+        inside = (x0 <= pose[:, 0]) & (pose[:, 0] <= x1) & (y0 <= pose[:, 1]) & (pose[:, 1] <= y1)
+        self._tracker.step(active, travelled, self._w)
+        previous = self._distance.copy()
+        self._observe(active)  # rows of resetting worlds keep their terminal values until _start
+        t, weights = self._tracker, cfg.reward
+        t.collision = np.where(active, collided, t.collision)
+        t.out_of_bounds = np.where(active, ~collided & ~inside, t.out_of_bounds)
+        failed = t.collision | t.out_of_bounds
+        t.success = np.where(active, ~failed & (self._distance <= cfg.goal_radius), t.success)
+        terms = {
+            "progress": weights.progress * (previous - self._distance),
+            "time": np.full(self.num_envs, weights.time),
+            "collision": np.where(failed, weights.collision, 0.0),
+            "goal": np.where(t.success, weights.goal, 0.0),
+        }
+        return self._obs, terms, active & (t.success | failed)
+
+    def _sweep(self, active: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Pymunk's substeps of ``mca_gym.world.World.step`` for the worlds of ``active``."""
+        cfg = self.config
+        h = cfg.dt / cfg.substeps
+        moving = active.copy()
+        collided = np.zeros(self.num_envs, dtype=bool)
+        travelled = np.zeros(self.num_envs)
+        pose, v, w = self._pose, self._v, self._w
+        for _ in range(cfg.substeps):
+            x, y, theta = pose[:, 0], pose[:, 1], pose[:, 2]
+            dx, dy = unicycle_chord(theta, v, w, h)
+            ex, ey = x + (dx / h) * h, y + (dy / h) * h  # pymunk: p + v dt with v = chord / h
+            alpha = swept_contact(
+                x, y, ex, ey, self._centres, self._radii, self._robot_radius, self._valid & moving[:, None]
+            )
+            hit = moving & (alpha < np.inf)
+            a = np.where(hit, alpha, 1.0)
+            step_length = np.hypot(dx, dy)
+            new_x = np.where(hit, x + (ex - x) * a, ex)
+            new_y = np.where(hit, y + (ey - y) * a, ey)
+            travelled = np.where(moving, travelled + np.where(hit, step_length * a, step_length), travelled)
+            pose[:, 0] = np.where(moving, new_x, x)
+            pose[:, 1] = np.where(moving, new_y, y)
+            pose[:, 2] = np.where(moving, theta + w * h, theta)
+            collided |= hit
+            moving &= ~hit
+        return collided, travelled
+
+    def _observe(self, mask: np.ndarray) -> None:
+        """Observe the worlds of ``mask``; the others keep their rows."""
+        rows = slice(None) if mask.all() else np.flatnonzero(mask)
+        obs, surface, distance = self._sensors.observe(
+            self._pose[rows], self._v[rows], self._w[rows], self._goal[rows], self._bounds[rows],
+            self._robot_radius[rows], self._centres[rows], self._radii[rows], self._valid[rows],
+        )  # fmt: skip
+        self._obs[rows] = obs
+        self._distance[rows] = distance
+        full = np.full(self.num_envs, np.inf)
+        full[rows] = surface
+        self._tracker.observe_clearance(mask, full, self._robot_radius)
+
+    def _zero_terms(self) -> dict[str, np.ndarray]:
+        return {name: np.zeros(self.num_envs) for name in ("progress", "time", "collision", "goal")}
+
+    def _step_info(self, terms: dict[str, np.ndarray], mask: np.ndarray) -> dict[str, Any]:
+        t = self._tracker
+        values = {
+            "is_success": t.success.copy(),
+            "collision": t.collision.copy(),
+            "out_of_bounds": t.out_of_bounds.copy(),
+            "distance_to_goal": self._distance.copy(),
+            "path_length": t.path_length.copy(),
+            "min_clearance": t.min_clearance.copy(),
+        }
+        info: dict[str, Any] = {}
+        for key, value in values.items():
+            info[key], info[f"_{key}"] = value, mask.copy()
+        info["reward_terms"] = {k: np.where(mask, v, 0.0) for k, v in terms.items()}
+        info["reward_terms"].update({f"_{k}": mask.copy() for k in terms})
+        info["_reward_terms"] = mask.copy()
+        return info
+
+    def _end_info(self, infos: dict[str, Any], ended: np.ndarray, timeout: np.ndarray) -> None:
+        t = self._tracker
+        now = time.perf_counter()
+        infos["episode"] = {
+            "r": np.where(ended, self._returns, 0.0),
+            "l": np.where(ended, t.steps, 0),
+            "t": np.where(ended, np.round(now - self._started_at, 6), 0.0),
+            **{f"_{k}": ended.copy() for k in "rlt"},
+        }
+        infos["_episode"] = ended.copy()
+        metrics = {
+            "success": t.success & ended,
+            "collision": t.collision & ended,
+            "out_of_bounds": t.out_of_bounds & ended,
+            "timeout": timeout & ended,
+            "steps": np.where(ended, t.steps, 0),
+            "path_length": np.where(ended, t.path_length, 0.0),
+            "steering_reversals": np.where(ended, t.steering_reversals, 0),
+            "min_clearance": np.where(ended, t.min_clearance, np.inf),
+            "time_to_goal": np.where(ended & t.success, t.steps * self.config.dt, np.nan),
+        }
+        infos["episode_metrics"] = {**metrics, **{f"_{k}": ended.copy() for k in metrics}}
+        infos["_episode_metrics"] = ended.copy()
+
+
+def _merge(infos: dict[str, Any], key: str, value: Any, mask: np.ndarray) -> None:
+    """Overwrite the rows of ``mask`` of info entry ``key`` (arrays and nested dicts of arrays)."""
+    if key.startswith("_"):
+        infos[key] = infos.get(key, np.zeros_like(value)) | value
+    elif isinstance(value, dict):
+        inner = infos.setdefault(key, {})
+        for k, v in value.items():
+            _merge(inner, k, v, mask)
+    elif key in infos:
+        infos[key] = np.where(mask.reshape(-1, *([1] * (np.ndim(value) - 1))), value, infos[key])
+    else:
+        infos[key] = value
