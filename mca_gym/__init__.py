@@ -31,6 +31,12 @@ ENV_IDS = {
 }
 """Registered ids: env class in ``mca_gym.envs`` and kwargs; variants differ only in kwargs."""
 
+_VECTOR_ENTRY_POINTS = {
+    "MCALimitCycleEnv": "mca_gym.vector:MCAVectorEnv",
+    "MCALimitCycleSupervisorEnv": "mca_gym.vector_supervisor:MCASupervisorVectorEnv",
+}
+"""The batched core of each env class: what ``gym.make_vec(id, num_envs=N)`` returns."""
+
 
 def register_envs() -> None:
     """Register every id once (idempotent: a second import or call is a no-op)."""
@@ -39,6 +45,7 @@ def register_envs() -> None:
             register(
                 id=env_id,
                 entry_point=f"mca_gym.envs:{cls}",
+                vector_entry_point=_VECTOR_ENTRY_POINTS[cls],
                 max_episode_steps=MAX_EPISODE_STEPS,
                 kwargs=kwargs,
             )

@@ -53,9 +53,14 @@ def swept_contact(
     """First contact alpha in [0, 1) of a disc swept from a to b against circles; inf: none.
 
     Args:
-        ax, ay, bx, by: (N,) segment ends [m].
-        centres: (N, M, 2) circle centres [m]; radii: (N, M) [m]; valid: (N, M) bool.
+        ax: (N,) start x [m].
+        ay: (N,) start y [m].
+        bx: (N,) end x [m].
+        by: (N,) end y [m].
+        centres: (N, M, 2) circle centres [m].
+        radii: (N, M) circle radii [m].
         robot_radius: (N,) disc radius [m].
+        valid: (N, M) which circles exist (the rest is padding).
     """
     dax, day = ax[:, None] - centres[..., 0], ay[:, None] - centres[..., 1]
     dbx, dby = bx[:, None] - centres[..., 0], by[:, None] - centres[..., 1]

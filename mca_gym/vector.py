@@ -103,6 +103,8 @@ class MCAVectorEnv(VectorEnv):
         self._obs = np.zeros((n, self.layout.size), dtype=np.float32)
         self._was_reset = False
 
+    _reward_names: tuple[str, ...] = ("progress", "time", "collision", "goal")
+
     def _define_action_space(self) -> None:
         self.single_action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
@@ -174,7 +176,6 @@ class MCAVectorEnv(VectorEnv):
         """Step every sub-env (NEXT_STEP: those whose episode ended are reset instead)."""
         if not self._was_reset:
             raise RuntimeError("call reset() before step()")
-        v_cmd, w_cmd = self._commands(actions)
         mode = self.metadata["autoreset_mode"]
         if mode == AutoresetMode.DISABLED and self._ended.any():
             raise ValueError(
@@ -183,8 +184,12 @@ class MCAVectorEnv(VectorEnv):
             )
         resetting = self._ended.copy() if mode == AutoresetMode.NEXT_STEP else np.zeros(self.num_envs, bool)
         active = ~resetting
+        v_cmd, w_cmd = self._commands(actions, active)
         obs, terms, terminated = self._advance(active, v_cmd, w_cmd)
-        reward = ((terms["progress"] + terms["time"]) + terms["collision"]) + terms["goal"]
+        terms.update(self._controller_terms(active))
+        reward = terms[self._reward_names[0]]
+        for name in self._reward_names[1:]:  # the single env's sum(terms.values()), in its order
+            reward = reward + terms[name]
         reward = np.where(active, reward, 0.0)
         truncated = active & (self._tracker.steps >= self.max_episode_steps)
         ended = terminated | truncated
@@ -297,9 +302,17 @@ class MCAVectorEnv(VectorEnv):
         self._returns[mask] = 0.0
         self._started_at[mask] = time.perf_counter()
         self._ended[mask] = False
+        self._start_controllers(mask)
         self._observe(mask)
 
-    def _commands(self, actions: Any) -> tuple[np.ndarray, np.ndarray]:
+    def _start_controllers(self, mask: np.ndarray) -> None:
+        """Forget the controller memory of the sub-envs of ``mask`` (the supervisor task has one)."""
+
+    def _controller_terms(self, active: np.ndarray) -> dict[str, np.ndarray]:
+        """Reward terms of the controllers the action ran (the supervisor task's switch term)."""
+        return {}
+
+    def _commands(self, actions: Any, active: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Validated, clipped actions (N, 2) -> (v [m/s], w [rad/s]); as ``mca_gym.actions.to_command``."""
         try:
             arr = np.asarray(actions, dtype=np.float64)
@@ -387,7 +400,7 @@ class MCAVectorEnv(VectorEnv):
         self._tracker.observe_clearance(mask, full, self._robot_radius)
 
     def _zero_terms(self) -> dict[str, np.ndarray]:
-        return {name: np.zeros(self.num_envs) for name in ("progress", "time", "collision", "goal")}
+        return {name: np.zeros(self.num_envs) for name in self._reward_names}
 
     def _step_info(self, terms: dict[str, np.ndarray], mask: np.ndarray) -> dict[str, Any]:
         t = self._tracker
@@ -405,7 +418,11 @@ class MCAVectorEnv(VectorEnv):
         info["reward_terms"] = {k: np.where(mask, v, 0.0) for k, v in terms.items()}
         info["reward_terms"].update({f"_{k}": mask.copy() for k in terms})
         info["_reward_terms"] = mask.copy()
-        return info
+        return info | self._controller_info(mask)
+
+    def _controller_info(self, mask: np.ndarray) -> dict[str, Any]:
+        """Info of the controllers the action ran (the supervisor task's ``mode``, ``switches``, ...)."""
+        return {}
 
     def _end_info(self, infos: dict[str, Any], ended: np.ndarray, timeout: np.ndarray) -> None:
         t = self._tracker

@@ -9,12 +9,18 @@ import numpy as np
 from gymnasium import spaces
 
 from mca_gym.controllers.attraction import lyapunov_attraction_command
-from mca_gym.controllers.limit_cycle import CLOCKWISE, COUNTER_CLOCKWISE, circle_radii, limit_cycle_command
+from mca_gym.controllers.limit_cycle import (
+    CLOCKWISE,
+    COUNTER_CLOCKWISE,
+    LimitCycleConfig,
+    circle_radii,
+    limit_cycle_command,
+)
 from mca_gym.controllers.mca import MCA, MCAMemory
 from mca_gym.controllers.mode import Mode
 from mca_gym.envs.limit_cycle_env import MCALimitCycleEnv
 from mca_gym.metrics import ControllerTracker, EpisodeMetrics
-from mca_gym.robot import offset_point
+from mca_gym.robot import Pose, offset_point
 from mca_gym.scenarios import Scenario
 
 
@@ -64,8 +70,6 @@ class MCALimitCycleSupervisorEnv(MCALimitCycleEnv):
         self._previous_mode_start = self.layout.slices["previous_mode"].start
         self.action_space = spaces.Discrete(3)
         self._mca = MCA(self.config, self.layout)
-        self._attraction = self._mca.config.attraction
-        self._avoidance = self._mca.config.limit_cycle
         self._mca_memory = MCAMemory()
         self._controller = ControllerTracker()
         self._last_obs: np.ndarray | None = None
@@ -88,27 +92,8 @@ class MCALimitCycleSupervisorEnv(MCALimitCycleEnv):
 
     def _command(self, mode: Mode) -> tuple[float, float, float, int]:
         """(v [m/s], w [rad/s], V, avoided scenario index or -1) of the controller ``mode``."""
-        robot = self.config.robot
-        pose = self._world.pose
-        # the MCA supervisor sees every step, whatever runs, so its obstacle memory stays current
-        self._mca.act(self._mca_memory, self.layout.decode(self._last_obs))
-        if mode == Mode.ATTRACTION or not self.scenario.obstacles:
-            v, w, lyapunov = lyapunov_attraction_command(
-                pose, self.scenario.goal, robot.v_max, robot.w_max, self._attraction
-            )
-            return v, w, lyapunov, -1
-        s = CLOCKWISE if mode == Mode.AVOID_CW else COUNTER_CLOCKWISE
-        mca = self._mca_memory.supervisor
-        if mca.active is not None:  # the MCA's obstacle and R_c, in its odometry frame
-            ox, oy, _ = mca.obstacles[mca.active]
-            v, w, lyapunov = limit_cycle_command(
-                self._mca_memory.pose, (ox, oy), mca.r_c, s, robot.v_max, robot.w_max, self._avoidance
-            )
-            return v, w, lyapunov, self._scenario_index(ox, oy)
-        j, r_c = self._avoided_obstacle(pose)
-        ox, oy, _ = self.scenario.obstacles[j]
-        v, w, lyapunov = limit_cycle_command(pose, (ox, oy), r_c, s, robot.v_max, robot.w_max, self._avoidance)
-        return v, w, lyapunov, j
+        obs = self.layout.decode(self._last_obs)
+        return mode_command(self._mca, self._mca_memory, mode, self._world.pose, self.scenario, obs)
 
     _reward_names = (*MCALimitCycleEnv._reward_names, "switch")
 
@@ -135,24 +120,55 @@ class MCALimitCycleSupervisorEnv(MCALimitCycleEnv):
         info["lyapunov"], info["avoided"] = self._facts
         return info
 
-    def _scenario_index(self, ox: float, oy: float) -> int:
-        """Index in the scenario of the obstacle at (ox, oy) of the odometry frame (the start pose's)."""
-        x, y = offset_point(self.scenario.start, ox, oy)
-        centres = self.scenario.obstacle_array[:, :2]
-        return int(np.argmin(np.hypot(centres[:, 0] - x, centres[:, 1] - y)))
 
-    def _avoided_obstacle(self, pose: tuple[float, float, float]) -> tuple[int, float]:
-        """(index, R_c) of the obstacle the avoidance controllers turn around."""
-        x, y, _ = pose
-        best, best_key = 0, (True, math.inf)
-        for j, (ox, oy, r) in enumerate(self.scenario.obstacles):
-            r_c, r_i = circle_radii(r, self.scenario.robot_radius, self._avoidance)
-            d = math.hypot(x - ox, y - oy)
-            key = (d > r_i, d - r_c)  # inside the influence circle first, then nearest safety circle
-            if key < best_key:
-                best, best_key = j, key
-        r_c, _ = circle_radii(self.scenario.obstacles[best][2], self.scenario.robot_radius, self._avoidance)
-        return best, r_c
+def mode_command(
+    mca: MCA, memory: MCAMemory, mode: Mode, pose: Pose, scenario: Scenario, obs: dict[str, Any]
+) -> tuple[float, float, float, int]:
+    """The command of the controller ``mode`` in one world of the supervisor task (single or vector env).
+
+    ``obs`` is the decoded observation the action was chosen on; the MCA supervisor sees it
+    whatever runs, so its obstacle memory, avoided obstacle and R_c stay current.
+
+    Returns:
+        (v [m/s], w [rad/s], V of that controller, scenario index of the avoided obstacle or -1).
+    """
+    robot = mca.env_config.robot
+    attraction, avoidance = mca.config.attraction, mca.config.limit_cycle
+    mca.act(memory, obs)
+    if mode == Mode.ATTRACTION or not scenario.obstacles:
+        v, w, lyapunov = lyapunov_attraction_command(pose, scenario.goal, robot.v_max, robot.w_max, attraction)
+        return v, w, lyapunov, -1
+    s = CLOCKWISE if mode == Mode.AVOID_CW else COUNTER_CLOCKWISE
+    sup = memory.supervisor
+    if sup.active is not None:  # the MCA's obstacle and R_c, in its odometry frame
+        ox, oy, _ = sup.obstacles[sup.active]
+        v, w, lyapunov = limit_cycle_command(memory.pose, (ox, oy), sup.r_c, s, robot.v_max, robot.w_max, avoidance)
+        return v, w, lyapunov, _scenario_index(scenario, ox, oy)
+    j, r_c = _avoided_obstacle(scenario, pose, avoidance)
+    ox, oy, _ = scenario.obstacles[j]
+    v, w, lyapunov = limit_cycle_command(pose, (ox, oy), r_c, s, robot.v_max, robot.w_max, avoidance)
+    return v, w, lyapunov, j
+
+
+def _scenario_index(scenario: Scenario, ox: float, oy: float) -> int:
+    """Index in the scenario of the obstacle at (ox, oy) of the odometry frame (the start pose's)."""
+    x, y = offset_point(scenario.start, ox, oy)
+    centres = scenario.obstacle_array[:, :2]
+    return int(np.argmin(np.hypot(centres[:, 0] - x, centres[:, 1] - y)))
+
+
+def _avoided_obstacle(scenario: Scenario, pose: Pose, avoidance: LimitCycleConfig) -> tuple[int, float]:
+    """(index, R_c) of the obstacle the avoidance controllers turn around when the MCA is in attraction."""
+    x, y, _ = pose
+    best, best_key = 0, (True, math.inf)
+    for j, (ox, oy, r) in enumerate(scenario.obstacles):
+        r_c, r_i = circle_radii(r, scenario.robot_radius, avoidance)
+        d = math.hypot(x - ox, y - oy)
+        key = (d > r_i, d - r_c)  # inside the influence circle first, then nearest safety circle
+        if key < best_key:
+            best, best_key = j, key
+    r_c, _ = circle_radii(scenario.obstacles[best][2], scenario.robot_radius, avoidance)
+    return best, r_c
 
 
 def _to_mode(action: Any) -> Mode:
