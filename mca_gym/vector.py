@@ -203,7 +203,10 @@ class MCAVectorEnv(VectorEnv):
             for key, value in self._step_info(reset_terms, resetting).items():
                 _merge(infos, key, value, resetting)
         if mode == AutoresetMode.SAME_STEP and ended.any():
-            infos["final_obs"] = np.array([obs[i] if ended[i] else None for i in range(self.num_envs)], dtype=object)
+            final = np.full(self.num_envs, None, dtype=object)  # Gymnasium's layout: one array per row
+            for i in np.flatnonzero(ended):
+                final[i] = obs[i].copy()
+            infos["final_obs"] = final
             infos["_final_obs"] = ended.copy()
             infos["final_info"] = {k: v for k, v in infos.items() if not k.startswith("final")}
             infos["_final_info"] = ended.copy()

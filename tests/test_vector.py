@@ -1,0 +1,257 @@
+"""The batched core against the single env: same episodes, same geometry, same refusals."""
+
+import gymnasium as gym
+import numpy as np
+import pymunk
+import pytest
+from gymnasium.vector import AutoresetMode
+
+import mca_gym  # noqa: F401
+from mca_gym.batch import BatchSensors, swept_contact, unicycle_chord
+from mca_gym.config import EnvConfig
+from mca_gym.policies import ExpertPolicy
+from mca_gym.robot import unicycle_displacement
+from mca_gym.sensors import Sensors
+from mca_gym.vector import MCAVectorEnv
+from mca_gym.vector_supervisor import MCASupervisorVectorEnv
+
+
+def _lockstep(env_id, n, seed, steps, actions_for):
+    """Step a vector env and n single envs with the same actions; returns outcome counts."""
+    vec = gym.make_vec(env_id, num_envs=n)
+    singles = [gym.make(env_id) for _ in range(n)]
+    obs_v, _ = vec.reset(seed=seed)
+    obs_s = np.stack([e.reset(seed=seed + i)[0] for i, e in enumerate(singles)])
+    np.testing.assert_array_equal(obs_v, obs_s)
+    pending = np.zeros(n, dtype=bool)
+    outcomes = {"success": 0, "collision": 0, "out_of_bounds": 0, "timeout": 0}
+    for t in range(steps):
+        actions = actions_for(t, obs_v)
+        obs_v, rew_v, term_v, trunc_v, info_v = vec.step(actions)
+        for i, env in enumerate(singles):
+            if pending[i]:  # next-step autoreset: the vector env resets this sub-env now
+                obs, _ = env.reset()
+                reward, terminated, truncated = 0.0, False, False
+            else:
+                obs, reward, terminated, truncated, info = env.step(actions[i])
+                if terminated or truncated:
+                    kind = next((k for k in ("is_success", "collision", "out_of_bounds") if info[k]), "timeout")
+                    outcomes[kind.replace("is_", "")] += 1
+                    assert info_v["_episode"][i] and info_v["episode"]["l"][i] == info_v["episode_metrics"]["steps"][i]
+            np.testing.assert_allclose(obs_v[i], obs, atol=1e-5, err_msg=f"step {t} env {i}")
+            assert rew_v[i] == pytest.approx(reward, abs=1e-9)
+            assert (term_v[i], trunc_v[i]) == (terminated, truncated), f"step {t} env {i}"
+            pending[i] = terminated or truncated
+    return outcomes
+
+
+def _random_actions(n, seed, forward_bias=True):
+    rng = np.random.default_rng(seed)
+
+    def actions(t, obs):
+        a = rng.uniform(-1.0, 1.0, (n, 2)).astype(np.float32)
+        if forward_bias:
+            a[:, 0] = np.abs(a[:, 0])
+        return a
+
+    return actions
+
+
+def test_random_actions_give_the_single_envs_episodes():
+    outcomes = _lockstep("MCA-LimitCycle-v0", 16, 100, 900, _random_actions(16, 0))
+    assert outcomes["collision"] > 5 and outcomes["out_of_bounds"] > 0  # both endings were exercised
+
+
+def test_slow_random_actions_reach_the_time_limit():
+    rng = np.random.default_rng(2)
+
+    def crawl(t, obs):
+        a = rng.uniform(-1.0, 1.0, (4, 2)).astype(np.float32)
+        a[:, 0] = -0.9  # 0.025 m/s: nowhere near an obstacle in 600 steps
+        return a
+
+    outcomes = _lockstep("MCA-LimitCycle-v0", 4, 7, 1210, crawl)
+    assert sum(outcomes.values()) == 8 and outcomes["timeout"] >= 6
+
+
+def test_expert_actions_give_the_single_envs_episodes():
+    n = 8
+    expert = ExpertPolicy(next_step_autoreset=True)
+    state, starts = None, np.ones(n, dtype=bool)
+    # episode starts as SB3 passes them: the done flags of the previous step
+    env_id = "MCA-LimitCycle-v0"
+    vec = gym.make_vec(env_id, num_envs=n)
+    singles = [gym.make(env_id) for _ in range(n)]
+    obs_v, _ = vec.reset(seed=40)
+    for i, e in enumerate(singles):
+        e.reset(seed=40 + i)
+    pending = np.zeros(n, dtype=bool)
+    successes = 0
+    for _ in range(700):
+        act, state = expert.predict(obs_v, state, starts)
+        obs_v, rew_v, term_v, trunc_v, _ = vec.step(act)
+        for i, env in enumerate(singles):
+            if pending[i]:
+                obs, _ = env.reset()
+                reward, terminated, truncated, success = 0.0, False, False, False
+            else:
+                obs, reward, terminated, truncated, info = env.step(act[i])
+                success = info["is_success"]
+            np.testing.assert_allclose(obs_v[i], obs, atol=1e-5)
+            assert rew_v[i] == pytest.approx(reward, abs=1e-9) and term_v[i] == terminated
+            successes += success
+            pending[i] = terminated or truncated
+        starts = term_v | trunc_v
+    assert successes >= 8  # each sub-env finished at least one episode, and the next started right
+
+
+def test_supervisor_task_gives_the_single_envs_episodes():
+    rng = np.random.default_rng(3)
+    held = rng.integers(0, 3, 8)
+
+    def modes(t, obs):
+        if t % 15 == 0:
+            held[:] = rng.integers(0, 3, 8)
+        return held.copy()
+
+    outcomes = _lockstep("MCA-LimitCycle-Supervisor-v0", 8, 21, 700, modes)
+    assert sum(outcomes.values()) > 8
+
+
+def test_make_vec_returns_the_batched_core_and_sync_still_wraps():
+    vec = gym.make_vec("MCA-LimitCycle-v0", num_envs=3)
+    assert isinstance(vec, MCAVectorEnv) and vec.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+    assert vec.max_episode_steps == 600 and vec.observation_space.shape == (3, 58)
+    assert isinstance(gym.make_vec("MCA-LimitCycle-Supervisor-v0", num_envs=2), MCASupervisorVectorEnv)
+    sync = gym.make_vec("MCA-LimitCycle-v0", num_envs=2, vectorization_mode="sync")
+    assert isinstance(sync, gym.vector.SyncVectorEnv)
+    same = gym.make_vec("MCA-LimitCycle-v0", num_envs=2, autoreset_mode="SameStep")
+    assert same.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+
+
+def test_same_step_autoreset_returns_the_final_observation():
+    ahead = {"obstacles": [[5.0, 5.0, 0.5]], "start": [1.0, 5.0, 0.0], "goal": [9.0, 5.0]}
+    env = MCAVectorEnv(2, autoreset_mode=AutoresetMode.SAME_STEP, scenario=ahead)
+    env.reset(seed=0)
+    reference = gym.make("MCA-LimitCycle-v0", scenario=ahead)
+    ref_obs, _ = reference.reset(seed=0)
+    for _ in range(150):  # straight at the obstacle: a collision
+        obs, _, terminated, _, info = env.step(np.tile([1.0, 0.0], (2, 1)))
+        ref_obs, *_, ref_terminated, _, _ = reference.step(np.array([1.0, 0.0], np.float32))
+        if terminated.any():
+            break
+    assert terminated.all() and ref_terminated and info["_final_obs"].all()
+    np.testing.assert_allclose(info["final_obs"][0], ref_obs, atol=1e-5)
+    assert info["final_info"]["collision"].all() and not info["collision"].any()  # rows are the new episodes'
+    np.testing.assert_array_equal(obs[0], reference.reset()[0])
+
+
+def test_scenarios_option_and_reset_mask():
+    env = MCAVectorEnv(3)
+    env.reset(seed=0)
+    before = env.scenarios
+    custom = {"obstacles": [[5.0, 5.0, 0.5]], "start": [1.0, 5.0, 0.0], "goal": [9.0, 5.0]}
+    env.reset(options={"scenarios": [None, custom, "report-two-obstacles"], "reset_mask": np.array([0, 1, 1], bool)})
+    after = env.scenarios
+    assert after[0] is before[0] and after[1].obstacles == ((5.0, 5.0, 0.5),)
+    assert after[2].name == "report-two-obstacles" and env.poses[2, 0] == 5.0
+
+
+@pytest.mark.parametrize(
+    ("actions", "match"),
+    [
+        (np.zeros((2, 2)), r"shape \(3, 2\)"),
+        (np.array([[0, 0], [np.nan, 0], [0, np.inf]]), r"row\(s\) \[1, 2\]"),
+        ([["a", "b"]] * 3, "numbers"),
+    ],
+)
+def test_bad_actions_are_refused_before_anything_moves(actions, match):
+    env = MCAVectorEnv(3)
+    obs, _ = env.reset(seed=1)
+    poses = env.poses
+    with pytest.raises(ValueError, match=match):
+        env.step(actions)
+    np.testing.assert_array_equal(env.poses, poses)
+
+
+def test_a_bad_scenario_list_names_the_index_and_changes_nothing():
+    env = MCAVectorEnv(3)
+    env.reset(seed=1)
+    before = env.scenarios
+    inside = {"obstacles": [[1.0, 5.0, 0.5]], "start": [1.0, 5.0, 0.0], "goal": [9.0, 5.0]}
+    with pytest.raises(ValueError, match=r"scenarios'\]\[2\]"):
+        env.reset(seed=9, options={"scenarios": [None, "report-one-obstacle", inside]})
+    with pytest.raises(ValueError, match="list of 3"):
+        env.reset(options={"scenarios": ["report-one-obstacle"]})
+    assert env.scenarios == before
+    with pytest.raises(ValueError, match="seed"):
+        env.reset(seed=[1, 2])
+    supervisor = MCASupervisorVectorEnv(2)
+    supervisor.reset(seed=0)
+    poses = supervisor.poses
+    with pytest.raises(ValueError, match=r"row\(s\) \[1\]"):
+        supervisor.step(np.array([0, 3]))
+    np.testing.assert_array_equal(supervisor.poses, poses)
+
+
+def test_step_before_reset_and_bad_arguments():
+    with pytest.raises(RuntimeError, match="reset"):
+        MCAVectorEnv(2).step(np.zeros((2, 2)))
+    for kwargs in (
+        {"num_envs": 0},
+        {"num_envs": 2, "autoreset_mode": "Later"},
+        {"num_envs": 2, "max_episode_steps": 0},
+    ):
+        with pytest.raises(ValueError):
+            MCAVectorEnv(**kwargs)
+
+
+def test_swept_contact_is_pymunks_segment_query():
+    rng = np.random.default_rng(0)
+    n, m = 400, 3
+    centres = rng.uniform(2.0, 8.0, (n, m, 2))
+    radii = rng.uniform(0.05, 1.0, (n, m))
+    robot = rng.uniform(0.1, 0.4, n)
+    a = rng.uniform(0.0, 10.0, (n, 2))
+    b = a + rng.normal(0.0, 1.5, (n, 2)) * (rng.random((n, 1)) < 0.9)  # some zero-length sweeps
+    alpha = swept_contact(a[:, 0], a[:, 1], b[:, 0], b[:, 1], centres, radii, robot, np.ones((n, m), bool))
+    hits = 0
+    for i in range(n):
+        space = pymunk.Space()
+        for (x, y), r in zip(centres[i], radii[i], strict=True):
+            space.add(pymunk.Circle(space.static_body, r, offset=(x, y)))
+        hit = space.segment_query_first(tuple(a[i]), tuple(b[i]), robot[i], pymunk.ShapeFilter())
+        assert (hit is None) == np.isinf(alpha[i]), i
+        if hit is not None:
+            assert hit.alpha == alpha[i]  # bit for bit
+            hits += 1
+    assert 50 < hits < n
+
+
+def test_chord_and_sensors_match_the_scalar_forms():
+    rng = np.random.default_rng(1)
+    theta, v, w = rng.uniform(-4, 4, 200), rng.uniform(0, 0.5, 200), rng.uniform(-2, 2, 200)
+    w[:20] = 0.0
+    dx, dy = unicycle_chord(theta, v, w, 0.1)
+    for k in range(200):
+        np.testing.assert_allclose((dx[k], dy[k]), unicycle_displacement(theta[k], v[k], w[k], 0.1), atol=1e-15)
+    cfg = EnvConfig()
+    scalar, batch = Sensors(cfg.sensor, cfg.robot), BatchSensors(cfg.sensor, cfg.robot)
+    env = gym.make("MCA-LimitCycle-Dense-v0")
+    for seed in range(20):
+        env.reset(seed=seed)
+        s = env.unwrapped.scenario
+        obstacles = s.obstacle_array
+        scalar.set_scene(obstacles, s.goal, s.bounds, s.robot_radius)
+        pose = np.array([[*rng.uniform(0, 10, 2), rng.uniform(-7, 7)]])
+        pad = np.zeros((1, len(obstacles) + 2, 3))
+        pad[0, : len(obstacles)] = obstacles
+        valid = np.zeros((1, len(obstacles) + 2), bool)
+        valid[0, : len(obstacles)] = True
+        obs_b, surface_b, dist_b = batch.observe(
+            pose, np.array([0.3]), np.array([-1.0]), np.array([s.goal]), np.array([s.bounds]),
+            np.array([s.robot_radius]), pad[..., :2], pad[..., 2], valid,
+        )  # fmt: skip
+        obs_s, surface_s, dist_s = scalar.observe(*pose[0], 0.3, -1.0)
+        np.testing.assert_allclose(obs_b[0], obs_s, atol=1e-6)
+        assert surface_b[0] == pytest.approx(surface_s, abs=1e-12) and dist_b[0] == pytest.approx(dist_s, abs=1e-12)
