@@ -36,7 +36,7 @@ class RandomPolicy:
 POLICIES: dict[str, Callable[[Any], Any]] = {
     "expert": lambda env: ExpertPolicy.for_env(env),
     "expert-pid": lambda env: ExpertPolicy.for_env(env, attraction="pid"),
-    "random": lambda env: RandomPolicy(env.action_space, seed=0),
+    "random": lambda env: RandomPolicy(getattr(env, "single_action_space", env.action_space), seed=0),
     "glc": lambda env: _glc(env),
     "ppo": lambda env: _shipped_ppo("ppo", env),
     "ppo-supervisor": lambda env: _shipped_ppo("ppo-supervisor", env),

@@ -76,7 +76,7 @@ class GLCState(ControllerState):
 
 
 class GLCPolicy:
-    """Plan with gLC* on the env's map, follow with the reactive controllers (single env)."""
+    """Plan with gLC* on each env's map, follow with the reactive controllers (single or vector env)."""
 
     def __init__(
         self,
@@ -95,30 +95,46 @@ class GLCPolicy:
         """Distance along the heading checked for safety [m]."""
         self.attraction = AttractionConfig()
         self.avoidance = replace(LimitCycleConfig(), safety_margin=self.config.safety_margin)
-        self.expert = ExpertPolicy.for_env(env)
+        self.expert = ExpertPolicy(self.env.config, layout=self.env.layout)  # drives one world at a time
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
-        """SB3's contract; plans when an episode starts."""
+        """SB3's contract, for one observation (D,) or a batch (N, D) of a vector env; plans when an episode starts.
+
+        ``episode_start`` as SB3 passes it (True where the observation is the first of an episode).
+        """
         obs = np.asarray(observation, dtype=np.float64)
-        if obs.ndim != 1:
-            raise ValueError("GLCPolicy drives one env: pass a single observation")
-        starting = state is None or (episode_start is not None and bool(np.asarray(episode_start).reshape(-1)[0]))
+        batched = obs.ndim == 2
+        obs = np.atleast_2d(obs)
+        n = obs.shape[0]
+        if n > 1 and not hasattr(self.env, "scenarios"):
+            raise ValueError(f"GLCPolicy got {n} observations but its env is a single env: pass one observation")
+        starts = np.ones(n, dtype=bool) if episode_start is None else np.asarray(episode_start, dtype=bool).reshape(n)
+        if state is None or len(state.episodes) != n:
+            state, starts = GLCState([None] * n), np.ones(n, dtype=bool)  # type: ignore[list-item]
+        actions = np.stack([self._act(state, i, obs[i], bool(starts[i])) for i in range(n)])
+        return (actions if batched else actions[0]), state
+
+    def _scenario(self, i: int) -> Scenario:
+        """The map of env i: the documented ``scenario`` (single env) or ``scenarios[i]`` (vector env)."""
+        return self.env.scenarios[i] if hasattr(self.env, "scenarios") else self.env.scenario
+
+    def _act(self, state: GLCState, i: int, obs: np.ndarray, starting: bool) -> np.ndarray:
         cfg = self.env.config
         if starting:
-            scenario = self.env.scenario
+            scenario = self._scenario(i)
             plan = glc_star(scenario, self.config)
-            state = GLCState([_Follow(plan, scenario, scenario.start, planning_times=[plan.planning_time])])
+            state.episodes[i] = _Follow(plan, scenario, scenario.start, planning_times=[plan.planning_time])
         else:
-            follow = state.episodes[0]
+            follow = state.episodes[i]
             decoded = self.env.layout.decode(obs)
             follow.pose = unicycle_step(follow.pose, float(decoded["v"]), float(decoded["w"]), cfg.dt)
-        follow = state.episodes[0]
+        follow = state.episodes[i]
         if not follow.plan.feasible or follow.use_expert:  # the reactive MCA drives instead
             action, follow.fallback = self.expert.predict(obs, follow.fallback, np.array([follow.fallback is None]))
             follow.mode, follow.lyapunov = int(follow.fallback.modes[0]), float(follow.fallback.lyapunov[0])
-            return action, state
+            return action
         v, w = self._command(follow)
-        return from_command(v, w, cfg.robot), state
+        return from_command(v, w, cfg.robot)
 
     def _command(self, f: _Follow) -> tuple[float, float]:
         robot, dt = self.env.config.robot, self.env.config.dt

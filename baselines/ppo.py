@@ -52,7 +52,7 @@ def load_ppo(path: str | Path, device: str = "cpu", env: Any | None = None) -> P
     model = PPO.load(path, device=device)
     if env is not None:
         for name in ("observation_space", "action_space"):
-            ours, theirs = getattr(model, name), getattr(env, name)
+            ours, theirs = getattr(model, name), getattr(env, f"single_{name}", getattr(env, name))
             if ours.shape != theirs.shape or type(ours) is not type(theirs):
                 raise ValueError(
                     f"PPO model {path} was trained with {name} {ours}, but the env has {theirs}; "

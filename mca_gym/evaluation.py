@@ -197,10 +197,13 @@ def run_episodes(
                 ended[i] = True
                 if progress is not None:
                     progress.update(1)
+        ended |= terminated | truncated  # sub-envs past the last episode idle on, and are reset too
         starts = ended
         if ended.any():
             for i in np.flatnonzero(ended):
-                del episodes[i]
+                episodes.pop(int(i), None)
             obs, _ = assign(ended)
-            episodes.update({i: _Episode(tuple(vec_env.poses[i, :2])) for i in np.flatnonzero(ended) if slot[i] >= 0})
+            episodes.update(
+                {int(i): _Episode(tuple(vec_env.poses[i, :2])) for i in np.flatnonzero(ended) if slot[i] >= 0}
+            )
     return records  # type: ignore[return-value]

@@ -255,3 +255,33 @@ def test_chord_and_sensors_match_the_scalar_forms():
         obs_s, surface_s, dist_s = scalar.observe(*pose[0], 0.3, -1.0)
         np.testing.assert_allclose(obs_b[0], obs_s, atol=1e-6)
         assert surface_b[0] == pytest.approx(surface_s, abs=1e-12) and dist_b[0] == pytest.approx(dist_s, abs=1e-12)
+
+
+def test_evaluation_records_do_not_depend_on_the_batch_size():
+    from baselines import make_policy
+    from mca_gym.evaluation import run_episodes
+
+    seeds = list(range(300, 310))
+    by_size = {}
+    for n in (1, 4):
+        for name in ("expert", "glc"):
+            envs = gym.make_vec("MCA-LimitCycle-v0", num_envs=n, autoreset_mode="Disabled")
+            records = run_episodes(envs, make_policy(name, envs), seeds)
+            by_size[n, name] = [(r.metrics, r.trajectory.tolist(), r.modes.tolist()) for r in records]
+    for name in ("expert", "glc"):
+        assert by_size[1, name] == by_size[4, name]  # bit for bit
+    assert all(m.success and m.switches > 0 for m, _, _ in by_size[1, "expert"])
+
+
+def test_expert_switches_reach_the_records_through_the_vector_env():
+    from mca_gym.evaluation import run_episode, run_episodes
+
+    envs = gym.make_vec("MCA-LimitCycle-v0", num_envs=3, autoreset_mode="Disabled")
+    vector = run_episodes(envs, ExpertPolicy.for_env(envs), [5, 6, 7])
+    env = gym.make("MCA-LimitCycle-v0")
+    single = [run_episode(env, ExpertPolicy.for_env(env), seed=s) for s in (5, 6, 7)]
+    for a, b in zip(vector, single, strict=True):
+        assert a.metrics.switches == b.metrics.switches > 0
+        assert a.metrics.obstacles_avoided == b.metrics.obstacles_avoided
+        np.testing.assert_allclose(a.trajectory, b.trajectory, atol=1e-9)
+        np.testing.assert_array_equal(a.modes, b.modes)

@@ -6,6 +6,8 @@
 
 Episode i of the suite is ``env.reset(seed=seed + i)``: the same scenario for every policy
 (``ppo-supervisor`` runs on the supervisor variant of the id, which draws the same scenarios).
+The suite runs ``--num-envs`` episodes at a time on the batched core (``mca_gym.vector``); the
+named scenarios run on ``gym.make`` (pymunk).
 Metrics come from ``mca_gym.metrics``; the table goes to stdout, and with ``--out`` also to
 ``summary.md``, ``summary.json``, ``summary.csv``, ``episodes.csv`` and figures.
 """
@@ -25,7 +27,7 @@ from tqdm import tqdm
 
 import baselines
 import mca_gym  # noqa: F401  (registers the env ids)
-from mca_gym.evaluation import EpisodeRecord, run_episode
+from mca_gym.evaluation import EpisodeRecord, run_episode, run_episodes
 from mca_gym.io import atomic_write_json, atomic_write_text
 from mca_gym.metrics import summarize
 from mca_gym.scenarios import NAMED_SCENARIOS, Scenario, load_scenarios
@@ -79,6 +81,8 @@ class Args:
     """Show a progress bar."""
     env_kwargs: str = "{}"
     """Extra gym.make kwargs as a JSON object, e.g. '{"density": "dense"}' or '{"config": {...}}'."""
+    num_envs: int = 16
+    """Worlds stepped at once (``mca_gym.vector``); the per-episode records are the same for any value."""
     torch_threads: int = 1
     """CPU threads of torch for the PPO policies. Their networks see one observation at a time, too
     little work to split: with 2 threads on 2 busy cores, the idle thread's spinning made the
@@ -95,6 +99,8 @@ def evaluate(args: Args) -> dict[str, Any]:
         )
     if args.torch_threads < 1:
         raise SystemExit(f"--torch-threads must be >= 1, got {args.torch_threads}")
+    if args.num_envs < 1:
+        raise SystemExit(f"--num-envs must be >= 1, got {args.num_envs}")
     _set_torch_threads(args.torch_threads)
     env_kwargs = parse_env_kwargs(args.env_kwargs)
     fixed: list[Scenario] | None = load_scenarios(args.scenarios) if args.scenarios else None
@@ -102,17 +108,16 @@ def evaluate(args: Args) -> dict[str, Any]:
     records: dict[str, list[EpisodeRecord]] = {}
     suite: dict[str, dict[str, float]] = {}
     bar = tqdm(total=n * len(args.policy), desc="episodes", disable=not args.progress, leave=False)
+    seeds = [args.seed + i for i in range(n)]
     for name in args.policy:
-        env = gym.make(baselines.env_id_for(name, args.env_id), **env_kwargs)
-        policy = baselines.make_policy(name, env)
-        records[name] = []
-        for i in range(n):
-            if fixed is None:
-                record = run_episode(env, policy, seed=args.seed + i)
-            else:
-                record = run_episode(env, policy, seed=args.seed + i, options={"scenario": fixed[i]})
-            records[name].append(record)
-            bar.update()
+        envs = gym.make_vec(
+            baselines.env_id_for(name, args.env_id),
+            num_envs=min(args.num_envs, n),
+            autoreset_mode="Disabled",
+            **env_kwargs,
+        )
+        policy = baselines.make_policy(name, envs)
+        records[name] = run_episodes(envs, policy, seeds, fixed, progress=bar)
         suite[name] = summarize([r.metrics for r in records[name]], [r.wall_time for r in records[name]])
     bar.close()
     named = []
