@@ -51,6 +51,18 @@ def register_envs() -> None:
             )
 
 
+def make_sb3_vec_env(env_id: str, n_envs: int, seed: int = 0, env_kwargs: dict[str, Any] | None = None) -> Any:
+    """An SB3 ``VecEnv`` over the batched core (needs stable-baselines3: the ``train`` extra).
+
+    Same-step autoreset with ``terminal_observation``, Monitor-style ``episode`` infos and
+    ``is_success``, so SB3 logs episode return, length and success rate. Sub-env i's first
+    episode is ``gym.make(env_id).reset(seed=seed + i)``'s. See ``mca_gym.sb3``.
+    """
+    from mca_gym.sb3 import make_sb3_vec_env as make
+
+    return make(env_id, n_envs, seed, env_kwargs)
+
+
 def observation_layout(env: Any) -> ObservationLayout:
     """The observation layout of an env (wrapped or not): field slices and an SI-unit decoder."""
     return env.unwrapped.layout
@@ -67,6 +79,7 @@ __all__ = [
     "__version__",
     "load_scenarios",
     "make_env_config",
+    "make_sb3_vec_env",
     "observation_layout",
     "register_envs",
     "sample_scenario",

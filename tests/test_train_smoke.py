@@ -37,7 +37,7 @@ def _train(tmp_path, env_id, **overrides):
 
 @pytest.mark.parametrize("env_id", ["MCA-LimitCycle-v0", "MCA-LimitCycle-Supervisor-v0"])
 def test_train_save_reload_evaluate(tmp_path, env_id):
-    run = _train(tmp_path, env_id, subproc=env_id == "MCA-LimitCycle-v0")
+    run = _train(tmp_path, env_id, vec_env="subproc" if env_id == "MCA-LimitCycle-v0" else "batched")
     normalised = bool(ppo.load_hyperparams(ppo.HYPERPARAMS, env_id).get("normalize", False))
     stats = ["model_vecnormalize.pkl"] if normalised else []
     for name in ("model.zip", *stats, "config.yaml", "evaluations.npz", "learning_curve.png", "timing.json"):
@@ -60,7 +60,7 @@ def test_the_same_seed_trains_the_same_weights(tmp_path):
     """Warm start (DART noise), PPO and the cloning term draw only from the seed: two runs agree bit for bit."""
     runs = [
         _train(
-            tmp_path / name, "MCA-LimitCycle-v0", subproc=False, bc_steps=300, bc_epochs=1, bc_noise=0.2, bc_coef=0.5
+            tmp_path / name, "MCA-LimitCycle-v0", vec_env="dummy", bc_steps=300, bc_epochs=1, bc_noise=0.2, bc_coef=0.5
         )
         for name in ("a", "b")
     ]
@@ -69,16 +69,16 @@ def test_the_same_seed_trains_the_same_weights(tmp_path):
 
 
 def test_resume_from_a_checkpoint(tmp_path):
-    first = _train(tmp_path / "a", "MCA-LimitCycle-Supervisor-v0", subproc=False)
+    first = _train(tmp_path / "a", "MCA-LimitCycle-Supervisor-v0", vec_env="dummy")
     resumed = _train(
-        tmp_path / "b", "MCA-LimitCycle-Supervisor-v0", subproc=False, resume=first / "checkpoints" / "model_1024.zip"
+        tmp_path / "b", "MCA-LimitCycle-Supervisor-v0", vec_env="dummy", resume=first / "checkpoints" / "model_1024.zip"
     )
     assert (resumed / "model.zip").exists()
     assert load_ppo(resumed / "model.zip").model.num_timesteps == 1024 + 2048
 
 
 def test_warm_start_records_each_round(tmp_path):
-    run = _train(tmp_path, "MCA-LimitCycle-Supervisor-v0", subproc=False, bc_steps=400, bc_epochs=2, dagger_rounds=1)
+    run = _train(tmp_path, "MCA-LimitCycle-Supervisor-v0", vec_env="dummy", bc_steps=400, bc_epochs=2, dagger_rounds=1)
     rounds = yaml.safe_load((run / "config.yaml").read_text())["warm_start"]
     assert [(r["round"], r["driver"], r["transitions"]) for r in rounds] == [(0, "expert", 400), (1, "clone", 800)]
     assert all(np.isfinite(r["fit_loss"]) for r in rounds)
@@ -87,31 +87,31 @@ def test_warm_start_records_each_round(tmp_path):
 @pytest.mark.parametrize("coef", [-0.1, float("nan")])
 def test_cloning_term_weight_must_be_a_number_at_least_zero(tmp_path, coef):
     with pytest.raises(SystemExit, match="--bc-coef must be"):
-        _train(tmp_path, "MCA-LimitCycle-v0", subproc=False, bc_steps=100, bc_coef=coef)
+        _train(tmp_path, "MCA-LimitCycle-v0", vec_env="dummy", bc_steps=100, bc_coef=coef)
 
 
 @pytest.mark.parametrize(("weight", "bc_steps"), [(0.0, 100), (float("nan"), 100), (5.0, 0)])
 def test_switch_weight_must_be_positive_and_needs_a_warm_start(tmp_path, weight, bc_steps):
     with pytest.raises(SystemExit, match="--bc-switch-weight"):
-        _train(tmp_path, "MCA-LimitCycle-Supervisor-v0", subproc=False, bc_steps=bc_steps, bc_switch_weight=weight)
+        _train(tmp_path, "MCA-LimitCycle-Supervisor-v0", vec_env="dummy", bc_steps=bc_steps, bc_switch_weight=weight)
 
 
 @pytest.mark.parametrize(("lag", "bc_steps"), [(-0.1, 100), (1.0, 100), (float("nan"), 100), (0.5, 0)])
 def test_lag_must_be_a_probability_and_needs_a_warm_start(tmp_path, lag, bc_steps):
     with pytest.raises(SystemExit, match="--bc-lag"):
-        _train(tmp_path, "MCA-LimitCycle-Supervisor-v0", subproc=False, bc_steps=bc_steps, bc_lag=lag)
+        _train(tmp_path, "MCA-LimitCycle-Supervisor-v0", vec_env="dummy", bc_steps=bc_steps, bc_lag=lag)
 
 
 @pytest.mark.parametrize(("p", "bc_steps"), [(-0.1, 100), (1.5, 100), (float("nan"), 100), (0.5, 0)])
 def test_wrong_side_must_be_a_probability_and_needs_a_warm_start(tmp_path, p, bc_steps):
     with pytest.raises(SystemExit, match="--bc-wrong-side"):
-        _train(tmp_path, "MCA-LimitCycle-Supervisor-v0", subproc=False, bc_steps=bc_steps, bc_wrong_side=p)
+        _train(tmp_path, "MCA-LimitCycle-Supervisor-v0", vec_env="dummy", bc_steps=bc_steps, bc_wrong_side=p)
 
 
 @pytest.mark.parametrize(("weight", "bc_steps"), [(-1.0, 100), (float("nan"), 100), (1.0, 0)])
 def test_side_weight_must_be_non_negative_and_needs_a_warm_start(tmp_path, weight, bc_steps):
     with pytest.raises(SystemExit, match="--bc-side-weight"):
-        _train(tmp_path, "MCA-LimitCycle-Supervisor-v0", subproc=False, bc_steps=bc_steps, bc_side_weight=weight)
+        _train(tmp_path, "MCA-LimitCycle-Supervisor-v0", vec_env="dummy", bc_steps=bc_steps, bc_side_weight=weight)
 
 
 @pytest.mark.parametrize(
@@ -126,11 +126,11 @@ def test_side_weight_must_be_non_negative_and_needs_a_warm_start(tmp_path, weigh
 )
 def test_switch_flags_are_refused_on_the_flat_task(tmp_path, flag):
     with pytest.raises(SystemExit, match="supervisor task only"):
-        _train(tmp_path, "MCA-LimitCycle-v0", subproc=False, bc_steps=100, **flag)
+        _train(tmp_path, "MCA-LimitCycle-v0", vec_env="dummy", bc_steps=100, **flag)
 
 
 def test_frozen_actor_trains_only_the_critic(tmp_path):
-    run = _train(tmp_path, "MCA-LimitCycle-v0", subproc=False, critic_warmup_steps=10_000)
+    run = _train(tmp_path, "MCA-LimitCycle-v0", vec_env="dummy", critic_warmup_steps=10_000)
     first = PPO.load(run / "checkpoints" / "model_1024.zip").policy.state_dict()
     last = PPO.load(run / "model.zip").policy.state_dict()
     actor = [k for k in first if k.startswith(("action_net", "mlp_extractor.policy_net", "log_std"))]
@@ -142,7 +142,7 @@ def test_frozen_actor_trains_only_the_critic(tmp_path):
 @pytest.mark.parametrize("flag", [{"dagger_rounds": 2}, {"bc_noise": 0.2}, {"bc_coef": 0.5}])
 def test_dagger_dart_and_the_cloning_term_need_behaviour_cloning_steps(tmp_path, flag):
     with pytest.raises(SystemExit, match="needs --bc-steps"):
-        _train(tmp_path, "MCA-LimitCycle-v0", subproc=False, **flag)
+        _train(tmp_path, "MCA-LimitCycle-v0", vec_env="dummy", **flag)
 
 
 def test_missing_model_file_is_a_clear_error(tmp_path):

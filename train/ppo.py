@@ -20,7 +20,7 @@ import time
 import warnings
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import gymnasium as gym
 import numpy as np
@@ -32,7 +32,7 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalC
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize
 
-import mca_gym  # noqa: F401  (registers the env ids)
+import mca_gym  # (registers the env ids)
 from mca_gym.io import atomic_write_bytes, atomic_write_json, atomic_write_text
 from train.cli import parse_env_kwargs
 from train.imitation import CloningRegulariser, warm_start
@@ -66,8 +66,9 @@ class Args:
     """Seed of PPO, of the training envs (seed + i) and of the evaluation envs."""
     n_envs: int | None = None
     """Parallel envs; default: the file's n_envs."""
-    subproc: bool = True
-    """Run the envs in subprocesses (SubprocVecEnv); off: DummyVecEnv."""
+    vec_env: Literal["batched", "dummy", "subproc"] = "batched"
+    """How the n_envs training envs run: the batched core in one process (mca_gym.make_sb3_vec_env),
+    SB3's DummyVecEnv over gym.make envs, or SB3's SubprocVecEnv (one process per env)."""
     env_kwargs: str = "{}"
     """Extra gym.make kwargs as a JSON object, for training, warm start and evaluation envs alike,
     e.g. '{"config": {"reward": {"collision": -30}}}'."""
@@ -146,8 +147,10 @@ def schedule(value: Any) -> Any:
     return value
 
 
-def make_vec_env(env_id: str, n_envs: int, seed: int, subproc: bool, env_kwargs: dict[str, Any]) -> VecEnv:
-    """Monitor-wrapped envs, seeded seed, seed + 1, ..."""
+def make_vec_env(env_id: str, n_envs: int, seed: int, kind: str, env_kwargs: dict[str, Any]) -> VecEnv:
+    """``n_envs`` envs seeded seed, seed + 1, ...: the batched core, or Monitor-wrapped gym.make envs."""
+    if kind == "batched":
+        return mca_gym.make_sb3_vec_env(env_id, n_envs, seed, env_kwargs)
 
     def factory(rank: int):
         def make() -> gym.Env:
@@ -159,7 +162,7 @@ def make_vec_env(env_id: str, n_envs: int, seed: int, subproc: bool, env_kwargs:
 
         return make
 
-    cls = SubprocVecEnv if subproc and n_envs > 1 else DummyVecEnv
+    cls = SubprocVecEnv if kind == "subproc" and n_envs > 1 else DummyVecEnv
     venv = cls([factory(i) for i in range(n_envs)])
     venv.seed(seed)
     return venv
@@ -321,8 +324,8 @@ def main(args: Args) -> Path:
     total = args.total_timesteps or int(float(hp["n_timesteps"]))
     run = args.runs_dir / f"{args.env_id}__{args.seed}__{int(time.time())}"
     run.mkdir(parents=True, exist_ok=False)
-    venv = make_vec_env(args.env_id, n_envs, args.seed, args.subproc, env_kwargs)
-    eval_env = make_vec_env(args.env_id, 1, args.seed + EVAL_SEED_OFFSET, False, env_kwargs)
+    venv = make_vec_env(args.env_id, n_envs, args.seed, args.vec_env, env_kwargs)
+    eval_env = make_vec_env(args.env_id, 1, args.seed + EVAL_SEED_OFFSET, "dummy", env_kwargs)
     normalize = bool(hp.get("normalize", False))
     if args.resume is not None:
         if not args.resume.exists():
