@@ -1,9 +1,9 @@
 """Cost of the MCA expert's ``predict``: microseconds per env per call, batched.
 
-    python -m benchmarks.expert_cost                  # 64 envs, 200 calls, median of 5 runs
+    python -m benchmarks.expert_cost                  # 256 envs, 200 calls, median of 5 runs
 
-64 envs are stepped with the expert's own actions (so the observations are the ones it meets in
-use); only the ``predict`` calls are timed.
+The worlds of ``gym.make_vec`` (the batched core) are stepped with the expert's own actions (so
+the observations are the ones it meets in use); only the ``predict`` calls are timed.
 """
 
 from __future__ import annotations
@@ -20,28 +20,24 @@ from mca_gym.policies import ExpertPolicy
 
 
 def run_once(n_envs: int, calls: int, seed: int, attraction: str) -> float:
-    """Mean microseconds per env per predict call over ``calls`` batched calls."""
-    envs = [gym.make("MCA-LimitCycle-v0") for _ in range(n_envs)]
-    policy = ExpertPolicy.for_env(envs[0], attraction=attraction)
-    obs = np.stack([e.reset(seed=seed + i)[0] for i, e in enumerate(envs)])
+    """Mean microseconds per env per predict call over ``calls`` batched calls on the vector env."""
+    envs = gym.make_vec("MCA-LimitCycle-v0", num_envs=n_envs)
+    policy = ExpertPolicy.for_env(envs, attraction=attraction)
+    obs, _ = envs.reset(seed=seed)
     starts = np.ones(n_envs, dtype=bool)
     state, spent = None, 0.0
     for _ in range(calls):
         t0 = time.perf_counter()
         actions, state = policy.predict(obs, state, starts)
         spent += time.perf_counter() - t0
-        starts[:] = False
-        for i, env in enumerate(envs):
-            obs[i], _, terminated, truncated, _ = env.step(actions[i])
-            if terminated or truncated:
-                obs[i], _ = env.reset()
-                starts[i] = True
+        obs, _, terminated, truncated, _ = envs.step(actions)
+        starts = terminated | truncated
     return 1e6 * spent / (calls * n_envs)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--n-envs", type=int, default=64, help="batch size (envs per predict call)")
+    parser.add_argument("--n-envs", type=int, default=256, help="batch size (envs per predict call)")
     parser.add_argument("--calls", type=int, default=200, help="predict calls per run")
     parser.add_argument("--runs", type=int, default=5, help="runs; the median is reported")
     parser.add_argument("--attraction", default="lyapunov", choices=["lyapunov", "pid"])

@@ -88,9 +88,7 @@ class MCASB3VecEnv(VecEnv):
         return list(indices)
 
 
-def make_sb3_vec_env(
-    env_id: str, n_envs: int, seed: int = 0, env_kwargs: dict[str, Any] | None = None
-) -> MCASB3VecEnv:
+def make_sb3_vec_env(env_id: str, n_envs: int, seed: int = 0, env_kwargs: dict[str, Any] | None = None) -> MCASB3VecEnv:
     """SB3 ``VecEnv`` of ``n_envs`` worlds of ``env_id``; sub-env i's first episode is ``reset(seed=seed + i)``."""
     venv = gym.make_vec(env_id, num_envs=n_envs, autoreset_mode="SameStep", **(env_kwargs or {}))
     if not isinstance(venv, MCAVectorEnv):

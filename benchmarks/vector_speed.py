@@ -1,0 +1,94 @@
+"""Throughput of the batched core against ``gym.make``, in one run (ratios hold on a noisy machine).
+
+    python -m benchmarks.vector_speed                     # N = 1, 8, 64, 256, 1024; random actions
+    python -m benchmarks.vector_speed --sizes 256 --steps 200
+
+Random actions with a forward bias, drawn up front; resets included (episodes end by collision,
+leaving the arena or success; sub-envs autoreset at the next step). One process, one core.
+Also reports the peak resident memory of the largest N (``ru_maxrss``: measured in a fresh
+subprocess so the other sizes do not count).
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import subprocess
+import sys
+import time
+
+import gymnasium as gym
+import numpy as np
+
+import mca_gym  # noqa: F401  (registers the ids)
+
+
+def single_env_rate(env_id: str, steps: int, seed: int) -> float:
+    """``gym.make`` env-steps/s with resets."""
+    env = gym.make(env_id)
+    actions = _actions(np.random.default_rng(seed), (steps, 2))
+    env.reset(seed=seed)
+    start = time.perf_counter()
+    for action in actions:
+        *_, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            env.reset()
+    return steps / (time.perf_counter() - start)
+
+
+def vector_env_rate(env_id: str, n: int, steps: int, seed: int) -> tuple[float, int]:
+    """(aggregate env-steps/s, episodes ended) of ``gym.make_vec(id, num_envs=n)``."""
+    envs = gym.make_vec(env_id, num_envs=n)
+    actions = _actions(np.random.default_rng(seed), (steps, n, 2))
+    envs.reset(seed=seed)
+    episodes = 0
+    start = time.perf_counter()
+    for action in actions:
+        _, _, terminated, truncated, _ = envs.step(action)
+        episodes += int(np.count_nonzero(terminated | truncated))
+    return n * steps / (time.perf_counter() - start), episodes
+
+
+def _actions(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
+    a = rng.uniform(-1.0, 1.0, shape).astype(np.float32)
+    a[..., 0] = np.abs(a[..., 0])  # mostly forward, so episodes last tens of steps, not a few
+    return a
+
+
+def peak_rss_mb(env_id: str, n: int, steps: int) -> float:
+    """Peak RSS [MB] of a fresh process that builds and steps ``n`` worlds."""
+    code = (
+        "import resource, sys, numpy as np, gymnasium as gym, mca_gym\n"
+        f"e = gym.make_vec({env_id!r}, num_envs={n}); e.reset(seed=0)\n"
+        f"for _ in range({steps}): e.step(np.tile([[0.5, 0.3]], ({n}, 1)).astype(np.float32))\n"
+        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    return int(out.stdout.strip()) / 1024.0
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--env-id", default="MCA-LimitCycle-v0", help="registered env id")
+    parser.add_argument("--sizes", type=int, nargs="+", default=[1, 8, 64, 256, 1024], help="numbers of worlds N")
+    parser.add_argument("--env-steps", type=int, default=200_000, help="env-steps per measurement (all N alike)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of actions and resets")
+    args = parser.parse_args()
+    single = single_env_rate(args.env_id, min(args.env_steps, 40_000), args.seed)
+    print(f"{args.env_id}, random forward-biased actions, resets included, one process")
+    print(f"gym.make single env: {single:10.0f} env-steps/s ({1e6 / single:.1f} us/step)")
+    print("| N | env-steps/s | x gym.make | episodes |")
+    print("|---|---|---|---|")
+    for n in args.sizes:
+        rate, episodes = vector_env_rate(args.env_id, n, max(20, args.env_steps // n), args.seed)
+        print(f"| {n} | {rate:,.0f} | {rate / single:.1f} | {episodes} |")
+    largest = max(args.sizes)
+    rss = peak_rss_mb(args.env_id, largest, 100)
+    print(
+        f"peak RSS, N={largest}: {rss:.0f} MB (ru_maxrss of a fresh process; own usage here "
+        f"{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB)"
+    )
+
+
+if __name__ == "__main__":
+    main()
