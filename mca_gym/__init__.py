@@ -14,14 +14,11 @@ from typing import Any
 
 from gymnasium.envs.registration import register, registry
 
-from mca_gym.config import EnvConfig, make_env_config
+from mca_gym.config import MAX_EPISODE_STEPS, EnvConfig, make_env_config
 from mca_gym.scenarios import NAMED_SCENARIOS, Scenario, load_scenarios, sample_scenario, save_scenarios
 from mca_gym.sensors import ObservationLayout
 
 __version__ = "0.1.0"
-
-MAX_EPISODE_STEPS = 600
-"""Time limit of the registered ids [steps] (60 s at dt = 0.1 s)."""
 
 ENV_IDS = {
     "MCA-LimitCycle-v0": ("MCALimitCycleEnv", {}),
@@ -72,6 +69,7 @@ register_envs()
 
 __all__ = [
     "ENV_IDS",
+    "MAX_EPISODE_STEPS",
     "NAMED_SCENARIOS",
     "EnvConfig",
     "ObservationLayout",

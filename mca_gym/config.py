@@ -19,6 +19,9 @@ from mca_gym.controllers.limit_cycle import LimitCycleConfig
 
 T = TypeVar("T")
 
+MAX_EPISODE_STEPS = 600
+"""Time limit of the registered ids [steps] (60 s at dt = 0.1 s), per sub-env in a vector env."""
+
 
 @dataclass(frozen=True)
 class RobotConfig:

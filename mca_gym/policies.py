@@ -31,6 +31,19 @@ from mca_gym.controllers.supervisor import SupervisorConfig
 from mca_gym.sensors import ObservationLayout
 
 
+def mca_for(
+    env_config: EnvConfig,
+    layout: ObservationLayout,
+    config: SupervisorConfig | None = None,
+    attraction: str = "lyapunov",
+) -> MCA:
+    """The MCA matched to an env: its dt, speed limits, lidar range and beam angles."""
+    robot = env_config.robot
+    return MCA(
+        env_config.dt, robot.v_max, robot.w_max, env_config.sensor.lidar_range, layout.beam_angles, config, attraction
+    )
+
+
 class ControllerState:
     """Per-env state of a policy with controller modes; subclasses say how to read one env's."""
 
@@ -123,7 +136,7 @@ class ExpertPolicy:
     ) -> None:
         self.env_config = env_config if isinstance(env_config, EnvConfig) else make_env_config(env_config)
         self.layout = layout or ObservationLayout(self.env_config.sensor, self.env_config.robot)
-        self.mca = MCA(self.env_config, self.layout, config, attraction)
+        self.mca = mca_for(self.env_config, self.layout, config, attraction)
         self.config = self.mca.config
         self.attraction = attraction
         self.next_step_autoreset = next_step_autoreset

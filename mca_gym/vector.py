@@ -35,7 +35,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from mca_gym.batch import BatchSensors, BatchTracker, swept_contact, unicycle_chord
-from mca_gym.config import EnvConfig, make_env_config
+from mca_gym.config import MAX_EPISODE_STEPS, EnvConfig, make_env_config
 from mca_gym.metrics import ControllerTracker, EpisodeMetrics, episode_metrics
 from mca_gym.scenarios import Scenario, resolve_scenario, sample_scenario
 
@@ -73,8 +73,6 @@ class MCAVectorEnv(VectorEnv):
         mode = _MODES.get(autoreset_mode, autoreset_mode) if isinstance(autoreset_mode, str) else autoreset_mode
         if not isinstance(mode, AutoresetMode):
             raise ValueError(f"autoreset_mode must be one of {sorted(_MODES)}, got {autoreset_mode!r}")
-        from mca_gym import MAX_EPISODE_STEPS
-
         limit = MAX_EPISODE_STEPS if max_episode_steps is None else max_episode_steps
         if isinstance(limit, bool) or not isinstance(limit, int | np.integer) or limit < 1:
             raise ValueError(f"max_episode_steps must be an integer >= 1, got {max_episode_steps!r}")

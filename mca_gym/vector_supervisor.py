@@ -15,10 +15,11 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector.utils import batch_space
 
-from mca_gym.controllers.mca import MCA, MCAMemory
+from mca_gym.controllers.mca import MCAMemory
 from mca_gym.controllers.mode import Mode
 from mca_gym.envs.supervisor_env import mode_command
 from mca_gym.metrics import ControllerTracker
+from mca_gym.policies import mca_for
 from mca_gym.vector import MCAVectorEnv
 
 
@@ -32,7 +33,7 @@ class MCASupervisorVectorEnv(MCAVectorEnv):
         super().__init__(num_envs, **kwargs)
         self._memories = [MCAMemory() for _ in range(self.num_envs)]
         self._controllers = [ControllerTracker() for _ in range(self.num_envs)]
-        self._mca = MCA(self.config, self.layout)
+        self._mca = mca_for(self.config, self.layout)
         self._previous = self.layout.slices["previous_mode"].start
         n = self.num_envs
         self._switched = np.zeros(n, dtype=bool)

@@ -17,7 +17,6 @@ from typing import Any
 
 import numpy as np
 
-from mca_gym.config import EnvConfig
 from mca_gym.controllers.attraction import PIDState, pid_attraction_command
 from mca_gym.controllers.supervisor import (
     SupervisorConfig,
@@ -27,7 +26,6 @@ from mca_gym.controllers.supervisor import (
     supervise,
 )
 from mca_gym.robot import Pose, offset_point, unicycle_step
-from mca_gym.sensors import ObservationLayout
 
 ATTRACTIONS = ("lyapunov", "pid")
 """Attraction controllers: u = -K M^-1 e, or the report's PID variant."""
@@ -46,34 +44,43 @@ class MCAMemory:
 
 
 class MCA:
-    """Adouane's limit-cycle MCA on decoded observations of one env layout.
+    """Adouane's limit-cycle MCA on decoded observations (``ObservationLayout.decode``) of one world.
+
+    ``mca_gym.policies.mca_for(env_config, layout)`` builds one from an env's config and layout.
 
     Args:
-        env_config: the env's config, for dt, the speed limits and the lidar range.
-        layout: the env's observation layout (beam angles).
+        dt: control step [s] (odometry, PID, stuck timer).
+        v_max: forward speed limit [m/s].
+        w_max: angular speed limit [rad/s].
+        lidar_range: range [m] at which a beam reads "no return".
+        beam_angles: (n,) beam angles in the robot frame [rad].
         config: supervisor and controller parameters.
         attraction: one of :data:`ATTRACTIONS`.
     """
 
     def __init__(
         self,
-        env_config: EnvConfig,
-        layout: ObservationLayout,
+        dt: float,
+        v_max: float,
+        w_max: float,
+        lidar_range: float,
+        beam_angles: np.ndarray,
         config: SupervisorConfig | None = None,
         attraction: str = "lyapunov",
     ) -> None:
         if attraction not in ATTRACTIONS:
             raise ValueError(f"attraction must be one of {ATTRACTIONS}, got {attraction!r}")
-        self.env_config = env_config
-        self.layout = layout
+        self.dt, self.v_max, self.w_max = dt, v_max, w_max
+        self.lidar_range = lidar_range
+        self.beam_angles = np.asarray(beam_angles, dtype=float)
         self.config = config or SupervisorConfig()
         self.attraction = attraction
 
     def act(self, memory: MCAMemory, obs: dict[str, Any]) -> tuple[float, float]:
         """One control step from one decoded observation (``layout.decode``); returns (v [m/s], w [rad/s])."""
-        cfg, robot = self.env_config, self.env_config.robot
+        dt, v_max, w_max = self.dt, self.v_max, self.w_max
         if memory.started:  # dead reckoning over the last step with the speeds it applied
-            memory.pose = unicycle_step(memory.pose, float(obs["v"]), float(obs["w"]), cfg.dt)
+            memory.pose = unicycle_step(memory.pose, float(obs["v"]), float(obs["w"]), dt)
         memory.started = True
         goal = offset_point(memory.pose, *obs["goal"])  # robot frame -> episode frame
         seen = [
@@ -89,23 +96,21 @@ class MCA:
 
             def attract(pose: Pose, target: tuple[float, float]) -> tuple[float, float, float]:
                 v, w, lyapunov, memory.pid = pid_attraction_command(
-                    pose, target, memory.pid, cfg.dt, robot.v_max, robot.w_max, self.config.attraction
+                    pose, target, memory.pid, dt, v_max, w_max, self.config.attraction
                 )
                 return v, w, lyapunov
 
-        return supervise(
-            memory.pose, goal, float(obs["robot_radius"]), sup, cfg.dt, robot.v_max, robot.w_max, self.config, attract
-        )
+        return supervise(memory.pose, goal, float(obs["robot_radius"]), sup, dt, v_max, w_max, self.config, attract)
 
     def _unexplained_returns(
         self, ranges: np.ndarray, pose: Pose, obstacles: list[tuple[float, float, float]]
     ) -> np.ndarray:
         """Lidar hit points (episode frame) that lie on no known obstacle circle: walls, unseen obstacles."""
-        hit = ranges < self.env_config.sensor.lidar_range * 0.999
+        hit = ranges < self.lidar_range * 0.999
         if not hit.any():
             return np.empty((0, 2))
         x, y, theta = pose
-        angles = theta + self.layout.beam_angles[hit]
+        angles = theta + self.beam_angles[hit]
         points = np.stack([x + ranges[hit] * np.cos(angles), y + ranges[hit] * np.sin(angles)], axis=1)
         if obstacles:
             circles = np.array(obstacles)

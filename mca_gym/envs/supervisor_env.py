@@ -20,6 +20,7 @@ from mca_gym.controllers.mca import MCA, MCAMemory
 from mca_gym.controllers.mode import Mode
 from mca_gym.envs.limit_cycle_env import MCALimitCycleEnv
 from mca_gym.metrics import ControllerTracker, EpisodeMetrics
+from mca_gym.policies import mca_for
 from mca_gym.robot import Pose, offset_point
 from mca_gym.scenarios import Scenario
 
@@ -69,7 +70,7 @@ class MCALimitCycleSupervisorEnv(MCALimitCycleEnv):
         super().__init__(*args, **kwargs)
         self._previous_mode_start = self.layout.slices["previous_mode"].start
         self.action_space = spaces.Discrete(3)
-        self._mca = MCA(self.config, self.layout)
+        self._mca = mca_for(self.config, self.layout)
         self._mca_memory = MCAMemory()
         self._controller = ControllerTracker()
         self._last_obs: np.ndarray | None = None
@@ -132,21 +133,21 @@ def mode_command(
     Returns:
         (v [m/s], w [rad/s], V of that controller, scenario index of the avoided obstacle or -1).
     """
-    robot = mca.env_config.robot
+    v_max, w_max = mca.v_max, mca.w_max
     attraction, avoidance = mca.config.attraction, mca.config.limit_cycle
     mca.act(memory, obs)
     if mode == Mode.ATTRACTION or not scenario.obstacles:
-        v, w, lyapunov = lyapunov_attraction_command(pose, scenario.goal, robot.v_max, robot.w_max, attraction)
+        v, w, lyapunov = lyapunov_attraction_command(pose, scenario.goal, v_max, w_max, attraction)
         return v, w, lyapunov, -1
     s = CLOCKWISE if mode == Mode.AVOID_CW else COUNTER_CLOCKWISE
     sup = memory.supervisor
     if sup.active is not None:  # the MCA's obstacle and R_c, in its odometry frame
         ox, oy, _ = sup.obstacles[sup.active]
-        v, w, lyapunov = limit_cycle_command(memory.pose, (ox, oy), sup.r_c, s, robot.v_max, robot.w_max, avoidance)
+        v, w, lyapunov = limit_cycle_command(memory.pose, (ox, oy), sup.r_c, s, v_max, w_max, avoidance)
         return v, w, lyapunov, _scenario_index(scenario, ox, oy)
     j, r_c = _avoided_obstacle(scenario, pose, avoidance)
     ox, oy, _ = scenario.obstacles[j]
-    v, w, lyapunov = limit_cycle_command(pose, (ox, oy), r_c, s, robot.v_max, robot.w_max, avoidance)
+    v, w, lyapunov = limit_cycle_command(pose, (ox, oy), r_c, s, v_max, w_max, avoidance)
     return v, w, lyapunov, j
 
 
