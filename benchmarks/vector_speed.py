@@ -1,7 +1,7 @@
 """Throughput of the batched core against ``gym.make``, in one run (ratios hold on a noisy machine).
 
     python -m benchmarks.vector_speed                     # N = 1, 8, 64, 256, 1024; random actions
-    python -m benchmarks.vector_speed --sizes 256 --steps 200
+    python -m benchmarks.vector_speed --sizes 256 --env-steps 50000
 
 Random actions with a forward bias, drawn up front; resets included (episodes end by collision,
 leaving the arena or success; sub-envs autoreset at the next step). One process, one core.

@@ -35,6 +35,12 @@ def to_command(action: Any, robot: RobotConfig) -> tuple[float, float]:
     return 0.5 * (a0 + 1.0) * robot.v_max, a1 * robot.w_max
 
 
+def to_commands(actions: np.ndarray, robot: RobotConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Finite actions (N, 2), already checked -> clipped (v [m/s], w [rad/s]) arrays; :func:`to_command` for N rows."""
+    a = np.clip(actions, -1.0, 1.0)
+    return 0.5 * (a[:, 0] + 1.0) * robot.v_max, a[:, 1] * robot.w_max
+
+
 def from_command(v: Any, w: Any, robot: RobotConfig) -> np.ndarray:
     """(v [m/s], w [rad/s]), scalars or arrays -> action(s) in [-1, 1], float32, last axis (v, w)."""
     a0 = np.clip(2.0 * np.asarray(v, dtype=np.float64) / robot.v_max - 1.0, -1.0, 1.0)

@@ -4,6 +4,7 @@ Every shape is a circle or a box, so the batched core computes exactly what pymu
 :class:`mca_gym.sensors.Sensors` compute for one world (tests hold each pair together):
 
 * :func:`unicycle_chord`: the exact arc displacement of :func:`mca_gym.robot.unicycle_displacement`;
+* :func:`limit_commands`: the saturation and acceleration limits of :func:`mca_gym.robot.limit_command`;
 * :func:`swept_contact`: pymunk's ``segment_query_first`` of a disc against circles (Chipmunk's
   ``cpShapeSegmentQuery``: contact at alpha 0 when the start already touches, else the first
   root of the swept-circle quadratic in [0, 1));
@@ -38,6 +39,16 @@ def unicycle_chord(theta: np.ndarray, v: np.ndarray, w: np.ndarray, dt: float) -
         arc_y = radius * (np.cos(theta) - np.cos(theta + turn))
     step = v * dt
     return np.where(straight, step * np.cos(mid), arc_x), np.where(straight, step * np.sin(mid), arc_y)
+
+
+def limit_commands(
+    v_prev: np.ndarray, w_prev: np.ndarray, v_cmd: np.ndarray, w_cmd: np.ndarray, dt: float, robot: RobotConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """Applied (v [m/s], w [rad/s]) of N robots: v in [0, v_max], |w| <= w_max, then a_max and alpha_max over dt."""
+    v = np.minimum(np.maximum(v_cmd, 0.0), robot.v_max)
+    w = np.minimum(np.maximum(w_cmd, -robot.w_max), robot.w_max)
+    dv, dw = robot.a_max * dt, robot.alpha_max * dt
+    return v_prev + np.minimum(np.maximum(v - v_prev, -dv), dv), w_prev + np.minimum(np.maximum(w - w_prev, -dw), dw)
 
 
 def swept_contact(

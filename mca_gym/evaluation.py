@@ -149,10 +149,10 @@ def run_episodes(
     an object with ``update(k)`` (a tqdm bar), told of every finished episode.
     """
     n, total = vec_env.num_envs, len(seeds)
-    if str(vec_env.metadata.get("autoreset_mode")).endswith("NEXT_STEP"):
+    if not str(vec_env.metadata.get("autoreset_mode")).endswith("DISABLED"):
         raise ValueError(
-            "run_episodes resets each sub-env by hand when its episode ends; make the vector env with "
-            'autoreset_mode="Disabled" (or "SameStep") so policies read episode starts as SB3 does'
+            "run_episodes resets each sub-env by hand when its episode ends (its final pose is part of the "
+            'record); make the vector env with autoreset_mode="Disabled"'
         )
     if scenarios is not None and len(scenarios) != total:
         raise ValueError(f"got {len(scenarios)} scenarios for {total} seeds")

@@ -34,7 +34,8 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from mca_gym.batch import BatchSensors, BatchTracker, swept_contact, unicycle_chord
+from mca_gym.actions import to_commands
+from mca_gym.batch import BatchSensors, BatchTracker, limit_commands, swept_contact, unicycle_chord
 from mca_gym.config import MAX_EPISODE_STEPS, EnvConfig, make_env_config
 from mca_gym.metrics import ControllerTracker, EpisodeMetrics, episode_metrics
 from mca_gym.scenarios import Scenario, resolve_scenario, sample_scenario
@@ -89,7 +90,7 @@ class MCAVectorEnv(VectorEnv):
         self._define_action_space()
         self._rngs = [seeding.np_random()[0] for _ in range(n)]
         self._scenarios: list[Scenario | None] = [None] * n
-        self._optimal: dict[int, float] = {}
+        self._optimal = np.full(n, np.nan)  # per sub-env, computed on demand
         self._pose = np.zeros((n, 3))
         self._v, self._w = np.zeros(n), np.zeros(n)
         self._goal, self._bounds, self._robot_radius = np.zeros((n, 2)), np.zeros((n, 4)), np.ones(n)
@@ -122,10 +123,9 @@ class MCAVectorEnv(VectorEnv):
 
     def optimal_length(self, i: int) -> float:
         """Exact shortest length [m] to reach sub-env i's goal region (``Scenario.optimal_length``), cached."""
-        key = id(self._scenarios[i])
-        if key not in self._optimal:
-            self._optimal[key] = self.scenarios[i].optimal_length(self.config.goal_radius)
-        return self._optimal[key]
+        if np.isnan(self._optimal[i]):
+            self._optimal[i] = self.scenarios[i].optimal_length(self.config.goal_radius)
+        return float(self._optimal[i])
 
     def episode_metrics(
         self, i: int, truncated: bool = False, controller: ControllerTracker | None = None
@@ -206,7 +206,8 @@ class MCAVectorEnv(VectorEnv):
                 final[i] = obs[i].copy()
             infos["final_obs"] = final
             infos["_final_obs"] = ended.copy()
-            infos["final_info"] = {k: v for k, v in infos.items() if not k.startswith("final")}
+            # nested dicts copied: the merge below replaces their rows with the new episodes'
+            infos["final_info"] = {k: dict(v) if isinstance(v, dict) else v for k, v in infos.items()}
             infos["_final_info"] = ended.copy()
             self._start(ended, [None] * self.num_envs)
             for key, value in self._step_info(self._zero_terms(), ended).items():
@@ -297,7 +298,7 @@ class MCAVectorEnv(VectorEnv):
             if m:
                 arr = s.obstacle_array
                 self._centres[i, :m], self._radii[i, :m], self._valid[i, :m] = arr[:, :2], arr[:, 2], True
-        self._optimal = {k: v for k, v in self._optimal.items() if k in {id(s) for s in self._scenarios}}
+        self._optimal[mask] = np.nan
         self._v[mask] = self._w[mask] = 0.0
         self._tracker.restart(mask)
         self._returns[mask] = 0.0
@@ -324,20 +325,14 @@ class MCAVectorEnv(VectorEnv):
         bad = np.flatnonzero(~np.isfinite(arr).all(axis=1))
         if len(bad):
             raise ValueError(f"actions must be finite; row(s) {bad.tolist()} hold NaN or inf: {arr[bad].tolist()}")
-        robot = self.config.robot
-        a = np.clip(arr, -1.0, 1.0)
-        return 0.5 * (a[:, 0] + 1.0) * robot.v_max, a[:, 1] * robot.w_max
+        return to_commands(arr, self.config.robot)
 
     def _advance(
         self, active: np.ndarray, v_cmd: np.ndarray, w_cmd: np.ndarray
     ) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]:
         """Limit the commands, sweep the worlds of ``active``; returns (obs, reward terms, terminated)."""
-        cfg, robot = self.config, self.config.robot
-        v = np.minimum(np.maximum(v_cmd, 0.0), robot.v_max)
-        w = np.minimum(np.maximum(w_cmd, -robot.w_max), robot.w_max)
-        dv, dw = robot.a_max * cfg.dt, robot.alpha_max * cfg.dt
-        v = self._v + np.minimum(np.maximum(v - self._v, -dv), dv)
-        w = self._w + np.minimum(np.maximum(w - self._w, -dw), dw)
+        cfg = self.config
+        v, w = limit_commands(self._v, self._w, v_cmd, w_cmd, cfg.dt, cfg.robot)
         self._v, self._w = np.where(active, v, self._v), np.where(active, w, self._w)
         collided, travelled = self._sweep(active)
         pose = self._pose

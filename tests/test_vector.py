@@ -7,10 +7,11 @@ import pytest
 from gymnasium.vector import AutoresetMode
 
 import mca_gym  # noqa: F401
-from mca_gym.batch import BatchSensors, swept_contact, unicycle_chord
+from mca_gym.actions import to_command, to_commands
+from mca_gym.batch import BatchSensors, limit_commands, swept_contact, unicycle_chord
 from mca_gym.config import EnvConfig
 from mca_gym.policies import ExpertPolicy
-from mca_gym.robot import unicycle_displacement
+from mca_gym.robot import limit_command, unicycle_displacement
 from mca_gym.sensors import Sensors
 from mca_gym.vector import MCAVectorEnv
 from mca_gym.vector_supervisor import MCASupervisorVectorEnv
@@ -143,6 +144,9 @@ def test_same_step_autoreset_returns_the_final_observation():
     assert terminated.all() and ref_terminated and info["_final_obs"].all()
     np.testing.assert_allclose(info["final_obs"][0], ref_obs, atol=1e-5)
     assert info["final_info"]["collision"].all() and not info["collision"].any()  # rows are the new episodes'
+    weight = env.config.reward.collision
+    np.testing.assert_array_equal(info["final_info"]["reward_terms"]["collision"], [weight, weight])
+    np.testing.assert_array_equal(info["reward_terms"]["collision"], [0.0, 0.0])
     np.testing.assert_array_equal(obs[0], reference.reset()[0])
 
 
@@ -233,8 +237,16 @@ def test_chord_and_sensors_match_the_scalar_forms():
     theta, v, w = rng.uniform(-4, 4, 200), rng.uniform(0, 0.5, 200), rng.uniform(-2, 2, 200)
     w[:20] = 0.0
     dx, dy = unicycle_chord(theta, v, w, 0.1)
+    v_cmd, w_cmd = rng.uniform(-0.2, 0.8, 200), rng.uniform(-3, 3, 200)
+    v_lim, w_lim = limit_commands(v, w, v_cmd, w_cmd, 0.1, EnvConfig().robot)
+    r = EnvConfig().robot
     for k in range(200):
         np.testing.assert_allclose((dx[k], dy[k]), unicycle_displacement(theta[k], v[k], w[k], 0.1), atol=1e-15)
+        expected = limit_command(v[k], w[k], v_cmd[k], w_cmd[k], 0.1, r.v_max, r.w_max, r.a_max, r.alpha_max)
+        assert (v_lim[k], w_lim[k]) == expected  # bit for bit
+    actions = rng.uniform(-1.5, 1.5, (200, 2))
+    v_a, w_a = to_commands(actions, r)
+    assert all((v_a[k], w_a[k]) == to_command(actions[k], r) for k in range(200))
     cfg = EnvConfig()
     scalar, batch = Sensors(cfg.sensor, cfg.robot), BatchSensors(cfg.sensor, cfg.robot)
     env = gym.make("MCA-LimitCycle-Dense-v0")
