@@ -5,6 +5,8 @@
 
 Random actions with a forward bias, drawn up front; resets included (episodes end by collision,
 leaving the arena or success; sub-envs autoreset at the next step). One process, one core.
+A second column runs every sub-env on one fixed generated map (the first of ``--seed``), so
+its resets draw no new scenario: the cost of stepping and observing without the generator's.
 Also reports the peak resident memory of the largest N (``ru_maxrss``: measured in a fresh
 subprocess so the other sizes do not count).
 """
@@ -36,9 +38,14 @@ def single_env_rate(env_id: str, steps: int, seed: int) -> float:
     return steps / (time.perf_counter() - start)
 
 
-def vector_env_rate(env_id: str, n: int, steps: int, seed: int) -> tuple[float, int]:
-    """(aggregate env-steps/s, episodes ended) of ``gym.make_vec(id, num_envs=n)``."""
-    envs = gym.make_vec(env_id, num_envs=n)
+def vector_env_rate(env_id: str, n: int, steps: int, seed: int, fixed_map: bool = False) -> tuple[float, int]:
+    """(aggregate env-steps/s, episodes ended) of ``gym.make_vec(id, num_envs=n)`` (on one map: ``fixed_map``)."""
+    scenario = None
+    if fixed_map:
+        probe = gym.make(env_id)
+        probe.reset(seed=seed)
+        scenario = probe.unwrapped.scenario
+    envs = gym.make_vec(env_id, num_envs=n, scenario=scenario)
     actions = _actions(np.random.default_rng(seed), (steps, n, 2))
     envs.reset(seed=seed)
     episodes = 0
@@ -77,11 +84,13 @@ def main() -> None:
     single = single_env_rate(args.env_id, min(args.env_steps, 40_000), args.seed)
     print(f"{args.env_id}, random forward-biased actions, resets included, one process")
     print(f"gym.make single env: {single:10.0f} env-steps/s ({1e6 / single:.1f} us/step)")
-    print("| N | env-steps/s | x gym.make | episodes |")
-    print("|---|---|---|---|")
+    print("| N | env-steps/s | x gym.make | episodes | env-steps/s, one fixed map |")
+    print("|---|---|---|---|---|")
     for n in args.sizes:
-        rate, episodes = vector_env_rate(args.env_id, n, max(20, args.env_steps // n), args.seed)
-        print(f"| {n} | {rate:,.0f} | {rate / single:.1f} | {episodes} |")
+        steps = max(20, args.env_steps // n)
+        rate, episodes = vector_env_rate(args.env_id, n, steps, args.seed)
+        fixed, _ = vector_env_rate(args.env_id, n, steps, args.seed, fixed_map=True)
+        print(f"| {n} | {rate:,.0f} | {rate / single:.1f} | {episodes} | {fixed:,.0f} |")
     largest = max(args.sizes)
     rss = peak_rss_mb(args.env_id, largest, 100)
     print(

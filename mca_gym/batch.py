@@ -149,10 +149,16 @@ class BatchSensors:
             rx, ry = centres[..., 0] - xc, centres[..., 1] - yc  # (N, M)
             radii_sq = radii * radii
             offset_sq = rx * rx + ry * ry - radii_sq
-            along = rx[..., None] * dx[:, None, :] + ry[..., None] * dy[:, None, :]  # (N, M, B)
-            ahead = (along >= np.sqrt(np.maximum(offset_sq, 0.0))[..., None]) & valid[..., None]
-            hit = along - np.sqrt(np.maximum(along * along - offset_sq[..., None], 0.0))
-            np.minimum(lidar, np.min(hit, axis=1, where=ahead, initial=np.inf), out=lidar)
+            # (N, M, B) work in place: the same operations, in the same order, as Sensors.observe
+            along = rx[..., None] * dx[:, None, :]
+            along += ry[..., None] * dy[:, None, :]
+            hit = along * along
+            hit -= offset_sq[..., None]
+            np.sqrt(np.maximum(hit, 0.0, out=hit), out=hit)
+            np.subtract(along, hit, out=hit)
+            tangent = np.where(valid, np.sqrt(np.maximum(offset_sq, 0.0)), np.inf)  # padding is never ahead
+            hit[along < tangent[..., None]] = np.inf  # a circle is hit only ahead of the robot
+            np.minimum(lidar, hit.min(axis=1), out=lidar)
             surface = np.where(valid, np.sqrt(offset_sq + radii_sq) - radii, np.inf)
             nearest = surface.min(axis=1)
             self._fill_slots(out, rx, ry, radii, surface, c, s)

@@ -384,11 +384,17 @@ class MCAVectorEnv(VectorEnv):
 
     def _observe(self, mask: np.ndarray) -> None:
         """Observe the worlds of ``mask``; the others keep their rows."""
-        rows = slice(None) if mask.all() else np.flatnonzero(mask)
+        # a few rows (resets) are gathered; most rows are cheaper computed whole than gathered
+        rows = np.flatnonzero(mask) if 2 * np.count_nonzero(mask) < self.num_envs else slice(None)
         obs, surface, distance = self._sensors.observe(
             self._pose[rows], self._v[rows], self._w[rows], self._goal[rows], self._bounds[rows],
             self._robot_radius[rows], self._centres[rows], self._radii[rows], self._valid[rows],
         )  # fmt: skip
+        if isinstance(rows, slice):
+            self._obs[mask] = obs[mask]
+            self._distance = np.where(mask, distance, self._distance)
+            self._tracker.observe_clearance(mask, surface, self._robot_radius)
+            return
         self._obs[rows] = obs
         self._distance[rows] = distance
         full = np.full(self.num_envs, np.inf)
