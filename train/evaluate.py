@@ -17,6 +17,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -101,7 +102,6 @@ def evaluate(args: Args) -> dict[str, Any]:
         raise SystemExit(f"--torch-threads must be >= 1, got {args.torch_threads}")
     if args.num_envs < 1:
         raise SystemExit(f"--num-envs must be >= 1, got {args.num_envs}")
-    _set_torch_threads(args.torch_threads)
     env_kwargs = parse_env_kwargs(args.env_kwargs)
     fixed: list[Scenario] | None = load_scenarios(args.scenarios) if args.scenarios else None
     n = len(fixed) if fixed is not None else args.episodes
@@ -117,6 +117,7 @@ def evaluate(args: Args) -> dict[str, Any]:
             **env_kwargs,
         )
         policy = baselines.make_policy(name, envs)
+        _set_torch_threads(args.torch_threads)
         records[name] = run_episodes(envs, policy, seeds, fixed, progress=bar)
         suite[name] = summarize([r.metrics for r in records[name]], [r.wall_time for r in records[name]])
     bar.close()
@@ -212,11 +213,10 @@ def _figures(result: dict[str, Any], args: Args) -> None:
 
 
 def _set_torch_threads(threads: int) -> None:
-    try:
-        import torch
-    except ImportError:  # without torch no PPO policy loads; the scripted ones need no threads
-        return
-    torch.set_num_threads(threads)
+    """Cap torch's threads once a policy has loaded it; scripted policies never import torch."""
+    torch = sys.modules.get("torch")
+    if torch is not None:
+        torch.set_num_threads(threads)
 
 
 def _fmt(fmt: str, value: Any) -> str:

@@ -90,7 +90,7 @@ class MCA:
         ]
         sup = memory.supervisor
         remember_obstacles(sup, seen, self.config.match_tolerance)
-        remember_blocked_points(sup, self._unexplained_returns(obs["lidar"], memory.pose, sup.obstacles))
+        remember_blocked_points(sup, self._unexplained_returns(obs["lidar"], memory.pose, sup.obstacle_array))
         attract = None
         if self.attraction == "pid":
 
@@ -102,9 +102,7 @@ class MCA:
 
         return supervise(memory.pose, goal, float(obs["robot_radius"]), sup, dt, v_max, w_max, self.config, attract)
 
-    def _unexplained_returns(
-        self, ranges: np.ndarray, pose: Pose, obstacles: list[tuple[float, float, float]]
-    ) -> np.ndarray:
+    def _unexplained_returns(self, ranges: np.ndarray, pose: Pose, obstacles: np.ndarray) -> np.ndarray:
         """Lidar hit points (episode frame) that lie on no known obstacle circle: walls, unseen obstacles."""
         hit = ranges < self.lidar_range * 0.999
         if not hit.any():
@@ -112,10 +110,9 @@ class MCA:
         x, y, theta = pose
         angles = theta + self.beam_angles[hit]
         points = np.stack([x + ranges[hit] * np.cos(angles), y + ranges[hit] * np.sin(angles)], axis=1)
-        if obstacles:
-            circles = np.array(obstacles)
+        if len(obstacles):
             gap = np.abs(
-                np.hypot(*(points[:, None, :] - circles[None, :, :2]).transpose(2, 0, 1)) - circles[None, :, 2]
+                np.hypot(*(points[:, None, :] - obstacles[None, :, :2]).transpose(2, 0, 1)) - obstacles[None, :, 2]
             )
             points = points[gap.min(axis=1) > 0.02]
         return points

@@ -120,6 +120,18 @@ class SupervisorMemory:
     """Time in avoidance since the last progress [s]."""
     mode: Mode = Mode.ATTRACTION
     lyapunov: float = 0.0
+    _geometry: tuple[int, float, list[tuple[float, float]], list[list[int]]] | None = None
+    """(obstacle count, robot radius, (R_c, R_I) per obstacle, clusters): derived from ``obstacles``,
+    which only grows, so it is recomputed only when an obstacle is added."""
+
+    _array: np.ndarray | None = None
+
+    @property
+    def obstacle_array(self) -> np.ndarray:
+        """``obstacles`` as an (N, 3) array [m] (rebuilt only when an obstacle is added)."""
+        if self._array is None or len(self._array) != len(self.obstacles):
+            self._array = np.array(self.obstacles, dtype=float).reshape(-1, 3)
+        return self._array
 
 
 def remember_obstacles(memory: SupervisorMemory, seen: list[tuple[float, float, float]], tolerance: float) -> None:
@@ -166,7 +178,7 @@ def supervise(
     x, y, _ = pose
     lc = cfg.limit_cycle
     obstacles = memory.obstacles
-    radii = [circle_radii(r, robot_radius, lc) for _, _, r in obstacles]
+    radii, clusters = _geometry(memory, robot_radius, lc)
     gx, gy = goal
     goal_distance = math.hypot(gx - x, gy - y)
     ux, uy = ((gx - x) / goal_distance, (gy - y) / goal_distance) if goal_distance > 0 else (1.0, 0.0)
@@ -180,7 +192,6 @@ def supervise(
         return (0.0 < t < goal_distance and d_perp < radii[j][0]), math.hypot(rx, ry)
 
     tests = [line_test(j) for j in range(len(obstacles))]
-    clusters = _clusters(obstacles, radii)
     active = memory.active
     if active is not None:  # rule 6: leave the cluster at its tangent point, or beyond R_I + h
         cluster_obstructs = any(tests[j][0] for j in clusters[active])
@@ -273,6 +284,17 @@ def heading_intrusion(rx: float, ry: float, c: float, s: float, r_c: float, look
     """
     t = min(max(rx * c + ry * s, 0.0), lookahead)
     return r_c - math.hypot(rx - t * c, ry - t * s)
+
+
+def _geometry(
+    memory: SupervisorMemory, robot_radius: float, lc: LimitCycleConfig
+) -> tuple[list[tuple[float, float]], list[list[int]]]:
+    """(R_c, R_I) per remembered obstacle and its cluster, cached until an obstacle is added."""
+    cached = memory._geometry
+    if cached is None or cached[0] != len(memory.obstacles) or cached[1] != robot_radius:
+        radii = [circle_radii(r, robot_radius, lc) for _, _, r in memory.obstacles]
+        cached = memory._geometry = (len(memory.obstacles), robot_radius, radii, _clusters(memory.obstacles, radii))
+    return cached[2], cached[3]
 
 
 def _clusters(obstacles: list[tuple[float, float, float]], radii: list[tuple[float, float]]) -> list[list[int]]:
