@@ -45,6 +45,11 @@ def register_envs() -> None:
                 vector_entry_point=_VECTOR_ENTRY_POINTS[cls],
                 max_episode_steps=MAX_EPISODE_STEPS,
                 kwargs=kwargs,
+                # Gymnasium's passive checker keeps its first reset's output: when that reset is
+                # refused (bad options), every later step fails inside the checker. The full
+                # check_env runs in the test suite instead; gym.make(id, disable_env_checker=False)
+                # still adds it.
+                disable_env_checker=True,
             )
 
 

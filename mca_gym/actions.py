@@ -7,11 +7,11 @@ wrong shape raise ``ValueError``.
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 
+from mca_gym import validation as check
 from mca_gym.config import RobotConfig
 
 
@@ -21,23 +21,20 @@ def to_command(action: Any, robot: RobotConfig) -> tuple[float, float]:
     Raises:
         ValueError: the action is not 2 finite numbers; the message shows the action.
     """
-    try:
-        arr = np.asarray(action, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"action must be 2 numbers in [-1, 1] (v, w), got {action!r}") from None
-    if arr.shape != (2,):
-        raise ValueError(f"action must have shape (2,) = (v, w), got shape {arr.shape}: {action!r}")
+    arr = check.action_array(action, (2,), "(v, w)")
     a0, a1 = float(arr[0]), float(arr[1])
-    if not (math.isfinite(a0) and math.isfinite(a1)):
-        raise ValueError(f"action must be finite, got {action!r} (NaN or inf from the policy?)")
     a0 = min(max(a0, -1.0), 1.0)
     a1 = min(max(a1, -1.0), 1.0)
     return 0.5 * (a0 + 1.0) * robot.v_max, a1 * robot.w_max
 
 
-def to_commands(actions: np.ndarray, robot: RobotConfig) -> tuple[np.ndarray, np.ndarray]:
-    """Finite actions (N, 2), already checked -> clipped (v [m/s], w [rad/s]) arrays; :func:`to_command` for N rows."""
-    a = np.clip(actions, -1.0, 1.0)
+def to_commands(actions: Any, robot: RobotConfig, num_envs: int) -> tuple[np.ndarray, np.ndarray]:
+    """Validated, clipped actions (N, 2) -> (v [m/s], w [rad/s]) arrays; :func:`to_command` for N rows.
+
+    Raises:
+        ValueError: not an (N, 2) array of finite numbers; the message names the rows with NaN or inf.
+    """
+    a = np.clip(check.action_array(actions, (num_envs, 2), "(num_envs, (v, w))"), -1.0, 1.0)
     return 0.5 * (a[:, 0] + 1.0) * robot.v_max, a[:, 1] * robot.w_max
 
 

@@ -15,9 +15,14 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
+from mca_gym import validation as check
 from mca_gym.controllers.limit_cycle import LimitCycleConfig
+from mca_gym.validation import Interval
 
 T = TypeVar("T")
+
+_COUNT = Interval(0, 4096)
+"""Obstacle and beam counts [-]."""
 
 MAX_EPISODE_STEPS = 600
 """Time limit of the registered ids [steps] (60 s at dt = 0.1 s), per sub-env in a vector env."""
@@ -37,7 +42,7 @@ class RobotConfig:
     """Maximum angular acceleration [rad/s^2]."""
 
     def __post_init__(self) -> None:
-        _require_positive(self, ("v_max", "w_max", "a_max", "alpha_max"))
+        check.fields(self, dict.fromkeys(("v_max", "w_max", "a_max", "alpha_max"), check.POSITIVE))
 
 
 @dataclass(frozen=True)
@@ -56,9 +61,8 @@ class SensorConfig:
     """Largest representable obstacle or robot radius [m] (normalisation)."""
 
     def __post_init__(self) -> None:
-        _require_positive(self, ("lidar_range", "goal_range", "radius_scale"))
-        if self.n_obstacles < 0 or self.n_beams < 0:
-            raise ValueError("SensorConfig: n_obstacles and n_beams must be >= 0")
+        ranges = dict.fromkeys(("lidar_range", "goal_range", "radius_scale"), check.POSITIVE)
+        check.fields(self, {**ranges, "n_obstacles": _COUNT, "n_beams": _COUNT})
 
     @property
     def position_scale(self) -> float:
@@ -81,6 +85,9 @@ class RewardConfig:
     switch: float = -0.25
     """Added whenever the active controller changes (supervisor task only). At -0.05, PPO learned to
     chatter between controllers (12 switches per episode against the expert's 2.6)."""
+
+    def __post_init__(self) -> None:
+        check.fields(self)  # any finite weight, of either sign
 
 
 @dataclass(frozen=True)
@@ -113,16 +120,38 @@ class GeneratorConfig:
     """Rejection-sampling budget before giving up with an error."""
 
     def __post_init__(self) -> None:
+        distances = ("min_start_goal_distance", "edge_margin", "path_clearance", "start_goal_clearance")
+        check.fields(
+            self,
+            {
+                **dict.fromkeys(distances, check.NON_NEGATIVE),
+                "bounds": check.COORDINATE,
+                "n_obstacles": _COUNT,
+                "radius": Interval(0.0, check.MAX_COORDINATE, low_open=True),
+                "cluster_probability": check.PROBABILITY,
+                "robot_radius": Interval(0.0, check.MAX_COORDINATE, low_open=True),
+                "max_tries": Interval(1, 10_000_000),
+            },
+        )
         lo, hi = self.n_obstacles
-        if not 0 <= lo <= hi:
-            raise ValueError(f"GeneratorConfig.n_obstacles must satisfy 0 <= lo <= hi, got {self.n_obstacles}")
-        rlo, rhi = self.radius
-        if not 0 < rlo <= rhi:
-            raise ValueError(f"GeneratorConfig.radius must satisfy 0 < lo <= hi, got {self.radius}")
-        if not 0.0 <= self.cluster_probability <= 1.0:
-            raise ValueError("GeneratorConfig.cluster_probability must lie in [0, 1]")
+        if lo > hi:
+            raise ValueError(f"GeneratorConfig.n_obstacles must be (lo, hi) with lo <= hi, got {self.n_obstacles}")
+        if self.radius[0] > self.radius[1]:
+            raise ValueError(f"GeneratorConfig.radius must be (lo, hi) with lo <= hi, got {self.radius}")
         if self.obstruct and hi == 0:
-            raise ValueError("GeneratorConfig.obstruct=True needs at least one obstacle")
+            raise ValueError("GeneratorConfig.obstruct=True needs at least one obstacle; set n_obstacles hi >= 1")
+        x0, y0, x1, y1 = self.bounds
+        m = self.edge_margin
+        if not (x1 - x0 > 2 * m and y1 - y0 > 2 * m):
+            raise ValueError(
+                f"GeneratorConfig.bounds {list(self.bounds)} leave no room for start and goal {m} m inside "
+                "the edges (edge_margin); widen the arena or lower edge_margin"
+            )
+        if math.hypot(x1 - x0 - 2 * m, y1 - y0 - 2 * m) < self.min_start_goal_distance:
+            raise ValueError(
+                f"GeneratorConfig.min_start_goal_distance = {self.min_start_goal_distance} m exceeds the longest "
+                f"start-goal distance the arena allows ({math.hypot(x1 - x0 - 2 * m, y1 - y0 - 2 * m):.3f} m)"
+            )
 
 
 DENSITIES: dict[str, dict[str, Any]] = {
@@ -145,6 +174,10 @@ class RenderConfig:
     """M_s [m]: limit-cycle radius R_c = r + R_R + M_s (limit_cycle_mca.md section 3.4)."""
     influence_margin: float = _AVOIDANCE.influence_margin
     """xi [m]: influence radius R_I = R_c + xi."""
+
+    def __post_init__(self) -> None:
+        margins = dict.fromkeys(("safety_margin", "influence_margin"), check.NON_NEGATIVE)
+        check.fields(self, {"size": Interval(16, 8192), **margins})
 
     @property
     def margins(self) -> LimitCycleConfig:
@@ -173,11 +206,22 @@ class EnvConfig:
     render: RenderConfig = field(default_factory=RenderConfig)
 
     def __post_init__(self) -> None:
-        _require_positive(self, ("dt", "goal_radius"))
-        if self.substeps < 1:
-            raise ValueError(f"EnvConfig.substeps must be >= 1, got {self.substeps}")
-        if self.density not in DENSITIES:
+        check.fields(self, {"dt": check.POSITIVE, "goal_radius": check.POSITIVE, "substeps": Interval(1, 10_000)})
+        if not isinstance(self.density, str) or self.density not in DENSITIES:
             raise ValueError(f"EnvConfig.density must be one of {sorted(DENSITIES)}, got {self.density!r}")
+        reach = self.robot.v_max * self.dt
+        if reach > self.sensor.lidar_range:
+            longest = self.sensor.lidar_range / self.robot.v_max
+            raise ValueError(
+                f"EnvConfig.dt = {self.dt} s lets the robot drive v_max * dt = {reach:g} m in one step, beyond "
+                f"its lidar range of {self.sensor.lidar_range} m; use dt <= {longest:g} s"
+            )
+        largest = max(self.generator.robot_radius, self.generator.radius[1])
+        if largest > self.sensor.radius_scale:
+            raise ValueError(
+                f"the generator draws radii up to {largest} m, beyond sensor.radius_scale = "
+                f"{self.sensor.radius_scale} m, which the observation could not represent; raise sensor.radius_scale"
+            )
 
 
 def make_env_config(config: EnvConfig | Mapping[str, Any] | None = None, **overrides: Any) -> EnvConfig:
@@ -192,10 +236,10 @@ def make_env_config(config: EnvConfig | Mapping[str, Any] | None = None, **overr
     elif isinstance(config, Mapping):
         data = {k: v for k, v in config.items()}
     else:
-        raise TypeError(f"config must be an EnvConfig, a dict or None, got {type(config).__name__}")
+        raise ValueError(f"config must be an EnvConfig, a dict or None, got {type(config).__name__}: {config!r}")
     data.update(overrides)
     density = data.get("density", EnvConfig.density)
-    if density not in DENSITIES:
+    if not isinstance(density, str) or density not in DENSITIES:
         raise ValueError(f"density must be one of {sorted(DENSITIES)}, got {density!r}")
     generator = data.get("generator", {})
     if isinstance(generator, Mapping):  # an explicit GeneratorConfig instance is taken as is
@@ -215,6 +259,9 @@ def from_dict(cls: type[T], data: Mapping[str, Any] | T, path: str = "") -> T:
     if not isinstance(data, Mapping):
         raise ValueError(f"{path or cls.__name__}: expected a mapping, got {type(data).__name__}")
     fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    bad = [k for k in data if not isinstance(k, str)]
+    if bad:
+        raise ValueError(f"{path or cls.__name__}: config keys must be strings among {sorted(fields)}, got {bad!r}")
     unknown = sorted(set(data) - set(fields))
     if unknown:
         where = f"{path}." if path else ""
@@ -227,18 +274,9 @@ def from_dict(cls: type[T], data: Mapping[str, Any] | T, path: str = "") -> T:
         hint = hints[name]
         if dataclasses.is_dataclass(hint):
             value = from_dict(hint, value, f"{path}.{name}" if path else name)  # type: ignore[arg-type]
-        elif typing.get_origin(hint) is tuple and not isinstance(value, tuple):
-            value = tuple(value)
-        kwargs[name] = value
+        kwargs[name] = value  # types and ranges are checked by the dataclass (mca_gym.validation)
     return cls(**kwargs)
 
 
 def _to_nested_dict(obj: Any) -> dict[str, Any]:
     return {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}
-
-
-def _require_positive(obj: Any, names: tuple[str, ...]) -> None:
-    for name in names:
-        value = getattr(obj, name)
-        if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-            raise ValueError(f"{type(obj).__name__}.{name} must be a finite positive number, got {value!r}")

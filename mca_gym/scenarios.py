@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from mca_gym import validation as check
 from mca_gym.config import GeneratorConfig
 from mca_gym.io import atomic_write_json
 from mca_gym.planning.shortest_path import free_space_provably_connected, shortest_path
@@ -57,24 +58,12 @@ class Scenario:
     def from_dict(cls, data: Mapping[str, Any]) -> Scenario:
         """Build from the JSON form; unknown keys and malformed entries raise ``ValueError``."""
         if not isinstance(data, Mapping):
-            raise ValueError(f"scenario must be a dict, got {type(data).__name__}")
-        unknown = sorted(set(data) - set(_KEYS))
-        if unknown:
-            raise ValueError(f"unknown scenario key(s) {unknown}; valid keys: {list(_KEYS)}")
+            raise ValueError(f"scenario must be a dict, got {type(data).__name__}: {check.show(data)}")
+        data = check.keys(data, "scenario", _KEYS)
         missing = [k for k in ("obstacles", "start", "goal") if k not in data]
         if missing:
             raise ValueError(f"scenario is missing required key(s) {missing}")
-        obstacles = tuple(
-            _floats(o, 3, f"obstacles[{i}] ([x, y, r])") for i, o in enumerate(_seq(data["obstacles"], "obstacles"))
-        )
-        return cls(
-            obstacles=obstacles,  # type: ignore[arg-type]
-            start=_floats(data["start"], 3, "start ([x, y, theta])"),  # type: ignore[arg-type]
-            goal=_floats(data["goal"], 2, "goal ([x, y])"),  # type: ignore[arg-type]
-            robot_radius=_float(data.get("robot_radius", DEFAULT_ROBOT_RADIUS), "robot_radius"),
-            bounds=_floats(data.get("bounds", DEFAULT_BOUNDS), 4, "bounds ([xmin, ymin, xmax, ymax])"),  # type: ignore[arg-type]
-            name=str(data.get("name", "")),
-        )
+        return cls(**data)
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON form (lists of floats)."""
@@ -241,23 +230,32 @@ def _path_exists(
 
 
 def _validate(s: Scenario) -> None:
-    if not (math.isfinite(s.robot_radius) and s.robot_radius > 0):
-        raise ValueError(f"robot_radius must be a finite positive number [m], got {s.robot_radius}")
+    """Check and normalise the fields of a scenario in place (floats, tuples), then its geometry."""
+    obstacles = s.obstacles
+    if isinstance(obstacles, str | bytes | Mapping) or not isinstance(obstacles, Sequence | np.ndarray):
+        raise ValueError(f"obstacles must be a list of [x, y, r], got {check.show(obstacles)}")
+    fields = {
+        "obstacles": tuple(
+            check.reals(o, 3, f"obstacles[{i}] ([x, y, r])", check.COORDINATE) for i, o in enumerate(obstacles)
+        ),
+        "start": check.reals(s.start, 3, "start ([x, y, theta])", check.COORDINATE),
+        "goal": check.reals(s.goal, 2, "goal ([x, y])", check.COORDINATE),
+        "robot_radius": check.real(s.robot_radius, "robot_radius [m]", _RADIUS),
+        "bounds": check.reals(s.bounds, 4, "bounds ([xmin, ymin, xmax, ymax])", check.COORDINATE),
+    }
+    if not isinstance(s.name, str):
+        raise ValueError(f"name must be a string, got {check.show(s.name)}")
+    for key, value in fields.items():
+        object.__setattr__(s, key, value)
     x0, y0, x1, y1 = s.bounds
-    if not all(math.isfinite(b) for b in s.bounds) or not (x0 < x1 and y0 < y1):
-        raise ValueError(
-            f"bounds must be finite [xmin, ymin, xmax, ymax] with xmin < xmax, ymin < ymax; got {list(s.bounds)}"
-        )
+    if not (x0 < x1 and y0 < y1):
+        raise ValueError(f"bounds must be [xmin, ymin, xmax, ymax] with xmin < xmax, ymin < ymax; got {list(s.bounds)}")
     for label, values in (("start", s.start), ("goal", s.goal)):
-        if not all(math.isfinite(v) for v in values):
-            raise ValueError(f"{label} must be finite, got {list(values)}")
         if not (x0 <= values[0] <= x1 and y0 <= values[1] <= y1):
             raise ValueError(f"{label} {list(values[:2])} lies outside the bounds {list(s.bounds)}")
     for i, (x, y, r) in enumerate(s.obstacles):
-        if not all(math.isfinite(v) for v in (x, y, r)):
-            raise ValueError(f"obstacle {i} must be finite [x, y, r], got {[x, y, r]}")
-        if r <= 0:
-            raise ValueError(f"obstacle {i} has radius {r}: radii must be > 0 [m]")
+        if r not in _RADIUS:
+            raise ValueError(f"obstacle {i} has radius {r}: radii must lie in {_RADIUS} [m]")
         for label, p in (("start", s.start), ("goal", s.goal)):
             gap = math.hypot(p[0] - x, p[1] - y) - r - s.robot_radius
             if gap < 0:
@@ -267,23 +265,7 @@ def _validate(s: Scenario) -> None:
                 )
 
 
-def _seq(value: Any, label: str) -> Sequence[Any]:
-    if isinstance(value, str | bytes) or not isinstance(value, Sequence | np.ndarray):
-        raise ValueError(f"{label} must be a list, got {type(value).__name__}")
-    return value
-
-
-def _float(value: Any, label: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
-        raise ValueError(f"{label} must be a number, got {value!r}")
-    return float(value)
-
-
-def _floats(value: Any, n: int, label: str) -> tuple[float, ...]:
-    items = _seq(value, label)
-    if len(items) != n:
-        raise ValueError(f"{label} must have {n} numbers, got {len(items)}: {list(items)!r}")
-    return tuple(_float(v, label) for v in items)
+_RADIUS = check.Interval(0.0, check.MAX_COORDINATE, low_open=True)
 
 
 # -- named scenarios (limit_cycle_mca.md section 6) -----------------------------------------------

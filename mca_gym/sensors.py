@@ -123,13 +123,7 @@ class Sensors:
         self, obstacles: np.ndarray, goal: tuple[float, float], bounds: tuple[float, ...], robot_radius: float
     ) -> None:
         """Cache the episode's geometry: obstacles (N, 3) [m], goal [m], bounds [m], robot radius [m]."""
-        cfg = self.cfg
-        largest = float(max(robot_radius, obstacles[:, 2].max() if len(obstacles) else 0.0))
-        if largest > cfg.radius_scale:
-            raise ValueError(
-                f"a radius of {largest} m exceeds sensor.radius_scale = {cfg.radius_scale} m, so the "
-                "observation could not represent it; raise sensor.radius_scale"
-            )
+        cfg = self.cfg  # the radii were checked against radius_scale (validation.representable)
         self._centres = np.ascontiguousarray(obstacles[:, :2], dtype=float)
         self._radii = np.ascontiguousarray(obstacles[:, 2], dtype=float)
         self._radii_sq = self._radii**2
@@ -197,6 +191,8 @@ class Sensors:
     ) -> None:
         """Write the k nearest obstacles within lidar range (robot frame) into their slots."""
         order = order[: self.cfg.n_obstacles]
+        if not len(order):
+            return
         if surface[order[-1]] > self.cfg.lidar_range:
             order = order[surface[order] <= self.cfg.lidar_range]
         table = self._slot_values  # columns 2-3 (radius, mask) are fixed per scene

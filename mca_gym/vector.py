@@ -34,6 +34,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from mca_gym import validation as check
 from mca_gym.actions import to_commands
 from mca_gym.batch import BatchSensors, BatchTracker, limit_commands, swept_contact, unicycle_chord
 from mca_gym.config import MAX_EPISODE_STEPS, EnvConfig, make_env_config
@@ -82,7 +83,7 @@ class MCAVectorEnv(VectorEnv):
         self.config = make_env_config(config, **({} if density is None else {"density": density}))
         self.metadata = {**self.metadata, "autoreset_mode": mode}
         self.render_mode = None
-        self._fixed = None if scenario is None else resolve_scenario(scenario)
+        self._fixed = None if scenario is None else self._checked(resolve_scenario(scenario))
         self._sensors = BatchSensors(self.config.sensor, self.config.robot, self._observes_previous_mode)
         self.layout = self._sensors.layout
         self.single_observation_space = spaces.Box(-1.0, 1.0, (self.layout.size,), np.float32)
@@ -154,19 +155,22 @@ class MCAVectorEnv(VectorEnv):
     def reset(self, *, seed: int | Sequence[int | None] | None = None, options: dict[str, Any] | None = None):
         """Reset every sub-env, or those of ``options["reset_mask"]``; returns (obs (N, D), infos)."""
         n = self.num_envs
-        options = {} if options is None else options
-        if not isinstance(options, Mapping) or any(not isinstance(k, str) for k in options):
-            raise ValueError(f"options must be a dict with keys among {list(_RESET_OPTIONS)}, got {options!r}")
-        unknown = sorted(set(options) - set(_RESET_OPTIONS))
-        if unknown:
-            raise ValueError(f"unknown reset option(s) {unknown}; valid: {list(_RESET_OPTIONS)}")
+        options = check.keys(options, "reset options", _RESET_OPTIONS)
         mask = self._reset_mask(options.get("reset_mask"))
         seeds = self._seeds(seed)
         given = self._given_scenarios(options.get("scenarios"), mask)
-        for i in np.flatnonzero(mask):  # everything is checked: now the state changes
-            if seeds[i] is not None:
-                self._rngs[i] = seeding.np_random(seeds[i])[0]
-        self._start(mask, given)
+        previous = list(self._rngs)  # everything is checked: now the state changes
+        states = {i: self._rngs[i].bit_generator.state for i in np.flatnonzero(mask)}
+        try:
+            for i in states:
+                if seeds[i] is not None:
+                    self._rngs[i] = seeding.np_random(seeds[i])[0]
+            self._start(mask, given)  # samples every scenario before it changes a world
+        except BaseException:  # the generator gave up (too tight settings): undo the draws
+            self._rngs = previous
+            for i, state in states.items():
+                previous[i].bit_generator.state = state
+            raise
         self._was_reset = True
         return self._obs.copy(), self._step_info(self._zero_terms(), np.ones(n, dtype=bool))
 
@@ -265,14 +269,7 @@ class MCAVectorEnv(VectorEnv):
         return given
 
     def _checked(self, scenario: Scenario) -> Scenario:
-        """A scenario the observation can represent (the check ``Sensors.set_scene`` makes)."""
-        largest = max([scenario.robot_radius, *(r for _, _, r in scenario.obstacles)])
-        if largest > self.config.sensor.radius_scale:
-            raise ValueError(
-                f"a radius of {largest} m exceeds sensor.radius_scale = {self.config.sensor.radius_scale} m, so "
-                "the observation could not represent it; raise sensor.radius_scale"
-            )
-        return scenario
+        return check.representable(scenario, self.config.sensor.radius_scale)
 
     def _start(self, mask: np.ndarray, given: list[Scenario | None]) -> None:
         """New episodes in the sub-envs of ``mask`` (given scenario, else the fixed one, else sampled)."""
@@ -316,16 +313,7 @@ class MCAVectorEnv(VectorEnv):
 
     def _commands(self, actions: Any, active: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Validated, clipped actions (N, 2) -> (v [m/s], w [rad/s]); as ``mca_gym.actions.to_command``."""
-        try:
-            arr = np.asarray(actions, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ValueError(f"actions must be an array of shape ({self.num_envs}, 2) of numbers (v, w)") from None
-        if arr.shape != (self.num_envs, 2):
-            raise ValueError(f"actions must have shape ({self.num_envs}, 2) = (num_envs, (v, w)), got {arr.shape}")
-        bad = np.flatnonzero(~np.isfinite(arr).all(axis=1))
-        if len(bad):
-            raise ValueError(f"actions must be finite; row(s) {bad.tolist()} hold NaN or inf: {arr[bad].tolist()}")
-        return to_commands(arr, self.config.robot)
+        return to_commands(actions, self.config.robot, self.num_envs)
 
     def _advance(
         self, active: np.ndarray, v_cmd: np.ndarray, w_cmd: np.ndarray

@@ -91,10 +91,10 @@ def test_unknown_reset_option(env):
     [
         ({"robt": {}}, r"unknown config key\(s\) \['robt'\]"),
         ({"robot": {"vmax": 1.0}}, r"robot.vmax"),
-        ({"robot": {"v_max": -1.0}}, "v_max must be a finite positive"),
-        ({"dt": 0.0}, "dt must be"),
+        ({"robot": {"v_max": -1.0}}, r"RobotConfig.v_max must lie in \(0, inf\), got -1"),
+        ({"dt": 0.0}, r"dt must lie in \(0, inf\)"),
         ({"density": "sparse"}, "density must be one of"),
-        ({"generator": {"radius": [1.0, 0.5]}}, "radius must satisfy"),
+        ({"generator": {"radius": [1.0, 0.5]}}, r"radius must be \(lo, hi\) with lo <= hi"),
         ({"sensor": 5}, "expected a mapping"),
     ],
 )

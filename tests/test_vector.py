@@ -245,7 +245,7 @@ def test_chord_and_sensors_match_the_scalar_forms():
         expected = limit_command(v[k], w[k], v_cmd[k], w_cmd[k], 0.1, r.v_max, r.w_max, r.a_max, r.alpha_max)
         assert (v_lim[k], w_lim[k]) == expected  # bit for bit
     actions = rng.uniform(-1.5, 1.5, (200, 2))
-    v_a, w_a = to_commands(actions, r)
+    v_a, w_a = to_commands(actions, r, len(actions))
     assert all((v_a[k], w_a[k]) == to_command(actions[k], r) for k in range(200))
     cfg = EnvConfig()
     scalar, batch = Sensors(cfg.sensor, cfg.robot), BatchSensors(cfg.sensor, cfg.robot)

@@ -9,6 +9,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from mca_gym import validation as check
 from mca_gym.actions import to_command
 from mca_gym.config import EnvConfig, make_env_config
 from mca_gym.controllers.mode import Mode
@@ -106,7 +107,7 @@ class MCALimitCycleEnv(gym.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         self.render_mode = render_mode
-        self._fixed_scenario = None if scenario is None else resolve_scenario(scenario)
+        self._fixed_scenario = None if scenario is None else self._representable(resolve_scenario(scenario))
         self._sensors = Sensors(self.config.sensor, self.config.robot, self._observes_previous_mode)
         self.layout: ObservationLayout = self._sensors.layout
         self.observation_space = spaces.Box(-1.0, 1.0, (self.layout.size,), np.float32)
@@ -156,17 +157,21 @@ class MCALimitCycleEnv(gym.Env):
 
     # -- gym API ----------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        super().reset(seed=seed)
-        options = options or {}
-        unknown = sorted(set(options) - set(_RESET_OPTIONS))
-        if unknown:
-            raise ValueError(f"unknown reset option(s) {unknown}; valid: {list(_RESET_OPTIONS)}")
+        """Start an episode; every input is checked first, so a rejected reset changes nothing."""
+        options = check.keys(options, "reset options", _RESET_OPTIONS)
+        seed = check.seed(seed)
         if "scenario" in options:
-            scenario = resolve_scenario(options["scenario"])
-        elif self._fixed_scenario is not None:
-            scenario = self._fixed_scenario
+            scenario = self._representable(resolve_scenario(options["scenario"]))
         else:
-            scenario = sample_scenario(self.np_random, self.config.generator)
+            scenario = self._fixed_scenario
+        previous = self._np_random, self._np_random_seed
+        super().reset(seed=seed)
+        if scenario is None:
+            try:
+                scenario = sample_scenario(self.np_random, self.config.generator)
+            except BaseException:
+                self._np_random, self._np_random_seed = previous
+                raise
         self._start_episode(scenario)
         return self._observe(scenario.start), self._info({name: 0.0 for name in self._reward_names})
 
@@ -198,6 +203,9 @@ class MCALimitCycleEnv(gym.Env):
     def _render_mode_id(self) -> int:
         """The controller drawn in a frame: none here (the supervisor task shows its action)."""
         return Mode.UNKNOWN
+
+    def _representable(self, scenario: Scenario) -> Scenario:
+        return check.representable(scenario, self.config.sensor.radius_scale)
 
     def _start_episode(self, scenario: Scenario) -> None:
         self._scenario = scenario
