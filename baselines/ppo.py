@@ -1,17 +1,35 @@
-"""Trained PPO policies behind the ``predict`` contract, with their observation normalisation.
+"""Trained PPO policies behind the ``predict`` contract, and the one model file they come in.
 
-``load_ppo(path)`` reads a model zip written by ``python -m train.ppo`` and, beside it,
-``{stem}_vecnormalize.pkl`` when the run normalised observations. The shipped models live in
+A model file is one zip, written atomically by :func:`save_ppo`: SB3's own archive (so plain
+``PPO.load`` reads it) plus two entries SB3 ignores, ``mca_gym.json`` (a manifest: the format,
+the step count, whether observations were normalised) and, for a normalised run,
+``vecnormalize.pkl`` (the VecNormalize statistics). :func:`load_ppo` refuses a file whose
+manifest promises statistics that are missing. Zips without a manifest (plain SB3 models, or
+``train.ppo`` runs before the manifest) are read with a ``{stem}_vecnormalize.pkl`` beside them
+if there is one, else as unnormalised, with a warning. The shipped models live in
 ``baselines/models/`` (see ``TRAINING.md`` there for how they were trained).
 """
 
 from __future__ import annotations
 
+import io
+import json
 import pickle
+import warnings
+import zipfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from mca_gym.io import atomic_write_bytes
+
+MANIFEST = "mca_gym.json"
+"""Name of the manifest entry in a model zip."""
+STATISTICS = "vecnormalize.pkl"
+"""Name of the VecNormalize statistics entry in a model zip."""
+FORMAT = 1
+"""Version of the model file layout."""
 
 MODELS = Path(__file__).parent / "models"
 SHIPPED = {"ppo": MODELS / "ppo_flat.zip", "ppo-supervisor": MODELS / "ppo_supervisor.zip"}
@@ -33,23 +51,93 @@ class PPOPolicy:
         return action, state
 
 
-def load_ppo(path: str | Path, device: str = "cpu", env: Any | None = None) -> PPOPolicy:
-    """Load a PPO zip and its normalisation statistics; with ``env``, check the model fits it.
+def save_ppo(model: Any, path: str | Path, manifest: dict[str, Any] | None = None) -> Path:
+    """Atomically write ``model`` (with its VecNormalize statistics, if its env has them) as one zip.
+
+    ``manifest``: extra JSON fields stored in ``mca_gym.json`` (e.g. the env id).
+    """
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    buffer = io.BytesIO()
+    model.save(buffer)
+    venv = model.get_env()
+    statistics = pickle.dumps(venv) if isinstance(venv, VecNormalize) else None  # without its inner envs
+    info = {
+        "format": FORMAT,
+        "num_timesteps": int(model.num_timesteps),
+        "normalized": statistics is not None,
+        **(manifest or {}),
+    }
+    with zipfile.ZipFile(buffer, "a", compression=zipfile.ZIP_DEFLATED) as archive:
+        if statistics is not None:
+            archive.writestr(STATISTICS, statistics)
+        archive.writestr(MANIFEST, json.dumps(info, indent=2))
+    return atomic_write_bytes(path, buffer.getvalue())
+
+
+def read_manifest(path: str | Path) -> tuple[dict[str, Any] | None, Any | None]:
+    """(manifest or None, VecNormalize statistics or None) of a model zip, checked for completeness.
 
     Raises:
-        FileNotFoundError: the zip is missing; the message says how to train or fetch one.
-        ValueError: the model's observation or action space is not ``env``'s (trained on another
-            task or observation layout).
+        FileNotFoundError: the file is missing; the message says how to train or fetch one.
+        ValueError: the file is not a readable zip, its manifest is broken, or the statistics
+            it promises are missing.
     """
-    from stable_baselines3 import PPO
-
     path = Path(path)
-    if not path.exists():
+    if not path.is_file():
         raise FileNotFoundError(
             f"PPO model {path} does not exist; train one with `python -m train.ppo --env-id ...` "
             "and pass its model.zip, or restore the shipped models in baselines/models/"
         )
-    model = PPO.load(path, device=device)
+    try:
+        with zipfile.ZipFile(path) as archive:
+            names = set(archive.namelist())
+            if "data" not in names:
+                raise ValueError(f"PPO model {path} is a zip but not an SB3 model (no 'data' entry)")
+            manifest = json.loads(archive.read(MANIFEST)) if MANIFEST in names else None
+            if manifest is not None and (not isinstance(manifest, dict) or "normalized" not in manifest):
+                raise ValueError(f"PPO model {path} has a broken {MANIFEST}: {manifest!r}")
+            if manifest is not None and manifest["normalized"] and STATISTICS not in names:
+                raise ValueError(
+                    f"PPO model {path} was trained on normalised observations but holds no {STATISTICS}; "
+                    "the file is incomplete: use another checkpoint of the run"
+                )
+            statistics = archive.read(STATISTICS) if STATISTICS in names else None
+    except (zipfile.BadZipFile, EOFError, json.JSONDecodeError, UnicodeDecodeError, OSError) as err:
+        raise ValueError(f"PPO model {path} is not a readable model zip (broken or truncated): {err}") from None
+    if manifest is None:
+        side = path.with_name(path.stem + "_vecnormalize.pkl")
+        if side.exists():
+            statistics = side.read_bytes()
+        else:
+            warnings.warn(
+                f"PPO model {path} has no mca-gym manifest and no {side.name} beside it; it is used on "
+                "unnormalised observations. Re-save it with baselines.ppo.save_ppo to record that.",
+                UserWarning,
+                stacklevel=3,
+            )
+    try:
+        return manifest, None if statistics is None else pickle.loads(statistics)
+    except Exception as err:  # a broken pickle raises anything from EOFError to AttributeError
+        raise ValueError(f"the normalisation statistics of PPO model {path} cannot be read: {err!r}") from None
+
+
+def load_ppo(path: str | Path, device: str = "cpu", env: Any | None = None) -> PPOPolicy:
+    """Load a PPO model zip with its normalisation statistics; with ``env``, check the model fits it.
+
+    Raises:
+        FileNotFoundError: the zip is missing; the message says how to train or fetch one.
+        ValueError: the file is broken or incomplete (see :func:`read_manifest`), or the model's
+            observation or action space is not ``env``'s (trained on another task or layout).
+    """
+    from stable_baselines3 import PPO
+
+    path = Path(path)
+    _, normalizer = read_manifest(path)
+    try:
+        model = PPO.load(path, device=device)
+    except Exception as err:  # SB3 raises AssertionError, RuntimeError, KeyError ... on a damaged archive
+        raise ValueError(f"PPO model {path} cannot be loaded by stable-baselines3: {err!r}") from None
     if env is not None:
         for name in ("observation_space", "action_space"):
             ours, theirs = getattr(model, name), getattr(env, f"single_{name}", getattr(env, name))
@@ -58,6 +146,4 @@ def load_ppo(path: str | Path, device: str = "cpu", env: Any | None = None) -> P
                     f"PPO model {path} was trained with {name} {ours}, but the env has {theirs}; "
                     "evaluate it on the task it was trained on, or retrain it with python -m train.ppo"
                 )
-    stats = path.with_name(path.stem + "_vecnormalize.pkl")
-    normalizer = pickle.loads(stats.read_bytes()) if stats.exists() else None
     return PPOPolicy(model, normalizer)

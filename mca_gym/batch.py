@@ -8,6 +8,8 @@ Every shape is a circle or a box, so the batched core computes exactly what pymu
 * :func:`swept_contact`: pymunk's ``segment_query_first`` of a disc against circles (Chipmunk's
   ``cpShapeSegmentQuery``: contact at alpha 0 when the start already touches, else the first
   root of the swept-circle quadratic in [0, 1));
+* :func:`swept_arc_contact`: the same disc driven along the exact unicycle arc (the single env
+  calls it too, on the obstacles pymunk's inflated chord query finds);
 * :class:`BatchSensors`: the observation of ``Sensors.observe`` for N poses at once;
 * :class:`BatchTracker`: the bookkeeping of :class:`mca_gym.metrics.EpisodeTracker`.
 
@@ -24,14 +26,14 @@ import numpy as np
 
 from mca_gym.config import RobotConfig, SensorConfig
 from mca_gym.metrics import STEERING_THRESHOLD
-from mca_gym.robot import _SMALL_TURN
+from mca_gym.robot import SMALL_TURN
 from mca_gym.sensors import ObservationLayout
 
 
 def unicycle_chord(theta: np.ndarray, v: np.ndarray, w: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact displacement [m] over dt [s] at constant (v, w) from heading theta, (N,) arrays."""
     turn = w * dt
-    straight = np.abs(turn) < _SMALL_TURN
+    straight = np.abs(turn) < SMALL_TURN
     mid = theta + 0.5 * turn
     with np.errstate(divide="ignore", invalid="ignore"):
         radius = v / w
@@ -88,6 +90,66 @@ def swept_contact(
     touching = np.sqrt(aa) - radii <= rr  # Chipmunk's point query at the start comes first
     alpha = np.where(touching, 0.0, np.where(swept, t, np.inf))
     return np.min(np.where(valid, alpha, np.inf), axis=1, initial=np.inf)
+
+
+def swept_arc_contact(
+    x: np.ndarray,
+    y: np.ndarray,
+    theta: np.ndarray,
+    v: np.ndarray,
+    w: np.ndarray,
+    h: float,
+    centres: np.ndarray,
+    radii: np.ndarray,
+    robot_radius: np.ndarray,
+    valid: np.ndarray,
+) -> np.ndarray:
+    """First contact time fraction in [0, 1) of a disc driven along the unicycle arc; inf: none.
+
+    The centre moves on the circle of radius rho = |v / w| about C = (x - v/w sin theta,
+    y + v/w cos theta) at angular rate w for h [s]. A circle O of radius r is touched where the
+    distance from O to the centre is at most s = r + robot_radius: on the arc of the centre's
+    circle within angle delta* = 2 asin(sqrt((s - q)(s + q) / (4 rho |OC|))), q = |OC| - rho, of
+    the point nearest O. The contact is the first entry into that arc along the direction of w,
+    or alpha 0 when the start already touches (as Chipmunk's query). Exact up to float rounding;
+    rows turning by less than ``SMALL_TURN`` rad must use :func:`swept_contact` on the chord.
+
+    Args:
+        x: (N,) start x [m].
+        y: (N,) start y [m].
+        theta: (N,) start heading [rad].
+        v: (N,) forward speed [m/s], held for h.
+        w: (N,) angular speed [rad/s], held for h; nonzero.
+        h: duration [s].
+        centres: (N, M, 2) circle centres [m].
+        radii: (N, M) circle radii [m].
+        robot_radius: (N,) disc radius [m].
+        valid: (N, M) which circles exist (the rest is padding).
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):
+        signed = v / w  # signed radius of the arc [m]
+        rho = np.abs(signed)[:, None]
+        px, py = signed * np.sin(theta), -signed * np.cos(theta)  # start - C
+        cx, cy = x - px, y - py
+        ox, oy = centres[..., 0] - cx[:, None], centres[..., 1] - cy[:, None]  # O - C
+        oc = np.sqrt(ox * ox + oy * oy)
+        reach = radii + robot_radius[:, None]
+        q = oc - rho
+        half = 2.0 * np.arcsin(np.sqrt(np.clip((reach - q) * (reach + q) / (4.0 * rho * oc), 0.0, 1.0)))
+        # signed angle from the nearest point (direction of O) to the start, in the sense of travel
+        start_x, start_y = px[:, None], py[:, None]
+        offset = np.arctan2(ox * start_y - oy * start_x, ox * start_x + oy * start_y)
+        offset = np.where(w[:, None] < 0, -offset, offset)
+        ahead = np.where(offset < -half, -half - offset, 2.0 * math.pi - half - offset)
+        turn = (np.abs(w) * h)[:, None]
+        alpha = ahead / turn
+        possible = (rho > 0.0) & (oc > 0.0) & (reach >= np.abs(q))
+        inside = possible & (np.abs(offset) <= half)
+        enters = possible & (alpha < 1.0)
+    dx, dy = x[:, None] - centres[..., 0], y[:, None] - centres[..., 1]
+    touching = np.sqrt(dx * dx + dy * dy) - radii <= robot_radius[:, None]  # the start check comes first
+    first = np.where(touching | inside, 0.0, np.where(enters, alpha, np.inf))
+    return np.min(np.where(valid, first, np.inf), axis=1, initial=np.inf)
 
 
 class BatchSensors:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import glob
 import json
 import math
 import os
@@ -11,10 +12,16 @@ from typing import Any
 
 
 def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
-    """Write ``data`` to ``path`` through a temporary file in the same folder and ``os.replace``."""
+    """Write ``data`` to ``path`` through a temporary file in the same folder and ``os.replace``.
+
+    A kill at any moment leaves either the old file or the new one, never a mix. The temporary
+    file is ``.{name}.{pid}.{random}.tmp``; those of writers that died (their process is gone) are
+    removed by the next write of the same file.
+    """
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    remove_stale_temporaries(target)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.{os.getpid()}.", suffix=".tmp", dir=target.parent)
     try:
         with os.fdopen(fd, "wb") as handle:
             handle.write(data)
@@ -26,6 +33,36 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
         Path(tmp).unlink(missing_ok=True)
         raise
     return target
+
+
+def remove_stale_temporaries(target: Path, every_file: bool = False) -> list[Path]:
+    """Delete the temporary files of killed writes of ``target``; returns what was removed.
+
+    ``every_file``: ``target`` is a folder; clean the temporaries of every file in it. A
+    temporary file belongs to a dead writer when the process id in its name no longer runs;
+    files of this process and of running ones (a concurrent writer) are kept.
+    """
+    folder, pattern = (target, ".*.tmp") if every_file else (target.parent, f".{glob.escape(target.name)}.*.tmp")
+    removed = []
+    for tmp in folder.glob(pattern):
+        parts = tmp.name.split(".")  # "", name..., pid, random, "tmp"
+        pid = parts[-3] if len(parts) >= 5 else ""
+        if pid.isdigit() and int(pid) != os.getpid() and not _running(int(pid)):
+            tmp.unlink(missing_ok=True)
+            removed.append(tmp)
+    return removed
+
+
+def _running(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    except OverflowError:
+        return False
+    return True
 
 
 def _umask() -> int:

@@ -20,7 +20,7 @@ import numpy as np
 
 Pose = tuple[float, float, float]
 
-_SMALL_TURN = 1e-9
+SMALL_TURN = 1e-9
 """Below this |w dt| [rad] the arc is integrated as a straight segment (avoids 0/0)."""
 
 
@@ -37,7 +37,7 @@ def unicycle_displacement(theta: float, v: float, w: float, dt: float) -> tuple[
     at constant velocity ends exactly on the unicycle's solution.
     """
     turn = w * dt
-    if abs(turn) < _SMALL_TURN:
+    if abs(turn) < SMALL_TURN:
         mid = theta + 0.5 * turn
         return v * dt * math.cos(mid), v * dt * math.sin(mid)
     radius = v / w

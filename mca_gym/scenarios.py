@@ -118,27 +118,47 @@ def resolve_scenario(spec: Scenario | Mapping[str, Any] | str) -> Scenario:
 
 
 def load_scenarios(path: str | Path) -> list[Scenario]:
-    """Read a JSON list of scenario dicts (or names); errors name the failing entry."""
+    """Read a JSON list of scenario dicts (or names).
+
+    Raises:
+        ValueError: the path is missing, a folder or unreadable, the file is not JSON or not a
+            list, or an entry is not a valid scenario; the message names the path and the entry.
+    """
+    where = str(path)
     try:
-        data = json.loads(Path(path).read_text())
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
     except FileNotFoundError:
-        raise ValueError(f"scenario file {str(path)!r} does not exist") from None
+        raise ValueError(f"scenario file {where!r} does not exist") from None
+    except IsADirectoryError:
+        raise ValueError(f"scenario file {where!r} is a folder; pass the path of a .json file") from None
+    except OSError as err:
+        raise ValueError(f"scenario file {where!r} cannot be read: {err.strerror or err}") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"scenario file {where!r} is not UTF-8 text") from None
     except json.JSONDecodeError as err:
-        raise ValueError(f"scenario file {str(path)!r} is not valid JSON: {err}") from None
+        raise ValueError(f"scenario file {where!r} is not valid JSON: {err}") from None
+    except RecursionError:
+        raise ValueError(f"scenario file {where!r} nests lists or objects too deeply to be a scenario list") from None
     if not isinstance(data, list):
-        raise ValueError(f"scenario file {str(path)!r} must hold a JSON list of scenarios")
+        raise ValueError(f"scenario file {where!r} must hold a JSON list of scenarios, got {type(data).__name__}")
+    return _resolve_all(data, where)
+
+
+def save_scenarios(path: str | Path, scenarios: Sequence[Scenario | Mapping[str, Any] | str]) -> Path:
+    """Atomically write scenarios (instances, dicts or names, each validated first) as a JSON list."""
+    if isinstance(scenarios, str | bytes | Mapping) or not isinstance(scenarios, Sequence):
+        raise ValueError(f"scenarios must be a list of scenarios, got {type(scenarios).__name__}")
+    return atomic_write_json(path, [s.to_dict() for s in _resolve_all(scenarios, str(path))])
+
+
+def _resolve_all(items: Sequence[Any], where: str) -> list[Scenario]:
     scenarios = []
-    for i, item in enumerate(data):
+    for i, item in enumerate(items):
         try:
             scenarios.append(resolve_scenario(item))
         except ValueError as err:
-            raise ValueError(f"{path}: scenario {i}: {err}") from None
+            raise ValueError(f"{where}: scenario {i}: {err}") from None
     return scenarios
-
-
-def save_scenarios(path: str | Path, scenarios: Sequence[Scenario]) -> Path:
-    """Atomically write scenarios as a JSON list."""
-    return atomic_write_json(path, [s.to_dict() for s in scenarios])
 
 
 # -- random generation ---------------------------------------------------------------------------

@@ -5,21 +5,30 @@ The Space is rebuilt from the scenario at every reset, which keeps rollouts repr
 pose from the commanded velocity, and obstacles never push it, so the unicycle constraint
 (no sideways slip) holds exactly.
 
-Collision detection is *swept*: every substep, the disc's straight motion from the previous to
-the new position is tested with ``Space.segment_query_first`` with the robot radius, which
-catches thin obstacles a discrete overlap test would step over at high speed or long dt. The
-velocity given to pymunk is the chord of the exact unicycle arc over the substep, so the body
-lands exactly on the unicycle's solution; the swept test follows that chord, which lies at most
-``v w dt^2 / 8`` from the arc (1.25 mm at the defaults, one substep).
+Collision detection is *swept* over the path the unicycle actually drives. Every substep the
+body moves along the chord of the exact unicycle arc, so it lands exactly on the unicycle's
+solution. Contact is then tested against that arc:
+
+* nearly straight (|w h| < 1e-9 rad, the arc within 1e-11 m of the chord): pymunk's
+  ``Space.segment_query_first`` of the disc along the chord;
+* turning: pymunk's ``segment_query`` along the chord with the radius inflated by the arc's
+  largest distance from the chord finds every obstacle the arc could touch, and
+  :func:`mca_gym.batch.swept_arc_contact` (the batched core's kernel) gives the exact first
+  contact on the arc. On contact the robot stops at that point of the arc.
+
+So no speed, turn rate, dt or substep count tunnels through a thin obstacle, and a disc that
+only the chord would touch is not stopped.
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
 import pymunk
 
-from mca_gym.robot import unicycle_displacement
+from mca_gym.batch import swept_arc_contact
+from mca_gym.robot import SMALL_TURN, unicycle_displacement
 from mca_gym.scenarios import Scenario
 
 _ROBOT_CATEGORY = 0b01
@@ -39,10 +48,13 @@ class World:
         robot_shape = pymunk.Circle(self.body, scenario.robot_radius)
         robot_shape.filter = pymunk.ShapeFilter(categories=_ROBOT_CATEGORY, mask=0)
         self.space.add(self.body, robot_shape)
-        for ox, oy, r in scenario.obstacles:
+        self._obstacles = scenario.obstacle_array
+        self._index: dict[pymunk.Shape, int] = {}
+        for i, (ox, oy, r) in enumerate(scenario.obstacles):
             shape = pymunk.Circle(self.space.static_body, r, offset=(ox, oy))
             shape.filter = pymunk.ShapeFilter(categories=_OBSTACLE_CATEGORY)
             self.space.add(shape)
+            self._index[shape] = i
         self._query_filter = pymunk.ShapeFilter(mask=_OBSTACLE_CATEGORY)
         self._radius = scenario.robot_radius
 
@@ -57,7 +69,7 @@ class World:
 
         Returns:
             (collided, distance travelled [m], new pose). On contact the robot stops at the
-            first touching point of the sweep, and the remaining substeps are skipped.
+            first touching point of the arc, and the remaining substeps are skipped.
         """
         h = dt / substeps
         body, space = self.body, self.space
@@ -65,19 +77,48 @@ class World:
         start = body.position
         travelled = 0.0
         for _ in range(substeps):
-            dx, dy = unicycle_displacement(body.angle, v, w, h)
+            theta = body.angle
+            dx, dy = unicycle_displacement(theta, v, w, h)
             body.velocity = (dx / h, dy / h)
             space.step(h)
             end = body.position
-            hit = space.segment_query_first(start, end, self._radius, self._query_filter)
-            if hit is not None:
-                body.position = start + (end - start) * hit.alpha
-                body.velocity = (0.0, 0.0)
-                body.angular_velocity = 0.0
-                return True, travelled + math.hypot(dx, dy) * hit.alpha, self.pose
+            if abs(w * h) < SMALL_TURN:
+                hit = space.segment_query_first(start, end, self._radius, self._query_filter)
+                if hit is not None:
+                    body.position = start + (end - start) * hit.alpha
+                    return self._stop(travelled + math.hypot(dx, dy) * hit.alpha)
+            else:
+                alpha = self._arc_contact(start, end, theta, v, w, h)
+                if alpha < math.inf:
+                    px, py = unicycle_displacement(theta, v, w, alpha * h)
+                    body.position = (start.x + px, start.y + py)
+                    body.angle = theta + w * (alpha * h)
+                    return self._stop(travelled + math.hypot(px, py))
             travelled += math.hypot(dx, dy)
             start = end
         return False, travelled, (end.x, end.y, body.angle)
+
+    def _arc_contact(self, start: pymunk.Vec2d, end: pymunk.Vec2d, theta: float, v: float, w: float, h: float) -> float:
+        """First contact time fraction of the arc from ``start`` (the chord to ``end``); inf: none."""
+        turn = abs(w * h)
+        rho = abs(v / w)
+        # every point of the arc lies this close to its chord (the sagitta; beyond a half turn, the diameter)
+        sagitta = rho * (1.0 - math.cos(0.5 * turn)) if turn <= math.pi else 2.0 * rho
+        space_hits = self.space.segment_query(start, end, self._radius + sagitta + 1e-9, self._query_filter)
+        if not space_hits:
+            return math.inf
+        rows = [self._index[hit.shape] for hit in space_hits]
+        obstacles = self._obstacles[rows][None]
+        alpha = swept_arc_contact(
+            np.array([start.x]), np.array([start.y]), np.array([theta]), np.array([v]), np.array([w]), h,
+            obstacles[..., :2], obstacles[..., 2], np.array([self._radius]), np.ones((1, len(rows)), bool),
+        )  # fmt: skip
+        return float(alpha[0])
+
+    def _stop(self, travelled: float) -> tuple[bool, float, tuple[float, float, float]]:
+        self.body.velocity = (0.0, 0.0)
+        self.body.angular_velocity = 0.0
+        return True, travelled, self.pose
 
     def inside_bounds(self, x: float, y: float) -> bool:
         """Whether the point (x, y) [m] (the robot centre) is inside the arena."""

@@ -25,8 +25,11 @@ def env():
         (np.array([0.0, -np.inf]), "finite"),
         (np.zeros(3), "shape"),
         (np.zeros((1, 2)), "shape"),
-        ("fast", "2 numbers"),
-        (None, "shape"),
+        ("fast", "real numbers"),
+        (None, "real numbers"),
+        (np.array([1 + 2j, 0.0]), "real numbers"),
+        ([10**400, 0.0], "real numbers"),
+        (np.array([True, False]), "real numbers"),
     ],
 )
 def test_bad_actions_raise_value_error_naming_the_action(env, action, message):

@@ -29,13 +29,15 @@ def test_a_model_on_the_wrong_task_is_a_clear_error():
 
 @pytest.mark.parametrize("name", ["ppo", "ppo-supervisor"])
 def test_shipped_statistics_are_there_exactly_when_the_model_was_trained_normalised(name):
-    """A stale VecNormalize pickle beside a model trained on raw observations would garble its inputs."""
+    """Statistics in a model trained on raw observations would garble its inputs; missing ones, too."""
     import yaml
 
-    from baselines.ppo import SHIPPED
+    from baselines.ppo import SHIPPED, read_manifest
 
     zip_path = SHIPPED[name]
     config = yaml.safe_load(zip_path.with_name(zip_path.stem + "_config.yaml").read_text())
-    stats = zip_path.with_name(zip_path.stem + "_vecnormalize.pkl")
-    assert stats.exists() == bool(config["hyperparams"].get("normalize", False))
+    manifest, statistics = read_manifest(zip_path)
+    normalised = bool(config["hyperparams"].get("normalize", False))
+    assert manifest["normalized"] == normalised == (statistics is not None)
+    assert not list(zip_path.parent.glob("*.pkl"))
     assert config["env_id"] == baselines.env_id_for(name, "MCA-LimitCycle-v0")

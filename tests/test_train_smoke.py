@@ -10,7 +10,7 @@ import torch  # noqa: E402
 import yaml  # noqa: E402
 from stable_baselines3 import PPO  # noqa: E402
 
-from baselines.ppo import load_ppo  # noqa: E402
+from baselines.ppo import load_ppo, read_manifest  # noqa: E402
 from mca_gym.evaluation import run_episode  # noqa: E402
 from train import ppo  # noqa: E402
 
@@ -20,10 +20,10 @@ def _train(tmp_path, env_id, **overrides):
     tmp_path.mkdir(parents=True, exist_ok=True)
     hyperparams = tmp_path / "ppo.yml"
     hyperparams.write_text(yaml.safe_dump({env_id: {**ppo.load_hyperparams(ppo.HYPERPARAMS, env_id), "n_steps": 512}}))
+    overrides = {"total_timesteps": 2048, **overrides}
     args = ppo.Args(
         env_id=env_id,
         hyperparams=hyperparams,
-        total_timesteps=2048,
         n_envs=2,
         eval_freq=1024,
         eval_episodes=2,
@@ -39,14 +39,13 @@ def _train(tmp_path, env_id, **overrides):
 def test_train_save_reload_evaluate(tmp_path, env_id):
     run = _train(tmp_path, env_id, vec_env="subproc" if env_id == "MCA-LimitCycle-v0" else "batched")
     normalised = bool(ppo.load_hyperparams(ppo.HYPERPARAMS, env_id).get("normalize", False))
-    stats = ["model_vecnormalize.pkl"] if normalised else []
-    for name in ("model.zip", *stats, "config.yaml", "evaluations.npz", "learning_curve.png", "timing.json"):
+    for name in ("model.zip", "config.yaml", "evaluations.npz", "learning_curve.png", "timing.json"):
         assert (run / name).stat().st_size > 0, name
-    assert (run / "model_vecnormalize.pkl").exists() == normalised
-    checkpoints = [f"model_{steps}{suffix}" for steps in (1024, 2048) for suffix in (".zip", "_vecnormalize.pkl")]
-    assert sorted(p.name for p in (run / "checkpoints").iterdir()) == [
-        name for name in checkpoints if normalised or name.endswith(".zip")
-    ]
+    assert sorted(p.name for p in (run / "checkpoints").iterdir()) == ["model_1024.zip"]  # taken between updates
+    assert not list(run.rglob("*.pkl")) and not list(run.rglob(".*.tmp"))  # one self-contained file per model
+    manifest, statistics = read_manifest(run / "model.zip")
+    assert manifest["normalized"] == normalised == (statistics is not None)
+    assert manifest["num_timesteps"] == 2048 and manifest["env_id"] == env_id
     assert any((run / "tb").rglob("events.out.tfevents.*"))
     policy = load_ppo(run / "model.zip")
     assert (policy.normalizer is not None) == normalised
@@ -68,13 +67,16 @@ def test_the_same_seed_trains_the_same_weights(tmp_path):
     assert all(torch.equal(first[k], second[k]) for k in first)
 
 
-def test_resume_from_a_checkpoint(tmp_path):
-    first = _train(tmp_path / "a", "MCA-LimitCycle-Supervisor-v0", vec_env="dummy")
-    resumed = _train(
-        tmp_path / "b", "MCA-LimitCycle-Supervisor-v0", vec_env="dummy", resume=first / "checkpoints" / "model_1024.zip"
-    )
-    assert (resumed / "model.zip").exists()
-    assert load_ppo(resumed / "model.zip").model.num_timesteps == 1024 + 2048
+def test_resume_continues_the_run_to_its_total(tmp_path):
+    first = _train(tmp_path, "MCA-LimitCycle-v0", vec_env="dummy", bc_steps=300, bc_epochs=1, bc_coef=0.5)
+    (first / "model.zip").unlink()  # as if killed after the checkpoint at 1,024 steps
+    history = np.load(first / "evaluations.npz")["timesteps"].tolist()
+    resumed = ppo.main(ppo.Args(resume=first, progress=False))
+    assert resumed == first  # the same folder, one history
+    assert load_ppo(first / "model.zip").model.num_timesteps == 2048
+    assert np.load(first / "evaluations.npz")["timesteps"].tolist() == history == [1024, 2048]
+    timing = yaml.safe_load((first / "timing.json").read_text())
+    assert timing["resumed_at"] == 1024 and timing["steps"] == 1024
 
 
 def test_warm_start_records_each_round(tmp_path):
@@ -130,9 +132,10 @@ def test_switch_flags_are_refused_on_the_flat_task(tmp_path, flag):
 
 
 def test_frozen_actor_trains_only_the_critic(tmp_path):
-    run = _train(tmp_path, "MCA-LimitCycle-v0", vec_env="dummy", critic_warmup_steps=10_000)
+    # three updates: checkpoints after the first and the second (the last one runs at learning rate 0)
+    run = _train(tmp_path, "MCA-LimitCycle-v0", vec_env="dummy", critic_warmup_steps=10_000, total_timesteps=3072)
     first = PPO.load(run / "checkpoints" / "model_1024.zip").policy.state_dict()
-    last = PPO.load(run / "model.zip").policy.state_dict()
+    last = PPO.load(run / "checkpoints" / "model_2048.zip").policy.state_dict()
     actor = [k for k in first if k.startswith(("action_net", "mlp_extractor.policy_net", "log_std"))]
     critic = [k for k in first if k.startswith(("value_net", "mlp_extractor.value_net"))]
     assert actor and all(torch.equal(first[k], last[k]) for k in actor)

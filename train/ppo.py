@@ -2,14 +2,20 @@
 
     python -m train.ppo --env-id MCA-LimitCycle-v0 --total-timesteps 1000000 --seed 0
     python -m train.ppo --env-id MCA-LimitCycle-Supervisor-v0 --bc-steps 20000
-    python -m train.ppo --resume runs/MCA-LimitCycle-v0__0__1765000000/checkpoints/model_200000.zip
+    python -m train.ppo --resume runs/MCA-LimitCycle-v0__0__1765000000
 
 Hyperparameters come from ``train/hyperparams/ppo.yml`` (rl-zoo3 format, keyed by env id).
 Each run writes ``runs/{env_id}__{seed}__{unix_time}/``: ``config.yaml`` (resolved
-hyperparameters and arguments), ``model.zip`` and ``vecnormalize.pkl`` (final), atomic
-``checkpoints/``, TensorBoard logs in ``tb/``, the evaluation history ``evaluations.npz`` (held
-apart seeds) and ``learning_curve.png``. ``milestones.json`` records the steps and wall time at
-which the evaluation success rate first reached 95%.
+hyperparameters and arguments), ``model.zip`` (final), ``checkpoints/model_{steps}.zip``,
+TensorBoard logs in ``tb/``, the evaluation history ``evaluations.npz`` (held-apart seeds) and
+``learning_curve.png``. ``milestones.json`` records the steps and wall time at which the
+evaluation success rate first reached 95%. Every model file is one zip with its normalisation
+statistics inside (``baselines.ppo.save_ppo``), and every file is written atomically.
+
+``--resume RUN`` continues that run folder from its latest checkpoint to the run's total (or
+``--total-timesteps``), with the run's own options, learning-rate schedule and evaluation
+history (evaluations after the checkpoint are redone). A kill at any moment loses at most the
+steps since the last checkpoint.
 """
 
 from __future__ import annotations
@@ -28,14 +34,17 @@ import torch
 import tyro
 import yaml
 from stable_baselines3 import PPO
-from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
+from stable_baselines3.common.callbacks import CallbackList
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize
 
 import mca_gym  # (registers the env ids)
-from mca_gym.io import atomic_write_bytes, atomic_write_json, atomic_write_text
+from baselines.ppo import read_manifest
+from mca_gym.io import atomic_write_json, atomic_write_text
+from train.callbacks import Checkpoint, Evaluation, FrozenActor, Milestone, read_history
 from train.cli import parse_env_kwargs
 from train.imitation import CloningRegulariser, warm_start
+from train.runs import load_demonstrations, open_run, save_demonstrations, save_run
 
 HYPERPARAMS = Path(__file__).parent / "hyperparams" / "ppo.yml"
 EVAL_SEED_OFFSET = 1_000_000
@@ -83,7 +92,8 @@ class Args:
     checkpoint_freq: int = 100_000
     """Checkpoint every this many total steps."""
     resume: Path | None = None
-    """A checkpoint zip (with its vecnormalize pickle beside it) to continue from."""
+    """A run folder (or a checkpoint in it) to continue from its latest checkpoint, with the run's
+    own options; only --total-timesteps, --progress and --device apply."""
     bc_steps: int = 0
     """Expert transitions for a behaviour-cloning warm start of the actor (0: none)."""
     bc_epochs: int = 20
@@ -168,89 +178,6 @@ def make_vec_env(env_id: str, n_envs: int, seed: int, kind: str, env_kwargs: dic
     return venv
 
 
-class AtomicCheckpoint(BaseCallback):
-    """Saves model and VecNormalize stats every ``freq`` steps, each through a temp file + rename."""
-
-    def __init__(self, folder: Path, freq: int) -> None:
-        super().__init__()
-        self.folder, self.freq, self.last = folder, freq, 0
-
-    def _on_step(self) -> bool:
-        if self.num_timesteps - self.last >= self.freq:
-            self.last = self.num_timesteps
-            save_run(self.model, self.folder, f"model_{self.num_timesteps}")
-        return True
-
-
-class Milestone(BaseCallback):
-    """Records when the evaluation success rate first reaches ``target``."""
-
-    def __init__(self, evaluator: EvalCallback, path: Path, start: float, target: float = 0.95) -> None:
-        """``start``: ``time.time()`` when the run began, so a warm start counts in the wall time."""
-        super().__init__()
-        self.evaluator, self.path, self.target, self.start = evaluator, path, target, start
-        self.reached = False
-
-    def _on_step(self) -> bool:
-        successes = self.evaluator.evaluations_successes
-        if not self.reached and successes and np.mean(successes[-1]) >= self.target:
-            self.reached = True
-            atomic_write_json(
-                self.path,
-                {"success_target": self.target, "steps": self.num_timesteps, "wall_seconds": time.time() - self.start},
-            )
-        return True
-
-
-class FrozenActor(BaseCallback):
-    """Trains only the critic for the first ``steps`` steps: the actor's parameters get no gradient.
-
-    After a warm start the actor is good and the critic is random; PPO's first advantages are then
-    noise, and updating the actor on them erodes what it cloned.
-    """
-
-    def __init__(self, steps: int) -> None:
-        super().__init__()
-        self.steps = steps
-
-    def _actor_parameters(self) -> list[Any]:
-        policy = self.model.policy
-        params = [*policy.mlp_extractor.policy_net.parameters(), *policy.action_net.parameters()]
-        if isinstance(getattr(policy, "log_std", None), torch.nn.Parameter):
-            params.append(policy.log_std)
-        return params
-
-    def _set_frozen(self, frozen: bool) -> None:
-        for p in self._actor_parameters():
-            p.requires_grad_(not frozen)
-
-    def _on_training_start(self) -> None:
-        self._set_frozen(self.steps > 0)
-
-    def _on_rollout_start(self) -> None:
-        if self.steps and self.num_timesteps >= self.steps:
-            self._set_frozen(False)
-            self.steps = 0
-
-    def _on_step(self) -> bool:
-        return True
-
-
-def save_run(model: PPO, folder: Path, name: str) -> Path:
-    """Atomically write ``name.zip`` and, if the env is normalised, ``name_vecnormalize.pkl``."""
-    import io
-    import pickle
-
-    folder.mkdir(parents=True, exist_ok=True)
-    buffer = io.BytesIO()
-    model.save(buffer)
-    path = atomic_write_bytes(folder / f"{name}.zip", buffer.getvalue())
-    venv = model.get_env()
-    if isinstance(venv, VecNormalize):  # pickles without its inner envs, as VecNormalize.save does
-        atomic_write_bytes(folder / f"{name}_vecnormalize.pkl", pickle.dumps(venv))
-    return path
-
-
 def learning_curve(evaluations: Path, out: Path, title: str) -> None:
     """Mean evaluation return and success rate against steps."""
     from mca_gym.figures import pyplot, save_figure
@@ -272,12 +199,10 @@ def learning_curve(evaluations: Path, out: Path, title: str) -> None:
     save_figure(fig, out)
 
 
-def main(args: Args) -> Path:
-    """Train; returns the run folder."""
-    began = time.time()
+def check_args(args: Args, resuming: bool = False) -> None:
+    """Refuse option combinations that could not work, before anything is built or written."""
     if args.torch_threads < 1:
         raise SystemExit(f"--torch-threads must be >= 1, got {args.torch_threads}")
-    torch.set_num_threads(args.torch_threads)
     if args.dagger_rounds and not args.bc_steps:
         raise SystemExit("--dagger-rounds needs --bc-steps (the transitions per round)")
     if args.bc_noise and not args.bc_steps:
@@ -288,10 +213,13 @@ def main(args: Args) -> Path:
         raise SystemExit(f"--bc-switch-weight must be a positive number, got {args.bc_switch_weight}")
     if args.bc_switch_weight != 1.0 and not args.bc_steps:
         raise SystemExit("--bc-switch-weight needs --bc-steps (it weighs the warm start's demonstrations)")
-    if args.bc_coef and (not args.bc_steps or args.resume is not None):
-        raise SystemExit("--bc-coef needs --bc-steps and a fresh run (it keeps the warm start's demonstrations)")
-    hp = load_hyperparams(args.hyperparams, args.env_id)
-    env_kwargs = parse_env_kwargs(args.env_kwargs)
+    if args.bc_coef and not args.bc_steps:
+        raise SystemExit("--bc-coef needs --bc-steps (it keeps the warm start's demonstrations)")
+    for flag, value in (("--eval-freq", args.eval_freq), ("--eval-episodes", args.eval_episodes)):
+        if value < 1:
+            raise SystemExit(f"{flag} must be >= 1, got {value}")
+    if args.checkpoint_freq < 1:
+        raise SystemExit(f"--checkpoint-freq must be >= 1, got {args.checkpoint_freq}")
     if not 0.0 <= args.bc_lag < 1.0:  # a lag of 1 would never let the expert switch
         raise SystemExit(f"--bc-lag must be a probability in [0, 1), got {args.bc_lag}")
     if not 0.0 <= args.bc_wrong_side <= 1.0:
@@ -305,37 +233,50 @@ def main(args: Args) -> Path:
     ):
         if value and not args.bc_steps:
             raise SystemExit(f"{flag} needs --bc-steps (it acts on the warm start's demonstrations)")
-    if (
+    try:  # the env options are checked completely (mca_gym.validation) before a run folder exists
+        probe = gym.make(args.env_id, **parse_env_kwargs(args.env_kwargs))
+    except (ValueError, TypeError, gym.error.Error) as err:
+        raise SystemExit(f"--env-id {args.env_id} with --env-kwargs {args.env_kwargs}: {err}") from None
+    supervisor_only = (
         args.bc_switch_weight != 1.0
         or not args.bc_fit_after_random
         or args.bc_lag
         or args.bc_wrong_side
         or args.bc_side_weight
-    ):
-        probe = gym.make(args.env_id, **env_kwargs)
-        if not isinstance(probe.action_space, gym.spaces.Discrete):
-            raise SystemExit(
-                "--bc-switch-weight, --no-bc-fit-after-random, --bc-lag, --bc-wrong-side and --bc-side-weight act "
-                "on controller switches and sides, so they apply "
-                f"to the supervisor task only; {args.env_id} has action space {probe.action_space}"
-            )
-        probe.close()
+    )
+    if supervisor_only and not isinstance(probe.action_space, gym.spaces.Discrete):
+        raise SystemExit(
+            "--bc-switch-weight, --no-bc-fit-after-random, --bc-lag, --bc-wrong-side and --bc-side-weight act "
+            "on controller switches and sides, so they apply "
+            f"to the supervisor task only; {args.env_id} has action space {probe.action_space}"
+        )
+    probe.close()
+
+
+def main(args: Args) -> Path:
+    """Train, or resume a run (``args.resume``); returns the run folder."""
+    began = time.time()
+    checkpoint = None
+    if args.resume is not None:
+        run, args, checkpoint = open_run(args)
+    check_args(args)
+    torch.set_num_threads(args.torch_threads)
+    hp = load_hyperparams(args.hyperparams, args.env_id)
+    env_kwargs = parse_env_kwargs(args.env_kwargs)
     n_envs = args.n_envs or int(hp.get("n_envs", 1))
     total = args.total_timesteps or int(float(hp["n_timesteps"]))
-    run = args.runs_dir / f"{args.env_id}__{args.seed}__{int(time.time())}"
-    run.mkdir(parents=True, exist_ok=False)
+    if checkpoint is None:
+        run = args.runs_dir / f"{args.env_id}__{args.seed}__{int(time.time())}"
+        run.mkdir(parents=True, exist_ok=False)
     venv = make_vec_env(args.env_id, n_envs, args.seed, args.vec_env, env_kwargs)
     eval_env = make_vec_env(args.env_id, 1, args.seed + EVAL_SEED_OFFSET, "dummy", env_kwargs)
     normalize = bool(hp.get("normalize", False))
-    if args.resume is not None:
-        if not args.resume.exists():
-            raise SystemExit(f"checkpoint {args.resume} does not exist")
-        stats = args.resume.with_name(args.resume.stem + "_vecnormalize.pkl")
+    if checkpoint is not None:
+        _, statistics = read_manifest(checkpoint)
         if normalize:
-            if not stats.exists():
-                raise SystemExit(f"{stats} is missing: a normalised run needs its statistics to resume")
-            venv = VecNormalize.load(str(stats), venv)
-        model = PPO.load(args.resume, env=venv, device=args.device, tensorboard_log=str(run / "tb"))
+            statistics.set_venv(venv)
+            venv = statistics
+        model = PPO.load(checkpoint, env=venv, device=args.device, tensorboard_log=str(run / "tb"))
     else:
         if normalize:
             venv = VecNormalize(venv, norm_obs=True, norm_reward=False)
@@ -353,76 +294,89 @@ def main(args: Args) -> Path:
     if normalize:  # evaluation shares the training statistics, without updating them
         eval_env = VecNormalize(eval_env, norm_obs=True, norm_reward=False, training=False)
         eval_env.obs_rms = model.get_env().obs_rms
-    config = {
-        "env_id": args.env_id,
-        "hyperparams": hp,
-        "args": {k: str(v) for k, v in asdict(args).items()},
-        "n_envs": n_envs,
-        "total_timesteps": total,
-        "mca_gym": mca_gym.__version__,
-    }
     regulariser = []
-    if args.bc_steps and args.resume is None:
-        rounds, demonstrations = warm_start(
-            model,
-            args.env_id,
-            args.bc_steps,
-            args.bc_epochs,
-            args.seed,
-            args.dagger_rounds,
-            env_kwargs,
-            args.bc_noise,
-            args.bc_fit_after_random,
-            args.bc_switch_weight,
-            args.bc_lag,
-            args.bc_wrong_side,
-            args.bc_side_weight,
-        )
-        config["warm_start"] = [asdict(r) for r in rounds]
-        config["warm_start_seconds"] = time.time() - began
-        if args.bc_coef:
-            regulariser = [CloningRegulariser(demonstrations, args.bc_coef, args.critic_warmup_steps, args.seed)]
-    atomic_write_text(run / "config.yaml", yaml.safe_dump(config, sort_keys=False))
-    evaluator = EvalCallback(
+    demonstrations_path = run / "demonstrations.npz"
+    if checkpoint is None:
+        config = {
+            "env_id": args.env_id,
+            "hyperparams": hp,
+            "args": {k: str(v) if isinstance(v, Path) else v for k, v in asdict(args).items()},
+            "n_envs": n_envs,
+            "total_timesteps": total,
+            "mca_gym": mca_gym.__version__,
+        }
+        if args.bc_steps:
+            rounds, demonstrations = warm_start(
+                model,
+                args.env_id,
+                args.bc_steps,
+                args.bc_epochs,
+                args.seed,
+                args.dagger_rounds,
+                env_kwargs,
+                args.bc_noise,
+                args.bc_fit_after_random,
+                args.bc_switch_weight,
+                args.bc_lag,
+                args.bc_wrong_side,
+                args.bc_side_weight,
+            )
+            config["warm_start"] = [asdict(r) for r in rounds]
+            config["warm_start_seconds"] = time.time() - began
+            if args.bc_coef:  # kept with the run, so a resumed run keeps its cloning term
+                save_demonstrations(demonstrations_path, demonstrations)
+        atomic_write_text(run / "config.yaml", yaml.safe_dump(config, sort_keys=False))
+    if args.bc_coef:
+        demonstrations = load_demonstrations(demonstrations_path)
+        regulariser = [CloningRegulariser(demonstrations, args.bc_coef, args.critic_warmup_steps, args.seed)]
+    done = model.num_timesteps
+    evaluator = Evaluation(
         eval_env,
-        n_eval_episodes=args.eval_episodes,
-        eval_freq=max(1, args.eval_freq // n_envs),
-        log_path=str(run),
-        best_model_save_path=None,
-        deterministic=True,
-        verbose=0,
+        run / "evaluations.npz",
+        args.eval_freq,
+        args.eval_episodes,
+        read_history(run / "evaluations.npz", done),
     )
     callbacks = CallbackList(
         [
             evaluator,
             Milestone(evaluator, run / "milestones.json", began),
-            AtomicCheckpoint(run / "checkpoints", args.checkpoint_freq),
-            FrozenActor(args.critic_warmup_steps if args.resume is None else 0),
+            Checkpoint(run / "checkpoints", args.checkpoint_freq, {"env_id": args.env_id}, last=done),
+            FrozenActor(args.critic_warmup_steps),
             *regulariser,
         ]
     )
     started = time.time()
-    with warnings.catch_warnings():
-        # Without VecNormalize, SB3 warns that the training envs (subprocesses) and the evaluation
-        # env (in-process) differ in type; that matters only for syncing normalisation statistics,
-        # which the evaluation env here shares by reference when there are any.
-        warnings.filterwarnings("ignore", message="Training and eval env are not of the same type")
-        model.learn(total, callback=callbacks, progress_bar=args.progress, reset_num_timesteps=args.resume is None)
-    save_run(model, run, "model")
+    if total > done:
+        with warnings.catch_warnings():
+            # Without VecNormalize, SB3 warns that the training envs and the evaluation env differ
+            # in type; that matters only for syncing normalisation statistics, which the
+            # evaluation env here shares by reference when there are any.
+            warnings.filterwarnings("ignore", message="Training and eval env are not of the same type")
+            model.learn(
+                total - done,
+                callback=callbacks,
+                progress_bar=args.progress,
+                reset_num_timesteps=checkpoint is None,
+                tb_log_name="PPO",
+            )
+    save_run(model, run, "model", args.env_id)
+    steps = model.num_timesteps - done
     atomic_write_json(
         run / "timing.json",
         {
-            "steps": total,
+            "steps": steps,
             "wall_seconds": time.time() - started,
-            "steps_per_second": total / max(time.time() - started, 1e-9),
+            "steps_per_second": steps / max(time.time() - started, 1e-9),
             "cpus": os.cpu_count(),
+            "resumed_at": done if checkpoint is not None else None,
         },
     )
     if (run / "evaluations.npz").exists():
         learning_curve(run / "evaluations.npz", run / "learning_curve.png", f"PPO on {args.env_id}, seed {args.seed}")
     venv.close()
     eval_env.close()
-    print(json.dumps({"run": str(run), "seconds": round(time.time() - started, 1)}))
+    print(json.dumps({"run": str(run), "steps": model.num_timesteps, "seconds": round(time.time() - started, 1)}))
     return run
 
 
