@@ -93,7 +93,9 @@ def read_manifest(path: str | Path) -> tuple[dict[str, Any] | None, Any | None]:
         with zipfile.ZipFile(path) as archive:
             names = set(archive.namelist())
             if "data" not in names:
-                raise ValueError(f"PPO model {path} is a zip but not an SB3 model (no 'data' entry)")
+                raise ValueError(
+                    f"PPO model {path} is not a complete SB3 model zip (no 'data' entry: broken, truncated or other)"
+                )
             manifest = json.loads(archive.read(MANIFEST)) if MANIFEST in names else None
             if manifest is not None and (not isinstance(manifest, dict) or "normalized" not in manifest):
                 raise ValueError(f"PPO model {path} has a broken {MANIFEST}: {manifest!r}")
@@ -103,7 +105,9 @@ def read_manifest(path: str | Path) -> tuple[dict[str, Any] | None, Any | None]:
                     "the file is incomplete: use another checkpoint of the run"
                 )
             statistics = archive.read(STATISTICS) if STATISTICS in names else None
-    except (zipfile.BadZipFile, EOFError, json.JSONDecodeError, UnicodeDecodeError, OSError) as err:
+    except ValueError:
+        raise
+    except Exception as err:  # zipfile, zlib and json raise many types on a damaged archive
         raise ValueError(f"PPO model {path} is not a readable model zip (broken or truncated): {err}") from None
     if manifest is None:
         side = path.with_name(path.stem + "_vecnormalize.pkl")

@@ -126,7 +126,8 @@ def swept_arc_contact(
         robot_radius: (N,) disc radius [m].
         valid: (N, M) which circles exist (the rest is padding).
     """
-    with np.errstate(divide="ignore", invalid="ignore"):
+    # rows that do not turn (w = 0 among them) overflow here and are masked out by ``valid``
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         signed = v / w  # signed radius of the arc [m]
         rho = np.abs(signed)[:, None]
         px, py = signed * np.sin(theta), -signed * np.cos(theta)  # start - C

@@ -42,7 +42,7 @@ class RobotConfig:
     """Maximum angular acceleration [rad/s^2]."""
 
     def __post_init__(self) -> None:
-        check.fields(self, dict.fromkeys(("v_max", "w_max", "a_max", "alpha_max"), check.POSITIVE))
+        check.fields(self, dict.fromkeys(("v_max", "w_max", "a_max", "alpha_max"), check.SCALE))
 
 
 @dataclass(frozen=True)
@@ -61,7 +61,7 @@ class SensorConfig:
     """Largest representable obstacle or robot radius [m] (normalisation)."""
 
     def __post_init__(self) -> None:
-        ranges = dict.fromkeys(("lidar_range", "goal_range", "radius_scale"), check.POSITIVE)
+        ranges = dict.fromkeys(("lidar_range", "goal_range", "radius_scale"), check.SCALE)
         check.fields(self, {**ranges, "n_obstacles": _COUNT, "n_beams": _COUNT})
 
     @property
@@ -206,7 +206,7 @@ class EnvConfig:
     render: RenderConfig = field(default_factory=RenderConfig)
 
     def __post_init__(self) -> None:
-        check.fields(self, {"dt": check.POSITIVE, "goal_radius": check.POSITIVE, "substeps": Interval(1, 10_000)})
+        check.fields(self, {"dt": check.SCALE, "goal_radius": check.SCALE, "substeps": Interval(1, 10_000)})
         if not isinstance(self.density, str) or self.density not in DENSITIES:
             raise ValueError(f"EnvConfig.density must be one of {sorted(DENSITIES)}, got {self.density!r}")
         reach = self.robot.v_max * self.dt

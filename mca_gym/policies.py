@@ -37,7 +37,13 @@ def mca_for(
     config: SupervisorConfig | None = None,
     attraction: str = "lyapunov",
 ) -> MCA:
-    """The MCA matched to an env: its dt, speed limits, lidar range and beam angles."""
+    """The MCA matched to an env: its dt, speed limits, lidar range and beam angles.
+
+    Raises:
+        ValueError: the env observes no obstacle slots (``sensor.n_obstacles = 0``): the MCA maps obstacles from them.
+    """
+    if env_config.sensor.n_obstacles == 0:
+        raise ValueError("the MCA reads obstacles from the observation's slots; sensor.n_obstacles = 0 leaves none")
     robot = env_config.robot
     return MCA(
         env_config.dt, robot.v_max, robot.w_max, env_config.sensor.lidar_range, layout.beam_angles, config, attraction

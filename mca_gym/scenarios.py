@@ -93,15 +93,18 @@ class Scenario:
 
         When the goal disc is free space (always for generated scenarios), every point b on its
         rim satisfies d(start, goal) <= d(start, b) + goal_radius, with equality on the optimal
-        path's final segment, so the optimum is the point-to-point length minus goal_radius.
-        Otherwise the point-to-point length is returned (an upper bound of the optimum).
+        path's final segment, so the optimum is the point-to-point length minus goal_radius
+        (0 when the start lies within goal_radius of the goal). Otherwise the point-to-point length
+        is returned (an upper bound of the optimum).
         """
         length = self.shortest_path_length()
         obs = self.obstacle_array
         gx, gy = self.goal
         surface = np.hypot(obs[:, 0] - gx, obs[:, 1] - gy) - obs[:, 2] - self.robot_radius
         goal_disc_free = not len(obs) or surface.min() >= goal_radius
-        return length - goal_radius if goal_disc_free and np.isfinite(length) else length
+        if not (goal_disc_free and np.isfinite(length)):
+            return length
+        return max(length - goal_radius, 0.0)  # 0 when the start already lies in the goal region
 
 
 def resolve_scenario(spec: Scenario | Mapping[str, Any] | str) -> Scenario:

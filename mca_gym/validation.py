@@ -43,6 +43,8 @@ class Interval:
 
 
 POSITIVE = Interval(0.0, low_open=True)
+SCALE = Interval(1e-6, 1e6)
+"""A speed, rate, range, step or scale that the env divides by or normalises with: kept far from 0 and overflow."""
 NON_NEGATIVE = Interval(0.0)
 PROBABILITY = Interval(0.0, 1.0)
 COORDINATE = Interval(-MAX_COORDINATE, MAX_COORDINATE)

@@ -94,8 +94,8 @@ def test_unknown_reset_option(env):
     [
         ({"robt": {}}, r"unknown config key\(s\) \['robt'\]"),
         ({"robot": {"vmax": 1.0}}, r"robot.vmax"),
-        ({"robot": {"v_max": -1.0}}, r"RobotConfig.v_max must lie in \(0, inf\), got -1"),
-        ({"dt": 0.0}, r"dt must lie in \(0, inf\)"),
+        ({"robot": {"v_max": -1.0}}, r"RobotConfig.v_max must lie in \[1e-06, 1e\+06\], got -1"),
+        ({"dt": 0.0}, r"dt must lie in \[1e-06, 1e\+06\]"),
         ({"density": "sparse"}, "density must be one of"),
         ({"generator": {"radius": [1.0, 0.5]}}, r"radius must be \(lo, hi\) with lo <= hi"),
         ({"sensor": 5}, "expected a mapping"),

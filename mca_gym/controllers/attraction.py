@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from mca_gym import validation as check
 from mca_gym.robot import Pose, offset_point
 
 
@@ -41,6 +42,10 @@ class AttractionConfig:
     """PID variant: derivative gain [-]."""
     integral_limit: float = 2.0
     """PID variant: anti-windup bound on each component of the error integral [m s]."""
+
+    def __post_init__(self) -> None:
+        gains = dict.fromkeys(("kp", "ki", "kd", "integral_limit"), check.NON_NEGATIVE)
+        check.fields(self, {"l1": check.SCALE, "l2": check.COORDINATE, "eps": check.SCALE, **gains})
 
 
 @dataclass(frozen=True)

@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from mca_gym import validation as check
 from mca_gym.robot import Pose, wrap_angle
 
 CLOCKWISE = 1
@@ -45,6 +46,11 @@ class LimitCycleConfig:
     min_speed_ratio: float = 0.0
     """v = v_max max(cos theta_e, ratio): slow down while the heading error is large; at 0 the
     robot turns in place rather than drive on while facing more than 90 degrees off the field."""
+
+    def __post_init__(self) -> None:
+        margins = dict.fromkeys(("safety_margin", "influence_margin", "escape_rate"), check.NON_NEGATIVE)
+        gains = dict.fromkeys(("mu_rc2", "k_p"), check.SCALE)
+        check.fields(self, {**margins, **gains, "min_speed_ratio": check.PROBABILITY})
 
 
 def circle_radii(obstacle_radius: float, robot_radius: float, cfg: LimitCycleConfig) -> tuple[float, float]:

@@ -58,6 +58,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from mca_gym import validation as check
 from mca_gym.controllers.attraction import AttractionConfig, lyapunov_attraction_command
 from mca_gym.controllers.limit_cycle import (
     CLOCKWISE,
@@ -95,6 +96,15 @@ class SupervisorConfig:
     """Rule 4: ``"shortest-side"`` or ``"visible-extent"`` (the purely local rule)."""
     match_tolerance: float = 0.05
     """An observed obstacle within this distance [m] and radius of a remembered one is the same."""
+
+    def __post_init__(self) -> None:
+        distances = ("exit_hysteresis", "switch_hysteresis", "stuck_progress", "lookahead", "match_tolerance")
+        check.fields(self, {**dict.fromkeys(distances, check.NON_NEGATIVE), "stuck_time": check.SCALE})
+        if self.direction_rule not in ("shortest-side", "visible-extent"):
+            raise ValueError(
+                "SupervisorConfig.direction_rule must be 'shortest-side' or 'visible-extent', "
+                f"got {self.direction_rule!r}"
+            )
 
 
 @dataclass

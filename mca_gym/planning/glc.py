@@ -39,6 +39,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from mca_gym import validation as check
 from mca_gym.controllers.limit_cycle import CLOCKWISE, COUNTER_CLOCKWISE
 from mca_gym.planning.lc_segment import PlanningScene, optimal_segment
 from mca_gym.scenarios import Scenario
@@ -76,6 +77,16 @@ class GLCConfig:
     """Node budget of the tree."""
 
     def __post_init__(self) -> None:
+        positive = dict.fromkeys(("speed", "dt", "max_end_offset"), check.SCALE)
+        weights = dict.fromkeys(
+            ("safety_margin", "collision_tolerance", "k_setpoint", "k_curvature"), check.NON_NEGATIVE
+        )
+        counts = {"coarse_samples": check.Interval(1, 1000), "refine_steps": check.Interval(0, 100)}
+        check.fields(
+            self, {**positive, **weights, **counts, "mu_rc2_range": check.SCALE, "max_nodes": check.Interval(1, 10**6)}
+        )
+        if self.mu_rc2_range[0] > self.mu_rc2_range[1]:
+            raise ValueError(f"GLCConfig.mu_rc2_range must be (lo, hi) with lo <= hi, got {self.mu_rc2_range}")
         if self.cost not in ("length", "multi"):
             raise ValueError(f"GLCConfig.cost must be 'length' or 'multi', got {self.cost!r}")
 
