@@ -10,6 +10,7 @@ Every shape is a circle or a box, so the batched core computes exactly what pymu
   root of the swept-circle quadratic in [0, 1));
 * :func:`swept_arc_contact`: the same disc driven along the exact unicycle arc (the single env
   calls it too, on the obstacles pymunk's inflated chord query finds);
+* :func:`sweep`: the substeps of :meth:`mca_gym.world.World.step` built from those two;
 * :class:`BatchSensors`: the observation of ``Sensors.observe`` for N poses at once;
 * :class:`BatchTracker`: the bookkeeping of :class:`mca_gym.metrics.EpisodeTracker`.
 
@@ -151,6 +152,57 @@ def swept_arc_contact(
     touching = np.sqrt(dx * dx + dy * dy) - radii <= robot_radius[:, None]  # the start check comes first
     first = np.where(touching | inside, 0.0, np.where(enters, alpha, np.inf))
     return np.min(np.where(valid, first, np.inf), axis=1, initial=np.inf)
+
+
+def sweep(
+    pose: np.ndarray,
+    v: np.ndarray,
+    w: np.ndarray,
+    dt: float,
+    substeps: int,
+    centres: np.ndarray,
+    radii: np.ndarray,
+    robot_radius: np.ndarray,
+    valid: np.ndarray,
+    active: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:meth:`mca_gym.world.World.step` for N worlds: drive (v, w) for dt in ``substeps``, stop at contact.
+
+    ``pose`` (N, 3) is updated in place for the worlds of ``active``; returns (collided (N,),
+    distance travelled (N,) [m]). Each substep moves along the chord of the arc as pymunk does;
+    contact comes from :func:`swept_contact` on the chord when the substep turns by less than
+    ``SMALL_TURN`` rad, else from :func:`swept_arc_contact`; on contact the robot stops there.
+    """
+    h = dt / substeps
+    moving = active.copy()
+    collided = np.zeros(len(pose), dtype=bool)
+    travelled = np.zeros(len(pose))
+    straight = np.abs(w * h) < SMALL_TURN
+    for _ in range(substeps):
+        x, y, theta = pose[:, 0], pose[:, 1], pose[:, 2]
+        dx, dy = unicycle_chord(theta, v, w, h)
+        ex, ey = x + (dx / h) * h, y + (dy / h) * h  # pymunk: p + v dt with v = chord / h
+        live = valid & moving[:, None]
+        alpha = np.where(
+            straight,
+            swept_contact(x, y, ex, ey, centres, radii, robot_radius, live & straight[:, None]),
+            swept_arc_contact(x, y, theta, v, w, h, centres, radii, robot_radius, live & ~straight[:, None]),
+        )
+        hit = moving & (alpha < np.inf)
+        a = np.where(hit, alpha, 1.0)
+        px, py = unicycle_chord(theta, v, w, a * h)  # the arc up to the contact
+        new_x = np.where(hit, np.where(straight, x + (ex - x) * a, x + px), ex)
+        new_y = np.where(hit, np.where(straight, y + (ey - y) * a, y + py), ey)
+        step_length = np.hypot(dx, dy)
+        done = np.where(straight, step_length * a, np.hypot(px, py))
+        travelled = np.where(moving, travelled + np.where(hit, done, step_length), travelled)
+        pose[:, 0] = np.where(moving, new_x, x)
+        pose[:, 1] = np.where(moving, new_y, y)
+        turned = np.where(hit & ~straight, w * (a * h), w * h)
+        pose[:, 2] = np.where(moving, theta + turned, theta)
+        collided |= hit
+        moving &= ~hit
+    return collided, travelled
 
 
 class BatchSensors:

@@ -36,17 +36,9 @@ from gymnasium.vector.utils import batch_space
 
 from mca_gym import validation as check
 from mca_gym.actions import to_commands
-from mca_gym.batch import (
-    BatchSensors,
-    BatchTracker,
-    limit_commands,
-    swept_arc_contact,
-    swept_contact,
-    unicycle_chord,
-)
+from mca_gym.batch import BatchSensors, BatchTracker, limit_commands, sweep
 from mca_gym.config import MAX_EPISODE_STEPS, EnvConfig, make_env_config
 from mca_gym.metrics import ControllerTracker, EpisodeMetrics, episode_metrics
-from mca_gym.robot import SMALL_TURN
 from mca_gym.scenarios import Scenario, resolve_scenario, sample_scenario
 
 _RESET_OPTIONS = ("scenarios", "reset_mask")
@@ -353,38 +345,8 @@ class MCAVectorEnv(VectorEnv):
     def _sweep(self, active: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Pymunk's substeps of ``mca_gym.world.World.step`` for the worlds of ``active``."""
         cfg = self.config
-        h = cfg.dt / cfg.substeps
-        moving = active.copy()
-        collided = np.zeros(self.num_envs, dtype=bool)
-        travelled = np.zeros(self.num_envs)
-        pose, v, w = self._pose, self._v, self._w
-        geometry = self._centres, self._radii, self._robot_radius
-        straight = np.abs(w * h) < SMALL_TURN
-        for _ in range(cfg.substeps):
-            x, y, theta = pose[:, 0], pose[:, 1], pose[:, 2]
-            dx, dy = unicycle_chord(theta, v, w, h)
-            ex, ey = x + (dx / h) * h, y + (dy / h) * h  # pymunk: p + v dt with v = chord / h
-            valid = self._valid & moving[:, None]
-            alpha = np.where(
-                straight,
-                swept_contact(x, y, ex, ey, *geometry, valid & straight[:, None]),
-                swept_arc_contact(x, y, theta, v, w, h, *geometry, valid & ~straight[:, None]),
-            )
-            hit = moving & (alpha < np.inf)
-            a = np.where(hit, alpha, 1.0)
-            px, py = unicycle_chord(theta, v, w, a * h)  # the arc up to the contact
-            new_x = np.where(hit, np.where(straight, x + (ex - x) * a, x + px), ex)
-            new_y = np.where(hit, np.where(straight, y + (ey - y) * a, y + py), ey)
-            step_length = np.hypot(dx, dy)
-            done = np.where(straight, step_length * a, np.hypot(px, py))
-            travelled = np.where(moving, travelled + np.where(hit, done, step_length), travelled)
-            pose[:, 0] = np.where(moving, new_x, x)
-            pose[:, 1] = np.where(moving, new_y, y)
-            turned = np.where(hit & ~straight, w * (a * h), w * h)
-            pose[:, 2] = np.where(moving, theta + turned, theta)
-            collided |= hit
-            moving &= ~hit
-        return collided, travelled
+        geometry = self._centres, self._radii, self._robot_radius, self._valid
+        return sweep(self._pose, self._v, self._w, cfg.dt, cfg.substeps, *geometry, active)
 
     def _observe(self, mask: np.ndarray) -> None:
         """Observe the worlds of ``mask``; the others keep their rows."""

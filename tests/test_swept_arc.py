@@ -101,7 +101,7 @@ def test_envs_detect_exactly_the_contacts_of_the_arc(substeps):
         if abs(gap) > BAND:
             cases.append((pose, v, w, duration, obstacle, gap < 0))
     for pose, v, w, duration, obstacle, touches in cases:
-        config = {"dt": duration, "substeps": substeps, "robot": {"a_max": 1e9, "alpha_max": 1e9, "w_max": 2.0}}
+        config = {"dt": duration, "substeps": substeps, "robot": {"a_max": 1e6, "alpha_max": 1e6, "w_max": 2.0}}
         scenario = scenario_for(pose, obstacle)
         action = from_command(v, w, mca_gym.make_env_config(config).robot)
         env = gym.make("MCA-LimitCycle-v0", config=config)
@@ -127,7 +127,7 @@ def test_a_turning_robot_no_longer_passes_through_a_thin_obstacle():
     centre = np.array(mid[:2]) + outward * (ROBOT + THIN - 0.04)
     chord_gap = np.hypot(*(centre - chord_mid)) - ROBOT - THIN
     assert chord_gap > 0  # the chord's swept disc stays clear of it
-    config = {"dt": 1.0, "robot": {"a_max": 1e9, "alpha_max": 1e9}}
+    config = {"dt": 1.0, "robot": {"a_max": 1e6, "alpha_max": 1e6}}
     env = gym.make("MCA-LimitCycle-v0", config=config)
     env.reset(options={"scenario": scenario_for(pose, (*centre, THIN))})
     info = env.step(from_command(v, w, mca_gym.make_env_config(config).robot))[-1]

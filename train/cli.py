@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from typing import Any
 
 
@@ -19,3 +20,18 @@ def parse_env_kwargs(text: str) -> dict[str, Any]:
     if not isinstance(value, dict):
         raise SystemExit(f'--env-kwargs must be a JSON object like \'{{"density": "dense"}}\', got {text!r}')
     return value
+
+
+def run(main: Callable[[Any], Any], args_type: type) -> None:
+    """Parse the command line into ``args_type`` and run ``main``; refused input ends with its message.
+
+    The library raises ``ValueError`` (or ``FileNotFoundError``) naming what is wrong before it
+    changes anything; on the command line that message is the whole answer, without a traceback.
+    """
+    import tyro
+
+    args = tyro.cli(args_type)
+    try:
+        main(args)
+    except (ValueError, FileNotFoundError) as err:
+        raise SystemExit(f"error: {err}") from None

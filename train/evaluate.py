@@ -23,7 +23,6 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
-import tyro
 from tqdm import tqdm
 
 import baselines
@@ -32,7 +31,7 @@ from mca_gym.evaluation import EpisodeRecord, run_episode, run_episodes
 from mca_gym.io import atomic_write_json, atomic_write_text
 from mca_gym.metrics import summarize
 from mca_gym.scenarios import NAMED_SCENARIOS, Scenario, load_scenarios
-from train.cli import parse_env_kwargs
+from train.cli import parse_env_kwargs, run
 
 DEFAULT_POLICIES = ("expert", "expert-pid", "glc", "ppo", "ppo-supervisor", "random")
 COLUMNS = [
@@ -102,6 +101,8 @@ def evaluate(args: Args) -> dict[str, Any]:
         raise SystemExit(f"--torch-threads must be >= 1, got {args.torch_threads}")
     if args.num_envs < 1:
         raise SystemExit(f"--num-envs must be >= 1, got {args.num_envs}")
+    if args.episodes < 1 or args.seed < 0:
+        raise SystemExit(f"--episodes must be >= 1 and --seed >= 0, got {args.episodes} and {args.seed}")
     env_kwargs = parse_env_kwargs(args.env_kwargs)
     fixed: list[Scenario] | None = load_scenarios(args.scenarios) if args.scenarios else None
     n = len(fixed) if fixed is not None else args.episodes
@@ -233,4 +234,4 @@ def _csv(rows: list[dict[str, Any]]) -> str:
 
 
 if __name__ == "__main__":
-    main(tyro.cli(Args))
+    run(main, Args)

@@ -31,7 +31,6 @@ from typing import Any, Literal
 import gymnasium as gym
 import numpy as np
 import torch
-import tyro
 import yaml
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import CallbackList
@@ -42,7 +41,7 @@ import mca_gym  # (registers the env ids)
 from baselines.ppo import read_manifest
 from mca_gym.io import atomic_write_json, atomic_write_text
 from train.callbacks import Checkpoint, Evaluation, FrozenActor, Milestone, read_history
-from train.cli import parse_env_kwargs
+from train.cli import parse_env_kwargs, run
 from train.imitation import CloningRegulariser, warm_start
 from train.runs import load_demonstrations, open_run, save_demonstrations, save_run
 
@@ -199,7 +198,7 @@ def learning_curve(evaluations: Path, out: Path, title: str) -> None:
     save_figure(fig, out)
 
 
-def check_args(args: Args, resuming: bool = False) -> None:
+def check_args(args: Args) -> None:
     """Refuse option combinations that could not work, before anything is built or written."""
     if args.torch_threads < 1:
         raise SystemExit(f"--torch-threads must be >= 1, got {args.torch_threads}")
@@ -381,4 +380,4 @@ def main(args: Args) -> Path:
 
 
 if __name__ == "__main__":
-    main(tyro.cli(Args))
+    run(main, Args)
