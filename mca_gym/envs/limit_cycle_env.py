@@ -165,12 +165,15 @@ class MCALimitCycleEnv(gym.Env):
         else:
             scenario = self._fixed_scenario
         previous = self._np_random, self._np_random_seed
+        state = None if previous[0] is None else previous[0].bit_generator.state
         super().reset(seed=seed)
         if scenario is None:
             try:
                 scenario = sample_scenario(self.np_random, self.config.generator)
-            except BaseException:
+            except BaseException:  # the generator gave up (too tight settings): undo its draws
                 self._np_random, self._np_random_seed = previous
+                if state is not None:
+                    previous[0].bit_generator.state = state
                 raise
         self._start_episode(scenario)
         return self._observe(scenario.start), self._info({name: 0.0 for name in self._reward_names})
