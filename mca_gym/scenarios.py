@@ -12,6 +12,7 @@ from the generator it is given (the env passes its ``np_random``).
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from collections.abc import Mapping, Sequence
@@ -233,6 +234,23 @@ def sample_scenario(rng: np.random.Generator, cfg: GeneratorConfig | None = None
         f"sample_scenario found no feasible scenario in {cfg.max_tries} tries; loosen the "
         "generator settings (fewer or smaller obstacles, smaller path_clearance or start-goal distance)"
     )
+
+
+@functools.lru_cache(maxsize=64)
+def check_generator(cfg: GeneratorConfig) -> GeneratorConfig:
+    """``cfg`` if it can draw a scenario (one draw from a fixed seed, cached per config); the envs call it at make.
+
+    Raises:
+        ValueError: no feasible scenario within ``max_tries`` tries; the settings could not work.
+    """
+    try:
+        sample_scenario(np.random.default_rng(0), cfg)
+    except RuntimeError:
+        raise ValueError(
+            f"the generator settings draw no feasible scenario in {cfg.max_tries} tries ({cfg}); loosen them "
+            "(fewer or smaller obstacles, smaller path_clearance, start_goal_clearance or start-goal distance)"
+        ) from None
+    return cfg
 
 
 def _path_exists(

@@ -39,7 +39,7 @@ from mca_gym.actions import to_commands
 from mca_gym.batch import BatchSensors, BatchTracker, limit_commands, sweep
 from mca_gym.config import MAX_EPISODE_STEPS, EnvConfig, make_env_config
 from mca_gym.metrics import ControllerTracker, EpisodeMetrics, episode_metrics
-from mca_gym.scenarios import Scenario, resolve_scenario, sample_scenario
+from mca_gym.scenarios import Scenario, check_generator, resolve_scenario, sample_scenario
 
 _RESET_OPTIONS = ("scenarios", "reset_mask")
 _MODES = {m.value: m for m in AutoresetMode}
@@ -84,6 +84,8 @@ class MCAVectorEnv(VectorEnv):
         self.metadata = {**self.metadata, "autoreset_mode": mode}
         self.render_mode = None
         self._fixed = None if scenario is None else self._checked(resolve_scenario(scenario))
+        if self._fixed is None:
+            check_generator(self.config.generator)
         self._sensors = BatchSensors(self.config.sensor, self.config.robot, self._observes_previous_mode)
         self.layout = self._sensors.layout
         self.single_observation_space = spaces.Box(-1.0, 1.0, (self.layout.size,), np.float32)

@@ -131,9 +131,12 @@ def refused(call):
 @example({"dt": 10**400})
 @example({1: 2})
 @example({"robot": {"v_max": 2.225073858507203e-309}})  # subnormal: 1 / v_max overflowed in the observation
+@example({"generator": {"path_clearance": 3.0}})  # no map can be drawn: refused at make, not at the first reset
 def test_configs_are_accepted_whole_or_refused(config):
     if refused(lambda: make_env_config(config)):
         assert refused(lambda: gym.make(ENV_ID, config=config))
+        return
+    if refused(lambda: gym.make(ENV_ID, config=config)):  # settings the generator cannot draw a map with
         return
     env = gym.make(ENV_ID, config=config)  # an accepted config runs
     env.reset(seed=0)

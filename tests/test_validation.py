@@ -45,6 +45,14 @@ def test_config_refusals_name_the_field_the_value_and_the_range(config, message)
         gym.make("MCA-LimitCycle-v0", config=config)
 
 
+def test_generator_settings_that_draw_no_map_are_refused_at_make():
+    for make in (gym.make, lambda *a, **k: gym.make_vec(*a, num_envs=2, **k)):
+        with pytest.raises(ValueError, match="draw no feasible scenario"):
+            make("MCA-LimitCycle-v0", config={"generator": {"path_clearance": 3.0}})
+    fixed = gym.make("MCA-LimitCycle-v0", config={"generator": {"path_clearance": 3.0}}, scenario="report-one-obstacle")
+    assert fixed.reset()[0].shape == (58,)  # a fixed scenario needs no generator
+
+
 def test_an_env_without_obstacle_slots_observes_and_the_expert_refuses_it():
     env = gym.make("MCA-LimitCycle-v0", config={"sensor": {"n_obstacles": 0}})
     obs, _ = env.reset(seed=0)
@@ -83,8 +91,11 @@ def test_refused_options_and_seeds():
 
 
 def test_a_reset_the_generator_gives_up_on_leaves_the_rng_as_it_was():
-    """A draw that fails (max_tries = 1) must not advance the generator: the next reset is a twin's."""
-    config = {"generator": {"max_tries": 1}}
+    """A draw that fails must not advance the generator: the next reset is a twin's.
+
+    With 4 tries per reset, the check at make draws a map and about 1 reset in 7 draws none.
+    """
+    config = {"generator": {"max_tries": 4}}
     env, twin = gym.make("MCA-LimitCycle-v0", config=config), gym.make("MCA-LimitCycle-v0", config=config)
     for first in range(1000, 1100):  # a seed the generator draws a map for
         try:

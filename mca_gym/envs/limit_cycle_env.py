@@ -15,7 +15,7 @@ from mca_gym.config import EnvConfig, make_env_config
 from mca_gym.controllers.mode import Mode
 from mca_gym.metrics import ControllerTracker, EpisodeMetrics, EpisodeTracker
 from mca_gym.robot import limit_command
-from mca_gym.scenarios import Scenario, resolve_scenario, sample_scenario
+from mca_gym.scenarios import Scenario, check_generator, resolve_scenario, sample_scenario
 from mca_gym.sensors import ObservationLayout, Sensors
 from mca_gym.world import World
 
@@ -108,6 +108,8 @@ class MCALimitCycleEnv(gym.Env):
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         self.render_mode = render_mode
         self._fixed_scenario = None if scenario is None else self._representable(resolve_scenario(scenario))
+        if self._fixed_scenario is None:
+            check_generator(self.config.generator)
         self._sensors = Sensors(self.config.sensor, self.config.robot, self._observes_previous_mode)
         self.layout: ObservationLayout = self._sensors.layout
         self.observation_space = spaces.Box(-1.0, 1.0, (self.layout.size,), np.float32)
