@@ -5,7 +5,9 @@ episode_start, deterministic)``. Names: ``expert`` (limit-cycle MCA, Lyapunov at
 ``expert-pid`` (same, PID attraction), ``glc`` (gLC* plan on the known map, followed by the
 reactive controllers), ``ppo`` and ``ppo-supervisor`` (the shipped PPO models of
 ``baselines/models``; ``ppo:PATH`` and ``ppo-supervisor:PATH`` load a model zip of one's own),
-``random`` (uniform actions, seeded).
+``random`` (uniform actions, seeded), and the reactive classics ``dwa`` (Dynamic Window
+Approach, ``baselines.dwa``) and ``apf`` (potential fields with virtual-obstacle escape,
+``baselines.apf``).
 """
 
 from __future__ import annotations
@@ -40,6 +42,8 @@ POLICIES: dict[str, Callable[[Any], Any]] = {
     "glc": lambda env: _glc(env),
     "ppo": lambda env: _shipped_ppo("ppo", env),
     "ppo-supervisor": lambda env: _shipped_ppo("ppo-supervisor", env),
+    "dwa": lambda env: _local("dwa", env),
+    "apf": lambda env: _local("apf", env),
 }
 """Factories ``env -> policy``; later modules add entries with :func:`register_policy`."""
 
@@ -48,6 +52,13 @@ def _glc(env: Any) -> Any:
     from baselines.glc import GLCPolicy  # the planner's follower reads the map: built on demand
 
     return GLCPolicy(env)
+
+
+def _local(name: str, env: Any) -> Any:
+    from baselines.apf import APFPolicy
+    from baselines.dwa import DWAPolicy
+
+    return {"dwa": DWAPolicy, "apf": APFPolicy}[name](env)
 
 
 def _shipped_ppo(name: str, env: Any) -> Any:

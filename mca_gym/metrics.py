@@ -15,6 +15,11 @@ obstacles_avoided      distinct obstacles that were ever the avoided one of an a
 steering_reversals     sign changes of w among steps with abs(w) > 0.1 w_max
 min_clearance          min over the episode of (distance to nearest obstacle surface - robot radius) [m]
 time_to_goal           simulated seconds until success
+barn                   BARN score: S OT / clip(AT, 2 OT, 8 OT), OT = optimal length / v_max, AT the
+                       time to goal (BARN Challenge run.py since 2023; 2022 clipped at 4 OT); max 0.5
+sct                    success weighted by completion time (Yokoyama et al., IROS 2021): S T* / max(C, T*),
+                       C the time to goal, T* the fastest time along the optimal path from rest under
+                       v_max and a_max, turning ignored (a lower bound of their RRT*-Unicycle time)
 =====================  ==========================================================================
 """
 
@@ -47,6 +52,8 @@ class EpisodeMetrics:
     steering_reversals: int
     min_clearance: float
     time_to_goal: float
+    barn: float = math.nan
+    sct: float = math.nan
 
     def to_dict(self) -> dict[str, float | int | bool | None]:
         """JSON-ready dict; undefined values (NaN) become None."""
@@ -67,15 +74,19 @@ def episode_metrics(
     optimal_length: float = math.nan,
     switches: int = 0,
     obstacles_avoided: int = 0,
+    v_max: float = math.nan,
+    a_max: float = math.nan,
 ) -> EpisodeMetrics:
     """The one place where an episode's counts become DESIGN section 6 metrics.
 
     ``truncated`` marks a time-limit end; ``optimal_length`` [m] is the exact reference (NaN:
     unknown, so no path ratio); ``switches`` and ``obstacles_avoided`` come from the acting
-    policy's controller facts (0 for a policy without modes).
+    policy's controller facts (0 for a policy without modes); ``v_max`` [m/s] and ``a_max``
+    [m/s^2] are the robot's limits, for the BARN score and SCT.
     """
     failed = collision or out_of_bounds
     ratio = path_length / optimal_length if success and optimal_length > 0 else math.nan
+    barn, sct = time_scores(bool(success), float(steps) * dt, optimal_length, v_max, a_max)
     return EpisodeMetrics(
         success=bool(success),
         collision=bool(collision),
@@ -91,7 +102,26 @@ def episode_metrics(
         steering_reversals=int(steering_reversals),
         min_clearance=float(min_clearance),
         time_to_goal=float(steps) * dt if success else math.nan,
+        barn=barn,
+        sct=sct,
     )
+
+
+def time_scores(success: bool, time: float, optimal_length: float, v_max: float, a_max: float) -> tuple[float, float]:
+    """(BARN score, SCT) of one episode that took ``time`` [s]; NaN where the optimum is unknown or 0.
+
+    BARN: OT = L* / v_max, score = S OT / clip(time, 2 OT, 8 OT). SCT: T* is the time to cover
+    L* from rest at acceleration a_max up to v_max (L* / v_max + v_max / (2 a_max), or
+    sqrt(2 L* / a_max) on a short path), score = S T* / max(time, T*).
+    """
+    if not (optimal_length > 0 and math.isfinite(optimal_length) and v_max > 0 and a_max > 0):
+        return math.nan, math.nan
+    if not success:
+        return 0.0, 0.0
+    ot = optimal_length / v_max
+    ramp = v_max * v_max / (2.0 * a_max)  # distance to reach v_max from rest [m]
+    fastest = ot + v_max / (2.0 * a_max) if optimal_length >= ramp else math.sqrt(2.0 * optimal_length / a_max)
+    return ot / min(max(time, 2.0 * ot), 8.0 * ot), fastest / max(time, fastest)
 
 
 class EpisodeTracker:
@@ -101,8 +131,11 @@ class EpisodeTracker:
     holds the two together.
     """
 
-    def __init__(self, dt: float, w_max: float, robot_radius: float) -> None:
+    def __init__(
+        self, dt: float, w_max: float, robot_radius: float, v_max: float = math.nan, a_max: float = math.nan
+    ) -> None:
         self.dt = dt
+        self.v_max, self.a_max = v_max, a_max
         self.robot_radius = robot_radius
         self._w_threshold = STEERING_THRESHOLD * w_max
         self.steps = 0
@@ -145,6 +178,8 @@ class EpisodeTracker:
             optimal_length=optimal_length,
             switches=0 if controller is None else controller.switches,
             obstacles_avoided=0 if controller is None else len(controller.avoided),
+            v_max=self.v_max,
+            a_max=self.a_max,
         )
 
 
@@ -219,5 +254,7 @@ def summarize(episodes: list[EpisodeMetrics], wall_times: list[float] | None = N
         "min_clearance_mean": mean(clearances),
         "min_clearance_min": min(clearances) if clearances else math.nan,
         "time_to_goal_mean": mean(times),
+        "barn_mean": mean([m.barn for m in episodes if math.isfinite(m.barn)]),
+        "sct_mean": mean([m.sct for m in episodes if math.isfinite(m.sct)]),
         "wall_time_per_episode": mean(wall_times) if wall_times else math.nan,
     }

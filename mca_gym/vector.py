@@ -151,6 +151,8 @@ class MCAVectorEnv(VectorEnv):
             optimal_length=self.optimal_length(i),
             switches=0 if controller is None else controller.switches,
             obstacles_avoided=0 if controller is None else len(controller.avoided),
+            v_max=self.config.robot.v_max,
+            a_max=self.config.robot.a_max,
         )
 
     # -- VectorEnv API ------------------------------------------------------------------------------

@@ -42,6 +42,8 @@ COLUMNS = [
     ("path_ratio_mean", "path ratio", "{:.3f}"),
     ("path_ratio_p95", "ratio p95", "{:.3f}"),
     ("spl", "SPL", "{:.3f}"),
+    ("barn_mean", "BARN", "{:.3f}"),
+    ("sct_mean", "SCT", "{:.3f}"),
     ("switches_mean", "switches", "{:.2f}"),
     ("switches_per_obstacle_mean", "sw/obstacle", "{:.2f}"),
     ("steering_reversals_mean", "steer rev", "{:.2f}"),

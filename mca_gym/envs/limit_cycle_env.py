@@ -217,7 +217,8 @@ class MCALimitCycleEnv(gym.Env):
         self._optimal_length = None
         self._world = World(scenario)
         self._sensors.set_scene(scenario.obstacle_array, scenario.goal, scenario.bounds, scenario.robot_radius)
-        self._tracker = EpisodeTracker(self.config.dt, self.config.robot.w_max, scenario.robot_radius)
+        robot = self.config.robot
+        self._tracker = EpisodeTracker(self.config.dt, robot.w_max, scenario.robot_radius, robot.v_max, robot.a_max)
         self._v = self._w = 0.0
         self._trajectory = [scenario.start[:2]]
 

@@ -1,0 +1,79 @@
+"""What the reactive classics (``dwa``, ``apf``) perceive, and the episode bookkeeping they share.
+
+Both act on the observation only, batched over envs, in the robot frame (x ahead, y left):
+
+* the decoded obstacle slots are circles (centre, radius) with their exact surfaces;
+* lidar returns that no slot circle explains (the arena walls, obstacles beyond the k nearest)
+  are points (radius 0). A return is explained when it lies within ``EXPLAINED`` of a slot
+  circle's surface (the float32 observation resolves ~1e-6 m).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from mca_gym.policies import env_facts
+
+EXPLAINED = 1e-3
+"""Distance [m] from a slot circle's surface within which a lidar return is that circle's."""
+
+
+def sensed_obstacles(
+    decoded: dict[str, np.ndarray], lidar_range: float, beam_angles: np.ndarray
+) -> tuple[np.ndarray, ...]:
+    """(centres (N, M, 2) [m], radii (N, M) [m], valid (N, M)) in the robot frame: slot circles, then lidar points.
+
+    ``decoded``: ``ObservationLayout.decode`` of a batch (N, D).
+    """
+    circles = decoded["obstacles"]  # (N, k, 3)
+    mask = decoded["obstacle_mask"]  # (N, k)
+    ranges = decoded["lidar"]  # (N, B)
+    points = ranges[..., None] * np.stack([np.cos(beam_angles), np.sin(beam_angles)], axis=-1)  # (N, B, 2)
+    gap = np.linalg.norm(points[:, :, None, :] - circles[:, None, :, :2], axis=-1) - circles[:, None, :, 2]
+    explained = (np.abs(gap) < EXPLAINED) & mask[:, None, :]
+    returns = (ranges < lidar_range * (1.0 - 1e-6)) & ~explained.any(axis=2)
+    centres = np.concatenate([circles[..., :2], points], axis=1)
+    radii = np.concatenate([circles[..., 2], np.zeros(ranges.shape)], axis=1)
+    return centres, radii, np.concatenate([mask, returns], axis=1)
+
+
+class LocalPlanner:
+    """Common face of the reactive classics: built from an env, ``predict`` on (D,) or (N, D) observations.
+
+    Subclasses implement :meth:`commands` on decoded batches and may keep per-env memory in a
+    state; ``episode_start`` follows SB3 (True where an episode begins, and at the first call).
+    """
+
+    def __init__(self, env: Any) -> None:
+        config, layout, _ = env_facts(env)
+        if layout.previous_mode:
+            raise ValueError("the reactive classics drive (v, w): run them on the flat ids, not the supervisor task")
+        self.env_config, self.layout = config, layout
+        self.robot, self.dt = config.robot, config.dt
+        self.beam_angles = layout.beam_angles
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        """Actions in [-1, 1] for one observation (D,) or a batch (N, D); SB3's contract."""
+        from mca_gym.actions import from_command
+
+        obs = np.asarray(observation, dtype=np.float64)
+        batched = obs.ndim == 2
+        obs = np.atleast_2d(obs)
+        if obs.ndim != 2 or obs.shape[1] != self.layout.size or not np.all(np.isfinite(obs)):
+            raise ValueError(
+                f"observation must be finite with {self.layout.size} entries per env, got shape {obs.shape}"
+            )
+        n = obs.shape[0]
+        starts = np.ones(n, dtype=bool) if episode_start is None else np.asarray(episode_start, dtype=bool).reshape(n)
+        decoded = self.layout.decode(obs)
+        v, w, state = self.commands(decoded, state, starts)
+        actions = from_command(v, w, self.robot)
+        return (actions if batched else actions[0]), state
+
+    def commands(
+        self, decoded: dict[str, np.ndarray], state: Any, starts: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, Any]:
+        """(v [m/s], w [rad/s], state) for a decoded batch."""
+        raise NotImplementedError
