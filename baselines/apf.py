@@ -45,13 +45,13 @@ class APFConfig:
     """Attraction gain [1/s] (force per metre of goal distance inside d_star)."""
     d_star: float = 1.0
     """Goal distance [m] beyond which the attraction is conic (constant magnitude k_att d_star)."""
-    k_rep: float = 0.05
+    k_rep: float = 0.2
     """Repulsion gain (Khatib's eta) [m^3/s]."""
-    rho0: float = 0.8
+    rho0: float = 0.5
     """Influence distance of an obstacle's surface [m]."""
     rho_min: float = 0.02
     """Floor of the surface gap in the repulsion [m]."""
-    k_w: float = 2.0
+    k_w: float = 1.0
     """Heading gain [1/s]: w = k_w psi."""
     k_virtual: float = 0.05
     """Repulsion gain of a virtual obstacle [m^3/s]."""

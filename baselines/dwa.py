@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from baselines.local import LocalPlanner, sensed_obstacles
+from baselines.local import LocalPlanner, pack, sensed_obstacles
 from mca_gym import validation as check
 from mca_gym.batch import swept_arc_contact, swept_contact, unicycle_chord
 from mca_gym.robot import SMALL_TURN
@@ -48,9 +48,9 @@ class DWAConfig:
     """Forward simulation time [s] (Fox et al. and PythonRobotics: about 3 s)."""
     clearance_cap: float = 2.0
     """Arc length [m] at which the distance term saturates; also ``dist`` of a free arc."""
-    n_v: int = 7
+    n_v: int = 5
     """Speed samples across the window."""
-    n_w: int = 15
+    n_w: int = 11
     """Turn-rate samples across the window."""
     stuck_speed: float = 0.01
     """Below this speed [m/s], commanded and observed, the robot turns in place."""
@@ -122,22 +122,28 @@ def dwa_commands(
         cfg: the DWA's parameters.
     """
     n, s = len(v), len(grid_v)
+    t = cfg.horizon
+    # no arc of the window leaves the disc of radius v_max t: farther obstacles cannot be touched
+    reachable = (
+        np.hypot(centres[..., 0], centres[..., 1]) - radii <= robot.v_max * t + robot_radius[:, None] + cfg.margin
+    )
+    centres, radii, valid = pack(centres, radii, valid & reachable)
     cand_v = np.clip(v[:, None] + grid_v * robot.a_max * dt, 0.0, robot.v_max).reshape(-1)  # (N S,)
     cand_w = np.clip(w[:, None] + grid_w * robot.alpha_max * dt, -robot.w_max, robot.w_max).reshape(-1)
-    t = cfg.horizon
     zeros = np.zeros(n * s)
     rows = np.repeat(np.arange(n), s)
     centres_r, radii_r, valid_r = centres[rows], radii[rows], valid[rows]
     reach = robot_radius[rows] + cfg.margin
     straight = np.abs(cand_w * t) < SMALL_TURN
     end_x, end_y = unicycle_chord(zeros, cand_v, cand_w, t)
-    alpha = np.where(
-        straight,
-        swept_contact(zeros, zeros, end_x, end_y, centres_r, radii_r, reach, valid_r & straight[:, None]),
-        swept_arc_contact(
-            zeros, zeros, zeros, cand_v, cand_w, t, centres_r, radii_r, reach, valid_r & ~straight[:, None]
-        ),
-    )
+    alpha = np.empty(n * s)
+    chord, arc = np.flatnonzero(straight), np.flatnonzero(~straight)  # each kernel on its own rows only
+    if len(chord):
+        geometry = centres_r[chord], radii_r[chord], reach[chord], valid_r[chord]
+        alpha[chord] = swept_contact(zeros[chord], zeros[chord], end_x[chord], end_y[chord], *geometry)
+    if len(arc):
+        geometry = centres_r[arc], radii_r[arc], reach[arc], valid_r[arc]
+        alpha[arc] = swept_arc_contact(zeros[arc], zeros[arc], zeros[arc], cand_v[arc], cand_w[arc], t, *geometry)
     hits = alpha < np.inf
     dist = np.where(hits, cand_v * t * np.where(hits, alpha, 0.0), cfg.clearance_cap)  # arc length to the contact
     admissible = (cand_v <= np.sqrt(2.0 * dist * robot.a_max)) & (alpha > 0.0)

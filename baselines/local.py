@@ -25,6 +25,8 @@ def sensed_obstacles(
 ) -> tuple[np.ndarray, ...]:
     """(centres (N, M, 2) [m], radii (N, M) [m], valid (N, M)) in the robot frame: slot circles, then lidar points.
 
+    Present obstacles come first in each row; M is the largest count in the batch (at least 1).
+
     ``decoded``: ``ObservationLayout.decode`` of a batch (N, D).
     """
     circles = decoded["obstacles"]  # (N, k, 3)
@@ -36,7 +38,14 @@ def sensed_obstacles(
     returns = (ranges < lidar_range * (1.0 - 1e-6)) & ~explained.any(axis=2)
     centres = np.concatenate([circles[..., :2], points], axis=1)
     radii = np.concatenate([circles[..., 2], np.zeros(ranges.shape)], axis=1)
-    return centres, radii, np.concatenate([mask, returns], axis=1)
+    return pack(centres, radii, np.concatenate([mask, returns], axis=1))
+
+
+def pack(centres: np.ndarray, radii: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The same obstacles, present ones first in each row, in as many columns as the fullest row needs (>= 1)."""
+    order = np.argsort(~valid, axis=1, kind="stable")[:, : max(int(valid.sum(axis=1).max(initial=0)), 1)]
+    rows = np.arange(len(valid))[:, None]
+    return centres[rows, order], radii[rows, order], valid[rows, order]
 
 
 class LocalPlanner:
