@@ -38,7 +38,7 @@ from mca_gym.robot import SMALL_TURN
 class DWAConfig:
     """Parameters of the DWA (defaults: the tuned ones, ``docs/experiments/2026-12-15-local-planners.md``)."""
 
-    heading: float = 1.0
+    heading: float = 0.5
     """Weight of the goal heading term (Fox et al.: alpha)."""
     clearance: float = 0.5
     """Weight of the obstacle distance term (beta)."""

@@ -33,7 +33,7 @@ from mca_gym.metrics import summarize
 from mca_gym.scenarios import NAMED_SCENARIOS, Scenario, load_scenarios
 from train.cli import parse_env_kwargs, run
 
-DEFAULT_POLICIES = ("expert", "expert-pid", "glc", "ppo", "ppo-supervisor", "random")
+DEFAULT_POLICIES = ("expert", "expert-pid", "glc", "ppo", "ppo-supervisor", "dwa", "apf", "random")
 COLUMNS = [
     ("success_pct", "success %", "{:.1f}"),
     ("collision_pct", "collision %", "{:.1f}"),
@@ -212,7 +212,8 @@ def _figures(result: dict[str, Any], args: Args) -> None:
     first = next(iter(records.values()))
     for i in range(min(3, len(first))):
         trajectories = {k: v[i].trajectory for k, v in records.items()}
-        trajectories_figure(first[i].scenario, trajectories, args.out / f"episode_{i}.png", f"suite episode {i}")
+        title = first[i].scenario.name or f"suite episode {i}"
+        trajectories_figure(first[i].scenario, trajectories, args.out / f"episode_{i}.png", title)
 
 
 def _set_torch_threads(threads: int) -> None:
