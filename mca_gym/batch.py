@@ -154,6 +154,18 @@ def swept_arc_contact(
     return np.min(np.where(valid, first, np.inf), axis=1, initial=np.inf)
 
 
+SAGITTA_SLACK = 1e-9
+"""Added to the sagitta in the broad phase [m], so float rounding never hides a candidate."""
+
+
+def arc_sagitta(v: np.ndarray | float, w: np.ndarray | float, h: float) -> np.ndarray:
+    """Largest distance [m] of the arc driven at (v, w) for h [s] from its chord (beyond a half turn, the diameter)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rho = np.abs(np.asarray(v, dtype=float) / np.asarray(w, dtype=float))
+        turn = np.abs(np.asarray(w, dtype=float) * h)
+        return np.where(turn <= math.pi, rho * (1.0 - np.cos(0.5 * turn)), 2.0 * rho)
+
+
 def sweep(
     pose: np.ndarray,
     v: np.ndarray,
@@ -171,26 +183,30 @@ def sweep(
     ``pose`` (N, 3) is updated in place for the worlds of ``active``; returns (collided (N,),
     distance travelled (N,) [m]). Each substep moves along the chord of the arc as pymunk does;
     contact comes from :func:`swept_contact` on the chord when the substep turns by less than
-    ``SMALL_TURN`` rad, else from :func:`swept_arc_contact`; on contact the robot stops there.
+    ``SMALL_TURN`` rad, else from :func:`swept_arc_contact` on the worlds whose chord, widened
+    by :func:`arc_sagitta`, touches something (the broad phase the single env runs in pymunk);
+    on contact the robot stops there.
     """
     h = dt / substeps
     moving = active.copy()
     collided = np.zeros(len(pose), dtype=bool)
     travelled = np.zeros(len(pose))
     straight = np.abs(w * h) < SMALL_TURN
+    widen = np.where(straight, 0.0, arc_sagitta(v, w, h) + SAGITTA_SLACK)
     for _ in range(substeps):
         x, y, theta = pose[:, 0], pose[:, 1], pose[:, 2]
         dx, dy = unicycle_chord(theta, v, w, h)
         ex, ey = x + (dx / h) * h, y + (dy / h) * h  # pymunk: p + v dt with v = chord / h
-        live = valid & moving[:, None]
-        alpha = np.where(
-            straight,
-            swept_contact(x, y, ex, ey, centres, radii, robot_radius, live & straight[:, None]),
-            swept_arc_contact(x, y, theta, v, w, h, centres, radii, robot_radius, live & ~straight[:, None]),
-        )
+        # broad phase (as the single env's pymunk query): the chord, widened by the arc's sagitta
+        broad = swept_contact(x, y, ex, ey, centres, radii, robot_radius + widen, valid & moving[:, None])
+        alpha = np.where(straight, broad, np.inf)  # unwidened on straight rows: exact
+        near = np.flatnonzero(moving & ~straight & (broad < np.inf))
+        if len(near):  # the exact arc only where the arc could touch something
+            part = centres[near], radii[near], robot_radius[near], valid[near]
+            alpha[near] = swept_arc_contact(x[near], y[near], theta[near], v[near], w[near], h, *part)
         hit = moving & (alpha < np.inf)
         a = np.where(hit, alpha, 1.0)
-        px, py = unicycle_chord(theta, v, w, a * h)  # the arc up to the contact
+        px, py = unicycle_chord(theta, v, w, a * h) if hit.any() else (dx, dy)  # the arc up to the contact
         new_x = np.where(hit, np.where(straight, x + (ex - x) * a, x + px), ex)
         new_y = np.where(hit, np.where(straight, y + (ey - y) * a, y + py), ey)
         step_length = np.hypot(dx, dy)

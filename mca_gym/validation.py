@@ -62,7 +62,10 @@ def _fmt(x: float) -> str:
 
 def real(value: Any, name: str, valid: Interval | None = None) -> float:
     """``value`` as a finite float in ``valid``; bools, strings, complex numbers and overflow are refused."""
-    if isinstance(value, bool | np.bool_) or not isinstance(value, int | float | np.integer | np.floating):
+    if type(value) is float:  # the common case, checked first (scenarios are validated at every reset)
+        if math.isfinite(value) and (valid is None or value in valid):
+            return value
+    elif isinstance(value, bool | np.bool_) or not isinstance(value, int | float | np.integer | np.floating):
         raise ValueError(f"{name} must be a real number, got {show(value)} ({type(value).__name__})")
     try:
         x = float(value)

@@ -27,7 +27,7 @@ import math
 import numpy as np
 import pymunk
 
-from mca_gym.batch import swept_arc_contact
+from mca_gym.batch import SAGITTA_SLACK, arc_sagitta, swept_arc_contact
 from mca_gym.robot import SMALL_TURN, unicycle_displacement
 from mca_gym.scenarios import Scenario
 
@@ -100,11 +100,8 @@ class World:
 
     def _arc_contact(self, start: pymunk.Vec2d, end: pymunk.Vec2d, theta: float, v: float, w: float, h: float) -> float:
         """First contact time fraction of the arc from ``start`` (the chord to ``end``); inf: none."""
-        turn = abs(w * h)
-        rho = abs(v / w)
-        # every point of the arc lies this close to its chord (the sagitta; beyond a half turn, the diameter)
-        sagitta = rho * (1.0 - math.cos(0.5 * turn)) if turn <= math.pi else 2.0 * rho
-        space_hits = self.space.segment_query(start, end, self._radius + sagitta + 1e-9, self._query_filter)
+        widen = float(arc_sagitta(v, w, h)) + SAGITTA_SLACK  # every point of the arc is this close to the chord
+        space_hits = self.space.segment_query(start, end, self._radius + widen, self._query_filter)
         if not space_hits:
             return math.inf
         rows = [self._index[hit.shape] for hit in space_hits]
