@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from baselines.local import LocalPlanner, pack, sensed_obstacles
+from baselines.local import LocalPlanner, sensed_obstacles
 from mca_gym import validation as check
 from mca_gym.batch import swept_arc_contact, swept_contact, unicycle_chord
 from mca_gym.robot import SMALL_TURN
@@ -83,9 +83,11 @@ class DWAPolicy(LocalPlanner):
         self._grid_w = np.tile(np.linspace(-1.0, 1.0, cfg.n_w), cfg.n_v)
 
     def commands(self, decoded: dict[str, np.ndarray], state: Any, starts: np.ndarray):
+        # no arc of the window leaves the disc of radius v_max horizon: farther obstacles cannot be touched
+        reach = self.robot.v_max * self.config.horizon + decoded["robot_radius"] + self.config.margin
         v, w = dwa_commands(
             decoded["v"], decoded["w"], decoded["goal"], decoded["robot_radius"],
-            *sensed_obstacles(decoded, self.env_config.sensor.lidar_range, self.beam_angles),
+            *sensed_obstacles(decoded, self.env_config.sensor.lidar_range, self.beam_angles, within=reach),
             self._grid_v, self._grid_w, self.robot, self.dt, self.config,
         )  # fmt: skip
         return v, w, state
@@ -123,11 +125,6 @@ def dwa_commands(
     """
     n, s = len(v), len(grid_v)
     t = cfg.horizon
-    # no arc of the window leaves the disc of radius v_max t: farther obstacles cannot be touched
-    reachable = (
-        np.hypot(centres[..., 0], centres[..., 1]) - radii <= robot.v_max * t + robot_radius[:, None] + cfg.margin
-    )
-    centres, radii, valid = pack(centres, radii, valid & reachable)
     cand_v = np.clip(v[:, None] + grid_v * robot.a_max * dt, 0.0, robot.v_max).reshape(-1)  # (N S,)
     cand_w = np.clip(w[:, None] + grid_w * robot.alpha_max * dt, -robot.w_max, robot.w_max).reshape(-1)
     zeros = np.zeros(n * s)

@@ -21,11 +21,13 @@ EXPLAINED = 1e-3
 
 
 def sensed_obstacles(
-    decoded: dict[str, np.ndarray], lidar_range: float, beam_angles: np.ndarray
+    decoded: dict[str, np.ndarray], lidar_range: float, beam_angles: np.ndarray, within: np.ndarray | None = None
 ) -> tuple[np.ndarray, ...]:
     """(centres (N, M, 2) [m], radii (N, M) [m], valid (N, M)) in the robot frame: slot circles, then lidar points.
 
     Present obstacles come first in each row; M is the largest count in the batch (at least 1).
+    ``within``: (N,) distance [m] from the robot centre beyond which an obstacle's surface is
+    dropped (one that no motion considered can reach).
 
     ``decoded``: ``ObservationLayout.decode`` of a batch (N, D).
     """
@@ -38,7 +40,10 @@ def sensed_obstacles(
     returns = (ranges < lidar_range * (1.0 - 1e-6)) & ~explained.any(axis=2)
     centres = np.concatenate([circles[..., :2], points], axis=1)
     radii = np.concatenate([circles[..., 2], np.zeros(ranges.shape)], axis=1)
-    return pack(centres, radii, np.concatenate([mask, returns], axis=1))
+    valid = np.concatenate([mask, returns], axis=1)
+    if within is not None:
+        valid &= np.hypot(centres[..., 0], centres[..., 1]) - radii <= within[:, None]
+    return pack(centres, radii, valid)
 
 
 def pack(centres: np.ndarray, radii: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
