@@ -22,17 +22,30 @@ from mca_gym.policies import ExpertPolicy
 
 
 class RandomPolicy:
-    """Uniform random actions from a seeded generator (its own, never the global one)."""
+    """Uniform random actions, drawn per episode from a generator of its own (never the global one).
+
+    Each env's generator is seeded, when its episode starts, from ``seed`` and the bytes of the
+    episode's first observation, so an episode gets the same actions whichever batch it runs in
+    (one env, a vector env of any size) and whichever slot it lands in.
+    """
 
     def __init__(self, action_space: Any, seed: int = 0) -> None:
         self.action_space = action_space
-        self.rng = np.random.default_rng(seed)
+        self.seed = seed
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
-        obs = np.asarray(observation)
-        shape = (obs.shape[0], 2) if obs.ndim == 2 else (2,)
+        obs = np.atleast_2d(np.asarray(observation, dtype=np.float32))
+        n = obs.shape[0]
+        starts = np.ones(n, bool) if episode_start is None else np.asarray(episode_start, bool).reshape(n)
+        if state is None or len(state) != n:
+            state, starts = [None] * n, np.ones(n, bool)
         low, high = self.action_space.low, self.action_space.high
-        return self.rng.uniform(low, high, shape).astype(np.float32), state
+        actions = np.empty((n, 2), dtype=np.float32)
+        for i in range(n):
+            if starts[i] or state[i] is None:
+                state[i] = np.random.default_rng([self.seed, *obs[i].view(np.uint32).tolist()])
+            actions[i] = state[i].uniform(low, high)
+        return (actions if np.ndim(observation) == 2 else actions[0]), state
 
 
 POLICIES: dict[str, Callable[[Any], Any]] = {

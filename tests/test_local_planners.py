@@ -114,7 +114,7 @@ def test_lidar_returns_on_slot_circles_are_not_points_twice():
         assert np.all(np.abs(np.hypot(*(points - c[:2]).T) - c[2]) > 1e-3)
 
 
-@pytest.mark.parametrize("name", ["dwa", "apf"])
+@pytest.mark.parametrize("name", ["dwa", "apf", "random"])
 def test_runs_are_the_same_in_any_batch(name):
     """Deterministic and batch-independent: the records of 6 episodes with 1 and with 3 envs at once."""
     records = {}
