@@ -16,8 +16,8 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+from mca_gym.baselines.ppo import SHIPPED, load_ppo  # torch and SB3 are imported only when a model loads
 
-from baselines.ppo import SHIPPED, load_ppo  # torch and SB3 are imported only when a model loads
 from mca_gym.policies import ExpertPolicy
 
 
@@ -62,14 +62,14 @@ POLICIES: dict[str, Callable[[Any], Any]] = {
 
 
 def _glc(env: Any) -> Any:
-    from baselines.glc import GLCPolicy  # the planner's follower reads the map: built on demand
+    from mca_gym.baselines.glc import GLCPolicy  # the planner's follower reads the map: built on demand
 
     return GLCPolicy(env)
 
 
 def _local(name: str, env: Any) -> Any:
-    from baselines.apf import APFPolicy
-    from baselines.dwa import DWAPolicy
+    from mca_gym.baselines.apf import APFPolicy
+    from mca_gym.baselines.dwa import DWAPolicy
 
     return {"dwa": DWAPolicy, "apf": APFPolicy}[name](env)
 

@@ -30,8 +30,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from mca_gym.baselines.local import LocalPlanner, sensed_obstacles
 
-from baselines.local import LocalPlanner, sensed_obstacles
 from mca_gym import validation as check
 from mca_gym.batch import swept_arc_contact, swept_contact, unicycle_chord
 from mca_gym.robot import SMALL_TURN

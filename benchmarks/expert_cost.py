@@ -15,9 +15,9 @@ import time
 
 import gymnasium as gym
 import numpy as np
+from mca_gym.baselines import make_policy
 
 import mca_gym  # noqa: F401
-from baselines import make_policy
 
 
 def run_once(n_envs: int, calls: int, seed: int, name: str) -> float:

@@ -15,7 +15,7 @@ import time
 import gymnasium as gym
 import torch
 
-import baselines
+from mca_gym import baselines
 from mca_gym.evaluation import run_episode
 
 

@@ -15,10 +15,10 @@ import argparse
 import time
 
 import torch
+from mca_gym.train.ppo import _PPO_KEYS, HYPERPARAMS, load_hyperparams, make_vec_env, schedule
 from stable_baselines3 import PPO
 
 import mca_gym  # noqa: F401
-from train.ppo import _PPO_KEYS, HYPERPARAMS, load_hyperparams, make_vec_env, schedule
 
 
 def rate(kind: str, env_id: str, n_envs: int, rollout: int, steps: int, seed: int) -> float:

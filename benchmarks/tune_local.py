@@ -16,10 +16,10 @@ import json
 import time
 
 import gymnasium as gym
+from mca_gym.baselines.apf import APFConfig, APFPolicy
+from mca_gym.baselines.dwa import DWAConfig, DWAPolicy
 
 import mca_gym  # noqa: F401
-from baselines.apf import APFConfig, APFPolicy
-from baselines.dwa import DWAConfig, DWAPolicy
 from mca_gym.evaluation import run_episodes
 from mca_gym.metrics import summarize
 

@@ -7,8 +7,8 @@ import pytest
 pytest.importorskip("tyro")
 pytest.importorskip("matplotlib")
 
-from baselines import expert as expert_cli  # noqa: E402
-from train import evaluate  # noqa: E402
+from mca_gym.baselines import expert as expert_cli  # noqa: E402
+from mca_gym.train import evaluate  # noqa: E402
 
 
 def test_evaluate_writes_tables_records_and_figures(tmp_path):
@@ -98,7 +98,7 @@ def test_env_kwargs_must_be_a_json_object(text):
 
 def test_a_model_path_is_a_policy(tmp_path):
     pytest.importorskip("stable_baselines3")
-    from baselines import env_id_for, is_policy
+    from mca_gym.baselines import env_id_for, is_policy
 
     assert is_policy("ppo:runs/x/model.zip") and is_policy("ppo-supervisor:m.zip")
     assert not is_policy("ppo:") and not is_policy("expert:m.zip")

@@ -95,7 +95,8 @@ def test_planning_time_on_the_report_map():
 
 
 def test_glc_policy_follows_the_plan_in_the_env():
-    from baselines import make_policy
+    from mca_gym.baselines import make_policy
+
     from mca_gym.evaluation import run_episode
 
     env = gym.make("MCA-LimitCycle-v0")

@@ -7,12 +7,12 @@ import pytest
 pytest.importorskip("stable_baselines3")
 
 import torch  # noqa: E402
+from mca_gym.train import imitation  # noqa: E402
 from stable_baselines3 import PPO  # noqa: E402
 from stable_baselines3.common.logger import Logger  # noqa: E402
 
 import mca_gym  # noqa: E402
 from mca_gym.policies import ExpertPolicy  # noqa: E402
-from train import imitation  # noqa: E402
 
 
 @pytest.mark.parametrize("env_id", ["MCA-LimitCycle-v0", "MCA-LimitCycle-Supervisor-v0"])

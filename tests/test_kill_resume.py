@@ -15,8 +15,8 @@ import yaml
 
 pytest.importorskip("stable_baselines3")
 
-from baselines.ppo import read_manifest  # noqa: E402
-from train import ppo  # noqa: E402
+from mca_gym.baselines.ppo import read_manifest  # noqa: E402
+from mca_gym.train import ppo  # noqa: E402
 
 ENV_ID = "MCA-LimitCycle-v0"
 TOTAL, ROLLOUT, EVERY = 3072, 128, 256

@@ -5,12 +5,12 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
+from mca_gym.baselines import make_policy
+from mca_gym.baselines.apf import APFConfig, APFState, apf_force, stuck_check
+from mca_gym.baselines.dwa import DWAConfig, DWAPolicy, dwa_commands
+from mca_gym.baselines.local import sensed_obstacles
 
 import mca_gym  # noqa: F401
-from baselines import make_policy
-from baselines.apf import APFConfig, APFState, apf_force, stuck_check
-from baselines.dwa import DWAConfig, DWAPolicy, dwa_commands
-from baselines.local import sensed_obstacles
 from mca_gym.batch import swept_arc_contact, swept_contact
 from mca_gym.config import RobotConfig
 from mca_gym.evaluation import run_episodes

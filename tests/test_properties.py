@@ -253,7 +253,7 @@ def test_scenario_files_load_or_are_refused(tmp_path_factory, content):
 def test_damaged_model_files_are_refused(tmp_path_factory, position, value):
     """A byte changed or a file cut short: load_ppo loads it or raises ValueError, nothing else."""
     pytest.importorskip("stable_baselines3")
-    from baselines.ppo import SHIPPED, load_ppo
+    from mca_gym.baselines.ppo import SHIPPED, load_ppo
 
     data = bytearray(SHIPPED["ppo"].read_bytes())
     path = tmp_path_factory.mktemp("models") / "m.zip"

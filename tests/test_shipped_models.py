@@ -5,7 +5,7 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-import baselines  # noqa: E402
+from mca_gym import baselines  # noqa: E402
 from mca_gym.evaluation import run_episode  # noqa: E402
 
 
@@ -21,7 +21,7 @@ def test_shipped_model_loads_and_acts(name):
 
 
 def test_a_model_on_the_wrong_task_is_a_clear_error():
-    from baselines.ppo import SHIPPED, load_ppo
+    from mca_gym.baselines.ppo import SHIPPED, load_ppo
 
     with pytest.raises(ValueError, match="evaluate it on the task it was trained on"):
         load_ppo(SHIPPED["ppo"], env=gym.make("MCA-LimitCycle-Supervisor-v0"))
@@ -31,8 +31,7 @@ def test_a_model_on_the_wrong_task_is_a_clear_error():
 def test_shipped_statistics_are_there_exactly_when_the_model_was_trained_normalised(name):
     """Statistics in a model trained on raw observations would garble its inputs; missing ones, too."""
     import yaml
-
-    from baselines.ppo import SHIPPED, read_manifest
+    from mca_gym.baselines.ppo import SHIPPED, read_manifest
 
     zip_path = SHIPPED[name]
     config = yaml.safe_load(zip_path.with_name(zip_path.stem + "_config.yaml").read_text())

@@ -8,11 +8,11 @@ pytest.importorskip("stable_baselines3")
 
 import torch  # noqa: E402
 import yaml  # noqa: E402
+from mca_gym.baselines.ppo import load_ppo, read_manifest  # noqa: E402
+from mca_gym.train import ppo  # noqa: E402
 from stable_baselines3 import PPO  # noqa: E402
 
-from baselines.ppo import load_ppo, read_manifest  # noqa: E402
 from mca_gym.evaluation import run_episode  # noqa: E402
-from train import ppo  # noqa: E402
 
 
 def _train(tmp_path, env_id, **overrides):

@@ -57,7 +57,7 @@ def test_an_env_without_obstacle_slots_observes_and_the_expert_refuses_it():
     env = gym.make("MCA-LimitCycle-v0", config={"sensor": {"n_obstacles": 0}})
     obs, _ = env.reset(seed=0)
     assert obs.shape == (6 + 32,) and np.all(np.isfinite(env.step(np.zeros(2, np.float32))[0]))
-    from baselines import make_policy
+    from mca_gym.baselines import make_policy
 
     with pytest.raises(ValueError, match="n_obstacles = 0"):
         make_policy("expert", env)
@@ -168,7 +168,7 @@ def test_temporaries_of_killed_writers_are_cleaned_on_the_next_write(tmp_path):
 
 def test_model_files_missing_their_statistics_are_refused(tmp_path):
     pytest.importorskip("stable_baselines3")
-    from baselines.ppo import SHIPPED, STATISTICS, load_ppo
+    from mca_gym.baselines.ppo import SHIPPED, STATISTICS, load_ppo
 
     broken = tmp_path / "m.zip"
     with zipfile.ZipFile(SHIPPED["ppo"]) as src, zipfile.ZipFile(broken, "w") as dst:

@@ -270,7 +270,8 @@ def test_chord_and_sensors_match_the_scalar_forms():
 
 
 def test_evaluation_records_do_not_depend_on_the_batch_size():
-    from baselines import make_policy
+    from mca_gym.baselines import make_policy
+
     from mca_gym.evaluation import run_episodes
 
     seeds = list(range(300, 310))

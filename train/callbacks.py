@@ -13,9 +13,9 @@ from typing import Any
 
 import numpy as np
 import torch
+from mca_gym.baselines.ppo import save_ppo
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 
-from baselines.ppo import save_ppo
 from mca_gym.io import atomic_write_bytes, atomic_write_json
 
 HISTORY_KEYS = ("timesteps", "results", "ep_lengths", "successes")

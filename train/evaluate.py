@@ -23,15 +23,15 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
+from mca_gym.train.cli import parse_env_kwargs, run
 from tqdm import tqdm
 
-import baselines
 import mca_gym  # noqa: F401  (registers the env ids)
+from mca_gym import baselines
 from mca_gym.evaluation import EpisodeRecord, run_episode, run_episodes
 from mca_gym.io import atomic_write_json, atomic_write_text
 from mca_gym.metrics import summarize
 from mca_gym.scenarios import NAMED_SCENARIOS, Scenario, load_scenarios
-from train.cli import parse_env_kwargs, run
 
 DEFAULT_POLICIES = ("expert", "expert-pid", "glc", "ppo", "ppo-supervisor", "dwa", "apf", "random")
 COLUMNS = [
@@ -236,5 +236,10 @@ def _csv(rows: list[dict[str, Any]]) -> str:
     return buffer.getvalue()
 
 
-if __name__ == "__main__":
+def cli() -> None:
+    """Console-script entry point."""
     run(main, Args)
+
+
+if __name__ == "__main__":
+    cli()

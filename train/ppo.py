@@ -32,18 +32,18 @@ import gymnasium as gym
 import numpy as np
 import torch
 import yaml
+from mca_gym.baselines.ppo import read_manifest
+from mca_gym.train.callbacks import Checkpoint, Evaluation, FrozenActor, Milestone, read_history
+from mca_gym.train.cli import parse_env_kwargs, run
+from mca_gym.train.imitation import CloningRegulariser, warm_start
+from mca_gym.train.runs import load_demonstrations, open_run, save_demonstrations, save_run
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import CallbackList
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize
 
 import mca_gym  # (registers the env ids)
-from baselines.ppo import read_manifest
 from mca_gym.io import atomic_write_json, atomic_write_text
-from train.callbacks import Checkpoint, Evaluation, FrozenActor, Milestone, read_history
-from train.cli import parse_env_kwargs, run
-from train.imitation import CloningRegulariser, warm_start
-from train.runs import load_demonstrations, open_run, save_demonstrations, save_run
 
 HYPERPARAMS = Path(__file__).parent / "hyperparams" / "ppo.yml"
 EVAL_SEED_OFFSET = 1_000_000
@@ -379,5 +379,10 @@ def main(args: Args) -> Path:
     return run
 
 
-if __name__ == "__main__":
+def cli() -> None:
+    """Console-script entry point."""
     run(main, Args)
+
+
+if __name__ == "__main__":
+    cli()

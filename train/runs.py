@@ -15,10 +15,10 @@ from typing import Any
 
 import numpy as np
 import yaml
+from mca_gym.baselines.ppo import read_manifest, save_ppo
+from mca_gym.train.imitation import Demonstrations
 
-from baselines.ppo import read_manifest, save_ppo
 from mca_gym.io import atomic_write_bytes, remove_stale_temporaries
-from train.imitation import Demonstrations
 
 
 def save_run(model: Any, folder: Path, name: str, env_id: str) -> Path:

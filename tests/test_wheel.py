@@ -1,0 +1,52 @@
+"""A normal install: the wheel, in a fresh venv, runs the benchmark of the expert and both shipped models anywhere."""
+
+import os
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run(*cmd, cwd=None, timeout=900):
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
+    done = subprocess.run([str(c) for c in cmd], cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
+    assert done.returncode == 0, f"{cmd}\n{done.stdout[-3000:]}\n{done.stderr[-3000:]}"
+    return done.stdout
+
+
+@pytest.fixture(scope="module")
+def wheel(tmp_path_factory):
+    out = tmp_path_factory.mktemp("dist")
+    run(sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", out, ROOT)
+    (path,) = out.glob("mca_gym-*.whl")
+    return path
+
+
+def test_the_wheel_holds_the_models_and_no_generic_top_level_name(wheel):
+    names = zipfile.ZipFile(wheel).namelist()
+    tops = {n.split("/")[0] for n in names if not n.split("/")[0].endswith(".dist-info")}
+    assert tops == {"mca_gym"}
+    for data in ("baselines/models/ppo_flat.zip", "baselines/models/ppo_supervisor.zip", "train/hyperparams/ppo.yml"):
+        assert f"mca_gym/{data}" in names
+
+
+def test_the_benchmark_runs_from_a_fresh_venv_in_a_folder_with_its_own_train_py(wheel, tmp_path):
+    venv = tmp_path / "venv"
+    run(sys.executable, "-m", "venv", venv)
+    python = venv / "bin" / "python"
+    run(python, "-m", "pip", "install", "-q", "torch==2.13.0", f"{wheel}[train]")
+    work = tmp_path / "work"
+    work.mkdir()
+    (work / "train.py").write_text('raise SystemExit("a user\'s own train.py was imported")\n')
+    (work / "baselines.py").write_text('raise SystemExit("a user\'s own baselines.py was imported")\n')
+    out = run(
+        venv / "bin" / "mca-evaluate", "--policy", "expert", "ppo", "ppo-supervisor", "--episodes", "2",
+        "--no-named", "--no-progress", cwd=work,
+    )  # fmt: skip
+    rows = [line for line in out.splitlines() if line.startswith(("| expert ", "| ppo ", "| ppo-supervisor "))]
+    assert len(rows) == 3
+    assert "usage" in run(python, "-m", "mca_gym.train.evaluate", "--help", cwd=work)
