@@ -1,5 +1,6 @@
 """The validation layer's refusals, and what must hold after them (nothing changed, nothing lost)."""
 
+import json
 import math
 import os
 import subprocess
@@ -170,11 +171,12 @@ def test_model_files_missing_their_statistics_are_refused(tmp_path):
     pytest.importorskip("stable_baselines3")
     from mca_gym.baselines.ppo import SHIPPED, STATISTICS, load_ppo
 
-    broken = tmp_path / "m.zip"
+    broken = tmp_path / "m.zip"  # a manifest that promises statistics the zip lacks
     with zipfile.ZipFile(SHIPPED["ppo"]) as src, zipfile.ZipFile(broken, "w") as dst:
         for item in src.infolist():
-            if item.filename != STATISTICS:
+            if item.filename not in (STATISTICS, "mca_gym.json"):
                 dst.writestr(item, src.read(item))
+        dst.writestr("mca_gym.json", json.dumps({"format": 1, "num_timesteps": 1, "normalized": True}))
     with pytest.raises(ValueError, match="normalised observations but holds no vecnormalize.pkl"):
         load_ppo(broken)
     plain = tmp_path / "plain.zip"
