@@ -20,17 +20,9 @@ def _train(tmp_path, env_id, **overrides):
     tmp_path.mkdir(parents=True, exist_ok=True)
     hyperparams = tmp_path / "ppo.yml"
     hyperparams.write_text(yaml.safe_dump({env_id: {**ppo.load_hyperparams(ppo.HYPERPARAMS, env_id), "n_steps": 512}}))
-    overrides = {"total_timesteps": 2048, **overrides}
+    settings = {"total_timesteps": 2048, "n_envs": 2, "eval_freq": 1024, "eval_episodes": 2, "checkpoint_freq": 1024}
     args = ppo.Args(
-        env_id=env_id,
-        hyperparams=hyperparams,
-        n_envs=2,
-        eval_freq=1024,
-        eval_episodes=2,
-        checkpoint_freq=1024,
-        runs_dir=tmp_path,
-        progress=False,
-        **overrides,
+        env_id=env_id, hyperparams=hyperparams, runs_dir=tmp_path, progress=False, **{**settings, **overrides}
     )
     return ppo.main(args)
 
@@ -162,3 +154,16 @@ def test_zoo_linear_schedule():
     decay = ppo.schedule("lin_1e-4")
     assert decay(1.0) == pytest.approx(1e-4) and decay(0.25) == pytest.approx(2.5e-5) and decay(0.0) == 0.0
     assert ppo.schedule(0.2) == 0.2 and ppo.schedule("auto") == "auto"
+
+
+def test_evaluations_log_the_project_metrics_and_a_short_run_logs_one(tmp_path):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    run = _train(tmp_path, "MCA-LimitCycle-Supervisor-v0", vec_env="dummy", eval_freq=10**6)
+    assert np.load(run / "evaluations.npz")["timesteps"].tolist() == [
+        2048
+    ]  # shorter than the interval: once, at the end
+    (events,) = (run / "tb").rglob("events.out.tfevents.*")
+    tags = set(EventAccumulator(str(events)).Reload().Tags()["scalars"])
+    expected = {"success_rate", "collision_rate", "out_of_bounds_rate", "timeout_rate", "spl", "min_clearance_mean"}
+    assert {f"eval/{name}" for name in expected | {"switches_mean"}} <= tags

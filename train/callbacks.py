@@ -45,6 +45,10 @@ class Checkpoint(BaseCallback):
 class Evaluation(EvalCallback):
     """SB3's ``EvalCallback`` every ``freq`` total steps, its history written atomically to ``path``.
 
+    Besides SB3's ``eval/mean_reward`` and ``eval/success_rate`` it logs the project's metrics of
+    the evaluation episodes under ``eval/`` (:func:`log_metrics`); a run shorter than ``freq``
+    is evaluated once at its end.
+
     ``history``: the arrays of an earlier ``evaluations.npz`` of the same run (a resume), kept
     up to the checkpoint the run resumed from.
     """
@@ -57,16 +61,64 @@ class Evaluation(EvalCallback):
         self.evaluations_length = [list(n) for n in history.get("ep_lengths", [])]
         self.evaluations_successes = [list(s) for s in history.get("successes", [])]
         self.done = self.evaluations_timesteps[-1] // freq if self.evaluations_timesteps else 0
+        self._episodes: list[dict[str, float]] = []
+        self._optimal: dict[int, float] = {}
+
+    def _log_success_callback(self, locals_: dict[str, Any], globals_: dict[str, Any]) -> None:
+        """SB3's success count, plus each finished episode's outcome for the ``eval/`` metrics."""
+        super()._log_success_callback(locals_, globals_)
+        i, info = locals_["i"], locals_["info"]
+        if i not in self._optimal:  # the episode's first step: the env still holds its scenario
+            self._optimal[i] = float(self.eval_env.get_attr("optimal_length", [i])[0])
+        if not locals_["done"]:
+            return
+        optimal = self._optimal.pop(i)
+        success = bool(info.get("is_success", False))
+        self._episodes.append(
+            {
+                "success": success,
+                "collision": bool(info.get("collision", False)),
+                "out_of_bounds": bool(info.get("out_of_bounds", False)),
+                "timeout": bool(info.get("TimeLimit.truncated", False)),
+                "path_ratio": info["path_length"] / optimal if success and optimal > 0 else np.nan,
+                "spl": optimal / max(info["path_length"], optimal) if success and optimal > 0 else 0.0,
+                "min_clearance": float(info.get("min_clearance", np.nan)),
+                **({"switches": float(info["switches"])} if "switches" in info else {}),
+            }
+        )
+        if len(self._episodes) == self.n_eval_episodes:  # before SB3 records its own and writes them
+            log_metrics(self.logger, "eval", self._episodes)
+
+    def _on_training_end(self) -> None:
+        if not self.evaluations_timesteps:  # a run shorter than one evaluation interval still gets one
+            self.done = -1
+            self._on_step()
 
     def _on_step(self) -> bool:
         if self.num_timesteps // self.every <= self.done:
             return True
+        self._episodes, self._optimal = [], {}
         self.done = self.num_timesteps // self.every
         self.log_path = io.BytesIO()  # SB3 writes its npz here; it reaches the disk atomically
         keep_going = super()._on_step()
         atomic_write_bytes(self.path, self.log_path.getvalue())
         self.log_path = None
         return keep_going
+
+
+def log_metrics(logger: Any, prefix: str, episodes: list[dict[str, float]]) -> None:
+    """Rates (success, collision, out of bounds, timeout), path ratio mean and p95, SPL, clearance, switches."""
+    table = {k: np.array([e[k] for e in episodes if k in e], dtype=float) for k in episodes[0]}
+    for name in ("success", "collision", "out_of_bounds", "timeout"):
+        logger.record(f"{prefix}/{name}_rate", float(table[name].mean()))
+    ratios = table["path_ratio"][np.isfinite(table["path_ratio"])]
+    if len(ratios):
+        logger.record(f"{prefix}/path_ratio_mean", float(ratios.mean()))
+        logger.record(f"{prefix}/path_ratio_p95", float(np.percentile(ratios, 95)))
+    logger.record(f"{prefix}/spl", float(table["spl"].mean()))
+    logger.record(f"{prefix}/min_clearance_mean", float(np.nanmean(table["min_clearance"])))
+    if "switches" in table:
+        logger.record(f"{prefix}/switches_mean", float(table["switches"].mean()))
 
 
 def read_history(path: Path, up_to: int) -> dict[str, np.ndarray]:
