@@ -6,6 +6,7 @@ moment leaves the previous version or the new one, never a truncated file.
 
 from __future__ import annotations
 
+import collections
 import io
 import time
 from pathlib import Path
@@ -128,6 +129,29 @@ def read_history(path: Path, up_to: int) -> dict[str, np.ndarray]:
     with np.load(path) as data:
         keep = data["timesteps"] <= up_to
         return {k: data[k][keep] for k in HISTORY_KEYS if k in data}
+
+
+class RolloutOutcomes(BaseCallback):
+    """``rollout/collision_rate`` and ``rollout/out_of_bounds_rate`` over the last ``window`` training episodes.
+
+    SB3 itself logs ``rollout/success_rate`` from the envs' ``is_success``.
+    """
+
+    def __init__(self, window: int = 100) -> None:
+        super().__init__()
+        self.outcomes: collections.deque[tuple[bool, bool]] = collections.deque(maxlen=window)
+
+    def _on_step(self) -> bool:
+        for info, done in zip(self.locals["infos"], self.locals["dones"], strict=True):
+            if done:
+                self.outcomes.append((bool(info.get("collision", False)), bool(info.get("out_of_bounds", False))))
+        return True
+
+    def _on_rollout_end(self) -> None:
+        if self.outcomes:
+            collisions, outside = np.array(self.outcomes, dtype=float).T
+            self.logger.record("rollout/collision_rate", float(collisions.mean()))
+            self.logger.record("rollout/out_of_bounds_rate", float(outside.mean()))
 
 
 class Milestone(BaseCallback):

@@ -33,7 +33,7 @@ import numpy as np
 import torch
 import yaml
 from mca_gym.baselines.ppo import read_manifest
-from mca_gym.train.callbacks import Checkpoint, Evaluation, FrozenActor, Milestone, read_history
+from mca_gym.train.callbacks import Checkpoint, Evaluation, FrozenActor, Milestone, RolloutOutcomes, read_history
 from mca_gym.train.cli import parse_env_kwargs, run
 from mca_gym.train.imitation import CloningRegulariser, warm_start
 from mca_gym.train.runs import load_demonstrations, open_run, save_demonstrations, save_run
@@ -342,6 +342,7 @@ def main(args: Args) -> Path:
             Milestone(evaluator, run / "milestones.json", began),
             Checkpoint(run / "checkpoints", args.checkpoint_freq, {"env_id": args.env_id}, last=done),
             FrozenActor(args.critic_warmup_steps),
+            RolloutOutcomes(),
             *regulariser,
         ]
     )
