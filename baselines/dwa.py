@@ -125,8 +125,8 @@ def dwa_commands(
     """
     n, s = len(v), len(grid_v)
     t = cfg.horizon
-    cand_v = np.clip(v[:, None] + grid_v * robot.a_max * dt, 0.0, robot.v_max).reshape(-1)  # (N S,)
-    cand_w = np.clip(w[:, None] + grid_w * robot.alpha_max * dt, -robot.w_max, robot.w_max).reshape(-1)
+    cand_v = np.minimum(np.maximum(v[:, None] + grid_v * robot.a_max * dt, 0.0), robot.v_max).reshape(-1)  # (N S,)
+    cand_w = np.minimum(np.maximum(w[:, None] + grid_w * robot.alpha_max * dt, -robot.w_max), robot.w_max).reshape(-1)
     zeros = np.zeros(n * s)
     rows = np.repeat(np.arange(n), s)
     centres_r, radii_r, valid_r = centres[rows], radii[rows], valid[rows]
@@ -134,13 +134,15 @@ def dwa_commands(
     straight = np.abs(cand_w * t) < SMALL_TURN
     end_x, end_y = unicycle_chord(zeros, cand_v, cand_w, t)
     alpha = np.empty(n * s)
-    chord, arc = np.flatnonzero(straight), np.flatnonzero(~straight)  # each kernel on its own rows only
-    if len(chord):
-        geometry = centres_r[chord], radii_r[chord], reach[chord], valid_r[chord]
-        alpha[chord] = swept_contact(zeros[chord], zeros[chord], end_x[chord], end_y[chord], *geometry)
-    if len(arc):
-        geometry = centres_r[arc], radii_r[arc], reach[arc], valid_r[arc]
-        alpha[arc] = swept_arc_contact(zeros[arc], zeros[arc], zeros[arc], cand_v[arc], cand_w[arc], t, *geometry)
+    geometry = centres_r, radii_r, reach, valid_r
+    if not straight.any():  # the usual case: every command turns, one kernel on all rows
+        alpha[:] = swept_arc_contact(zeros, zeros, zeros, cand_v, cand_w, t, *geometry)
+    else:  # each kernel on its own rows only
+        chord, arc = np.flatnonzero(straight), np.flatnonzero(~straight)
+        part = tuple(g[chord] for g in geometry)
+        alpha[chord] = swept_contact(zeros[chord], zeros[chord], end_x[chord], end_y[chord], *part)
+        part = tuple(g[arc] for g in geometry)
+        alpha[arc] = swept_arc_contact(zeros[arc], zeros[arc], zeros[arc], cand_v[arc], cand_w[arc], t, *part)
     hits = alpha < np.inf
     dist = np.where(hits, cand_v * t * np.where(hits, alpha, 0.0), cfg.clearance_cap)  # arc length to the contact
     admissible = (cand_v <= np.sqrt(2.0 * dist * robot.a_max)) & (alpha > 0.0)

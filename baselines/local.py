@@ -35,7 +35,9 @@ def sensed_obstacles(
     mask = decoded["obstacle_mask"]  # (N, k)
     ranges = decoded["lidar"]  # (N, B)
     points = ranges[..., None] * np.stack([np.cos(beam_angles), np.sin(beam_angles)], axis=-1)  # (N, B, 2)
-    gap = np.linalg.norm(points[:, :, None, :] - circles[:, None, :, :2], axis=-1) - circles[:, None, :, 2]
+    dx = points[:, :, None, 0] - circles[:, None, :, 0]
+    dy = points[:, :, None, 1] - circles[:, None, :, 1]
+    gap = np.sqrt(dx * dx + dy * dy) - circles[:, None, :, 2]
     explained = (np.abs(gap) < EXPLAINED) & mask[:, None, :]
     returns = (ranges < lidar_range * (1.0 - 1e-6)) & ~explained.any(axis=2)
     centres = np.concatenate([circles[..., :2], points], axis=1)
