@@ -174,6 +174,8 @@ class RenderConfig:
     """M_s [m]: limit-cycle radius R_c = r + R_R + M_s (limit_cycle_mca.md section 3.4)."""
     influence_margin: float = _AVOIDANCE.influence_margin
     """xi [m]: influence radius R_I = R_c + xi."""
+    lidar: bool = True
+    """Draw the lidar beams of the last observation (to their hit points)."""
 
     def __post_init__(self) -> None:
         margins = dict.fromkeys(("safety_margin", "influence_margin"), check.NON_NEGATIVE)

@@ -1,8 +1,9 @@
 """pygame rendering: ``rgb_array`` frames and a ``human`` window. pygame is imported lazily.
 
-Draws the arena, obstacles with their limit-cycle circle (R_c = r + R_R + M_s, dashed) and
-influence circle (R_I = R_c + xi, faint), the goal, the trajectory so far and the robot,
-coloured by the active controller mode.
+Draws the arena and its border, obstacles with their limit-cycle circle (R_c = r + R_R + M_s,
+dashed) and influence circle (R_I = R_c + xi, faint), the start (a square) and the goal, the
+lidar beams of the last observation (``RenderConfig.lidar``), the trajectory so far and the
+robot coloured by the active controller mode, and a caption: step, mode and outcome.
 """
 
 from __future__ import annotations
@@ -42,9 +43,21 @@ class Renderer:
         self._font = None
 
     def draw(
-        self, scenario: Scenario, trajectory: list[tuple[float, float]], pose: tuple[float, float, float], mode: int
+        self,
+        scenario: Scenario,
+        trajectory: list[tuple[float, float]],
+        pose: tuple[float, float, float],
+        mode: int,
+        lidar: np.ndarray | None = None,
+        beam_angles: np.ndarray | None = None,
+        step: int = 0,
+        outcome: str = "",
     ) -> np.ndarray | None:
-        """Render one frame: an (H, W, 3) uint8 array in ``rgb_array`` mode, None in ``human``."""
+        """Render one frame: an (H, W, 3) uint8 array in ``rgb_array`` mode, None in ``human``.
+
+        ``lidar``: ranges [m] of the last observation along ``beam_angles`` [rad, robot frame];
+        ``step``: control steps so far; ``outcome``: how the episode ended ("" while it runs).
+        """
         pg = self.pygame
         size = self.cfg.size
         x0, y0, x1, y1 = scenario.bounds
@@ -66,14 +79,23 @@ class Renderer:
             pg.draw.circle(surface, (90, 90, 100), centre, max(1, int(round(r * scale))))
         gx, gy = scenario.goal
         pg.draw.circle(surface, (20, 170, 60), px(gx, gy), max(2, int(round(0.2 * scale))), 2)
+        sx, sy = px(*scenario.start[:2])
+        half = max(3, int(round(0.6 * rr * scale)))
+        pg.draw.rect(surface, (120, 120, 120), (sx - half, sy - half, 2 * half, 2 * half), 2)
+        pg.draw.rect(surface, (40, 40, 40), (0, 0, width, height), 2)  # the arena border
+        x, y, theta = pose
+        if self.cfg.lidar and lidar is not None and beam_angles is not None:
+            for r, a in zip(lidar, beam_angles, strict=True):
+                end = (x + r * math.cos(theta + a), y + r * math.sin(theta + a))
+                pg.draw.line(surface, (235, 200, 120), px(x, y), px(*end), 1)
         if len(trajectory) > 1:
             pg.draw.lines(surface, (200, 60, 60), False, [px(*p) for p in trajectory], 2)
-        x, y, theta = pose
         colour = _MODE_COLOURS.get(mode, _MODE_COLOURS[-1])
         pg.draw.circle(surface, colour, px(x, y), max(2, int(round(rr * scale))))
         tip = (x + 1.5 * rr * math.cos(theta), y + 1.5 * rr * math.sin(theta))
         pg.draw.line(surface, (0, 0, 0), px(x, y), px(*tip), 2)
-        self._label(surface, f"mode: {Mode(mode).label}", colour)
+        caption = f"step {step}   mode: {Mode(mode).label}" + (f"   {outcome}" if outcome else "")
+        self._label(surface, caption, colour)
 
         if self.mode == "human":
             if self._window is None:

@@ -111,6 +111,18 @@ def test_render_rgb_array_shape_and_dtype():
     env.close()
 
 
+def test_frames_draw_the_lidar_border_and_start_when_asked():
+    frames = {}
+    for lidar in (True, False):
+        env = gym.make("MCA-LimitCycle-v0", render_mode="rgb_array", config={"render": {"lidar": lidar}})
+        env.reset(seed=0)
+        env.step(np.zeros(2, np.float32))
+        frames[lidar] = env.render()
+    assert frames[True].shape == frames[False].shape
+    assert (frames[True] != frames[False]).any(axis=-1).sum() > 500  # the beams
+    assert frames[False][0, :, :].max() < 100 and frames[False][:, 0, :].max() < 100  # the dark arena border
+
+
 def test_render_human_headless():
     env = gym.make("MCA-LimitCycle-v0", render_mode="human", scenario="report-two-obstacles")
     env.reset()

@@ -195,7 +195,21 @@ class MCALimitCycleEnv(gym.Env):
             from mca_gym.render import Renderer
 
             self._renderer = Renderer(self.config.render, self.render_mode, self.metadata["render_fps"])
-        return self._renderer.draw(self.scenario, self._trajectory, self.pose, self._render_mode_id())
+        t = self._tracker
+        outcome = (
+            "success" if t.success else "collision" if t.collision else "left the arena" if t.out_of_bounds else ""
+        )
+        lidar = self.layout.decode(self._obs)["lidar"]
+        return self._renderer.draw(
+            self.scenario,
+            self._trajectory,
+            self.pose,
+            self._render_mode_id(),
+            lidar,
+            self.layout.beam_angles,
+            t.steps,
+            outcome,
+        )
 
     def close(self) -> None:
         if self._renderer is not None:
@@ -250,6 +264,7 @@ class MCALimitCycleEnv(gym.Env):
         x, y, theta = pose
         obs, surface, self._distance = self._sensors.observe(x, y, theta, self._v, self._w)
         self._tracker.observe_clearance(surface)
+        self._obs = obs  # the frame draws its lidar
         return obs
 
     def _info(self, terms: dict[str, float]) -> dict[str, Any]:
