@@ -105,13 +105,29 @@ def trajectories_figure(
     """Paths of several policies on one map."""
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 6))
-    draw_scenario(ax, scenario)
-    for name, traj in trajectories.items():
-        ax.plot(traj[:, 0], traj[:, 1], lw=1.8, label=name)
-    ax.legend(fontsize=8, loc="best")
-    ax.set_title(title)
+    draw_paths(ax, scenario, trajectories, title)
     fig.tight_layout()
     return save_figure(fig, path)
+
+
+def episodes_figure(episodes: list[tuple[Scenario, np.ndarray, str]]) -> Any:
+    """One panel per (scenario, path (T, 2) [m], title): a few episodes side by side; returns the figure."""
+    plt = pyplot()
+    fig, axes = plt.subplots(1, len(episodes), figsize=(4 * len(episodes), 4), squeeze=False)
+    for ax, (scenario, path, title) in zip(axes[0], episodes, strict=True):
+        draw_paths(ax, scenario, {"": path}, title)
+    fig.tight_layout()
+    return fig
+
+
+def draw_paths(ax: Any, scenario: Scenario, trajectories: dict[str, np.ndarray], title: str = "") -> None:
+    """A map with paths (T, 2) [m] on it; named paths get a legend."""
+    draw_scenario(ax, scenario)
+    for name, traj in trajectories.items():
+        ax.plot(traj[:, 0], traj[:, 1], lw=1.8, label=name or None)
+    if any(trajectories):
+        ax.legend(fontsize=8, loc="best")
+    ax.set_title(title)
 
 
 def save_figure(fig: Any, path: str | Path) -> Path:

@@ -168,3 +168,4 @@ def test_evaluations_log_the_project_metrics_and_a_short_run_logs_one(tmp_path):
     expected = {"success_rate", "collision_rate", "out_of_bounds_rate", "timeout_rate", "spl", "min_clearance_mean"}
     assert {f"eval/{name}" for name in expected | {"switches_mean"}} <= tags
     assert {"rollout/success_rate", "rollout/collision_rate", "rollout/out_of_bounds_rate"} <= tags
+    assert "eval/trajectories" in EventAccumulator(str(events)).Reload().Tags()["images"]

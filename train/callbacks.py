@@ -19,6 +19,8 @@ from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 
 from mca_gym.io import atomic_write_bytes, atomic_write_json
 
+FIGURE_EPISODES = 3
+"""Evaluation episodes drawn in each evaluation's ``eval/trajectories`` figure."""
 HISTORY_KEYS = ("timesteps", "results", "ep_lengths", "successes")
 """Arrays of ``evaluations.npz`` (SB3's layout)."""
 
@@ -64,6 +66,8 @@ class Evaluation(EvalCallback):
         self.done = self.evaluations_timesteps[-1] // freq if self.evaluations_timesteps else 0
         self._episodes: list[dict[str, float]] = []
         self._optimal: dict[int, float] = {}
+        self._paths: dict[int, tuple[Any, list[Any]]] = {}
+        self._drawn: list[tuple[Any, np.ndarray, str]] = []
 
     def _log_success_callback(self, locals_: dict[str, Any], globals_: dict[str, Any]) -> None:
         """SB3's success count, plus each finished episode's outcome for the ``eval/`` metrics."""
@@ -71,8 +75,15 @@ class Evaluation(EvalCallback):
         i, info = locals_["i"], locals_["info"]
         if i not in self._optimal:  # the episode's first step: the env still holds its scenario
             self._optimal[i] = float(self.eval_env.get_attr("optimal_length", [i])[0])
-        if not locals_["done"]:
+            if len(self._drawn) < FIGURE_EPISODES:
+                self._paths[i] = (self.eval_env.get_attr("scenario", [i])[0], [])
+        if not locals_["done"]:  # (at done the env has already reset: its pose is the next start)
+            if i in self._paths:
+                self._paths[i][1].append(self.eval_env.get_attr("pose", [i])[0][:2])
             return
+        if i in self._paths:
+            scenario, path = self._paths.pop(i)
+            self._drawn.append((scenario, np.array([scenario.start[:2], *path]), _outcome(info)))
         optimal = self._optimal.pop(i)
         success = bool(info.get("is_success", False))
         self._episodes.append(
@@ -89,6 +100,13 @@ class Evaluation(EvalCallback):
         )
         if len(self._episodes) == self.n_eval_episodes:  # before SB3 records its own and writes them
             log_metrics(self.logger, "eval", self._episodes)
+            if self._drawn:
+                from stable_baselines3.common.logger import Figure
+
+                from mca_gym.figures import episodes_figure
+
+                figure = Figure(episodes_figure(self._drawn), close=True)
+                self.logger.record("eval/trajectories", figure, exclude=("stdout", "log", "json", "csv"))
 
     def _on_training_end(self) -> None:
         if not self.evaluations_timesteps:  # a run shorter than one evaluation interval still gets one
@@ -98,13 +116,20 @@ class Evaluation(EvalCallback):
     def _on_step(self) -> bool:
         if self.num_timesteps // self.every <= self.done:
             return True
-        self._episodes, self._optimal = [], {}
+        self._episodes, self._optimal, self._paths, self._drawn = [], {}, {}, []
         self.done = self.num_timesteps // self.every
         self.log_path = io.BytesIO()  # SB3 writes its npz here; it reaches the disk atomically
         keep_going = super()._on_step()
         atomic_write_bytes(self.path, self.log_path.getvalue())
         self.log_path = None
         return keep_going
+
+
+def _outcome(info: dict[str, Any]) -> str:
+    for key, name in (("is_success", "success"), ("collision", "collision"), ("out_of_bounds", "left the arena")):
+        if info.get(key):
+            return name
+    return "timeout"
 
 
 def log_metrics(logger: Any, prefix: str, episodes: list[dict[str, float]]) -> None:
