@@ -117,10 +117,7 @@ class APFPolicy(LocalPlanner):
 
     def __init__(self, env: Any, config: APFConfig | None = None) -> None:
         super().__init__(env)
-        from mca_gym.policies import env_facts
-
         self.config = config or APFConfig()
-        self.next_step_autoreset = env_facts(env)[2]
 
     def commands(self, decoded: dict[str, np.ndarray], state: APFState | None, starts: np.ndarray):
         cfg, n = self.config, len(starts)

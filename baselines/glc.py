@@ -34,7 +34,7 @@ from mca_gym.controllers.limit_cycle import LimitCycleConfig, limit_cycle_comman
 from mca_gym.controllers.supervisor import heading_intrusion
 from mca_gym.planning.glc import GLCConfig, Plan, glc_star
 from mca_gym.planning.lc_segment import PlanningScene
-from mca_gym.policies import ControllerState, ExpertPolicy
+from mca_gym.policies import ControllerState, ExpertPolicy, policy_inputs
 from mca_gym.robot import unicycle_step
 from mca_gym.scenarios import Scenario
 
@@ -102,13 +102,10 @@ class GLCPolicy:
 
         ``episode_start`` as SB3 passes it (True where the observation is the first of an episode).
         """
-        obs = np.asarray(observation, dtype=np.float64)
-        batched = obs.ndim == 2
-        obs = np.atleast_2d(obs)
+        obs, batched, starts = policy_inputs(self.env.layout, observation, episode_start)
         n = obs.shape[0]
         if n > 1 and not hasattr(self.env, "scenarios"):
             raise ValueError(f"GLCPolicy got {n} observations but its env is a single env: pass one observation")
-        starts = np.ones(n, dtype=bool) if episode_start is None else np.asarray(episode_start, dtype=bool).reshape(n)
         if state is None or len(state.episodes) != n:
             state, starts = GLCState([None] * n), np.ones(n, dtype=bool)  # type: ignore[list-item]
         actions = np.stack([self._act(state, i, obs[i], bool(starts[i])) for i in range(n)])

@@ -14,7 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from mca_gym.policies import env_facts
+from mca_gym.actions import from_command
+from mca_gym.policies import env_facts, policy_inputs
 
 EXPLAINED = 1e-3
 """Distance [m] from a slot circle's surface within which a lidar return is that circle's."""
@@ -63,7 +64,7 @@ class LocalPlanner:
     """
 
     def __init__(self, env: Any) -> None:
-        config, layout, _ = env_facts(env)
+        config, layout, self.next_step_autoreset = env_facts(env)
         if layout.previous_mode:
             raise ValueError("the reactive classics drive (v, w): run them on the flat ids, not the supervisor task")
         self.env_config, self.layout = config, layout
@@ -72,17 +73,7 @@ class LocalPlanner:
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         """Actions in [-1, 1] for one observation (D,) or a batch (N, D); SB3's contract."""
-        from mca_gym.actions import from_command
-
-        obs = np.asarray(observation, dtype=np.float64)
-        batched = obs.ndim == 2
-        obs = np.atleast_2d(obs)
-        if obs.ndim != 2 or obs.shape[1] != self.layout.size or not np.all(np.isfinite(obs)):
-            raise ValueError(
-                f"observation must be finite with {self.layout.size} entries per env, got shape {obs.shape}"
-            )
-        n = obs.shape[0]
-        starts = np.ones(n, dtype=bool) if episode_start is None else np.asarray(episode_start, dtype=bool).reshape(n)
+        obs, batched, starts = policy_inputs(self.layout, observation, episode_start)
         decoded = self.layout.decode(obs)
         v, w, state = self.commands(decoded, state, starts)
         actions = from_command(v, w, self.robot)

@@ -113,6 +113,26 @@ def env_facts(env: Any) -> tuple[EnvConfig, ObservationLayout, bool]:
     return base.config, base.layout, next_step
 
 
+def policy_inputs(
+    layout: ObservationLayout, observation: Any, episode_start: Any
+) -> tuple[np.ndarray, bool, np.ndarray]:
+    """(observations (N, D) float64, whether a batch was passed, episode starts (N,) bool) of a ``predict`` call.
+
+    ``episode_start`` None means every env starts (the first call).
+
+    Raises:
+        ValueError: the observations are not finite rows of ``layout.size`` entries.
+    """
+    obs = np.asarray(observation, dtype=np.float64)
+    batched = obs.ndim == 2
+    obs = np.atleast_2d(obs)
+    if obs.ndim != 2 or obs.shape[1] != layout.size or not np.all(np.isfinite(obs)):
+        raise ValueError(f"observation must be finite with {layout.size} entries per env, got shape {obs.shape}")
+    n = obs.shape[0]
+    starts = np.ones(n, dtype=bool) if episode_start is None else np.asarray(episode_start, dtype=bool).reshape(n)
+    return obs, batched, starts
+
+
 class ExpertPolicy:
     """Adouane's limit-cycle MCA (Lyapunov attraction + limit-cycle avoidance + supervisor).
 
@@ -161,17 +181,10 @@ class ExpertPolicy:
         deterministic: bool = True,
     ) -> tuple[np.ndarray, ExpertState]:
         """Actions for one observation (D,) or a batch (B, D); SB3's ``predict`` contract."""
-        obs = np.asarray(observation, dtype=np.float64)
-        batched = obs.ndim == 2
-        obs = np.atleast_2d(obs)
-        if obs.ndim != 2 or obs.shape[1] != self.layout.size or not np.all(np.isfinite(obs)):
-            raise ValueError(
-                f"observation must be finite with {self.layout.size} entries per env, got shape {obs.shape}"
-            )
+        obs, batched, starts = policy_inputs(self.layout, observation, episode_start)
         n = obs.shape[0]
         if state is None or len(state.episodes) != n:
             state = ExpertState([MCAMemory() for _ in range(n)], np.zeros(n, dtype=bool))
-        starts = np.ones(n, dtype=bool) if episode_start is None else np.asarray(episode_start, dtype=bool).reshape(n)
         decoded = self.layout.decode(obs)
         commands = np.zeros((n, 2))
         for i in range(n):
