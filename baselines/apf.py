@@ -33,8 +33,7 @@ import numpy as np
 from mca_gym.baselines.local import LocalPlanner, sensed_obstacles
 
 from mca_gym import validation as check
-from mca_gym.batch import swept_arc_contact, swept_contact, unicycle_chord
-from mca_gym.robot import SMALL_TURN
+from mca_gym.batch import unicycle_chord, unicycle_contact
 
 
 @dataclass(frozen=True)
@@ -197,14 +196,7 @@ def free_arc(
 ) -> np.ndarray:
     """Arc length [m] the disc drives at (``speed``, w) within 1 s before it touches a sensed obstacle."""
     zero = np.zeros(len(w))
-    v = np.full(len(w), speed)
-    straight = np.abs(w) < SMALL_TURN
-    end_x, end_y = unicycle_chord(zero, v, w, 1.0)
-    alpha = np.where(
-        straight,
-        swept_contact(zero, zero, end_x, end_y, centres, radii, robot_radius, valid & straight[:, None]),
-        swept_arc_contact(zero, zero, zero, v, w, 1.0, centres, radii, robot_radius, valid & ~straight[:, None]),
-    )
+    alpha = unicycle_contact(zero, zero, zero, np.full(len(w), speed), w, 1.0, centres, radii, robot_radius, valid)
     return speed * np.where(alpha < np.inf, alpha, 1.0)
 
 

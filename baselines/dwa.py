@@ -30,8 +30,7 @@ import numpy as np
 from mca_gym.baselines.local import LocalPlanner, sensed_obstacles
 
 from mca_gym import validation as check
-from mca_gym.batch import swept_arc_contact, swept_contact, unicycle_chord
-from mca_gym.robot import SMALL_TURN
+from mca_gym.batch import unicycle_chord, unicycle_contact
 
 
 @dataclass(frozen=True)
@@ -131,18 +130,8 @@ def dwa_commands(
     rows = np.repeat(np.arange(n), s)
     centres_r, radii_r, valid_r = centres[rows], radii[rows], valid[rows]
     reach = robot_radius[rows] + cfg.margin
-    straight = np.abs(cand_w * t) < SMALL_TURN
     end_x, end_y = unicycle_chord(zeros, cand_v, cand_w, t)
-    alpha = np.empty(n * s)
-    geometry = centres_r, radii_r, reach, valid_r
-    if not straight.any():  # the usual case: every command turns, one kernel on all rows
-        alpha[:] = swept_arc_contact(zeros, zeros, zeros, cand_v, cand_w, t, *geometry)
-    else:  # each kernel on its own rows only
-        chord, arc = np.flatnonzero(straight), np.flatnonzero(~straight)
-        part = tuple(g[chord] for g in geometry)
-        alpha[chord] = swept_contact(zeros[chord], zeros[chord], end_x[chord], end_y[chord], *part)
-        part = tuple(g[arc] for g in geometry)
-        alpha[arc] = swept_arc_contact(zeros[arc], zeros[arc], zeros[arc], cand_v[arc], cand_w[arc], t, *part)
+    alpha = unicycle_contact(zeros, zeros, zeros, cand_v, cand_w, t, centres_r, radii_r, reach, valid_r)
     hits = alpha < np.inf
     dist = np.where(hits, cand_v * t * np.where(hits, alpha, 0.0), cfg.clearance_cap)  # arc length to the contact
     admissible = (cand_v <= np.sqrt(2.0 * dist * robot.a_max)) & (alpha > 0.0)

@@ -154,6 +154,38 @@ def swept_arc_contact(
     return np.min(np.where(valid, first, np.inf), axis=1, initial=np.inf)
 
 
+def unicycle_contact(
+    x: np.ndarray,
+    y: np.ndarray,
+    theta: np.ndarray,
+    v: np.ndarray,
+    w: np.ndarray,
+    h: float,
+    centres: np.ndarray,
+    radii: np.ndarray,
+    robot_radius: np.ndarray,
+    valid: np.ndarray,
+) -> np.ndarray:
+    """First contact time fraction in [0, 1) of a disc driven at (v, w) for h [s]; inf: none.
+
+    Arguments as :func:`swept_arc_contact`. Rows turning by less than ``SMALL_TURN`` rad take
+    :func:`swept_contact` on their chord, the others :func:`swept_arc_contact`; each kernel runs
+    on its own rows only.
+    """
+    straight = np.abs(w * h) < SMALL_TURN
+    geometry = centres, radii, robot_radius, valid
+    if not straight.any():  # the usual case: every row turns
+        return swept_arc_contact(x, y, theta, v, w, h, *geometry)
+    alpha = np.empty(len(x))
+    chord, arc = np.flatnonzero(straight), np.flatnonzero(~straight)
+    dx, dy = unicycle_chord(theta[chord], v[chord], w[chord], h)
+    part = tuple(g[chord] for g in geometry)
+    alpha[chord] = swept_contact(x[chord], y[chord], x[chord] + dx, y[chord] + dy, *part)
+    part = tuple(g[arc] for g in geometry)
+    alpha[arc] = swept_arc_contact(x[arc], y[arc], theta[arc], v[arc], w[arc], h, *part)
+    return alpha
+
+
 SAGITTA_SLACK = 1e-9
 """Added to the sagitta in the broad phase [m], so float rounding never hides a candidate."""
 
