@@ -130,7 +130,7 @@ class APFPolicy(LocalPlanner):
         goal = decoded["goal"]
         distance = np.hypot(goal[:, 0], goal[:, 1])
         stuck_check(state, distance, self.dt, cfg)
-        centres, radii, valid = sensed_obstacles(decoded, self.env_config.sensor.lidar_range, self.beam_angles)
+        centres, radii, valid = sensed_obstacles(decoded, self.layout)
         fx, fy = apf_force(goal, centres, radii, valid, decoded["robot_radius"], cfg)
         vx, vy, v_valid = virtual_in_robot_frame(state)
         rx, ry = repulsion(

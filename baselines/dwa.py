@@ -78,16 +78,17 @@ class DWAPolicy(LocalPlanner):
         super().__init__(env)
         self.config = config or DWAConfig()
         cfg = self.config
-        self._grid_v = np.repeat(np.linspace(-1.0, 1.0, cfg.n_v), cfg.n_w)  # (S,) window offsets in units of reach
-        self._grid_w = np.tile(np.linspace(-1.0, 1.0, cfg.n_w), cfg.n_v)
+        # (S,) offsets of the window from the observed (v, w): what the acceleration limits reach in one step
+        self._grid_v = np.repeat(np.linspace(-1.0, 1.0, cfg.n_v), cfg.n_w) * self.robot.a_max * self.dt
+        self._grid_w = np.tile(np.linspace(-1.0, 1.0, cfg.n_w), cfg.n_v) * self.robot.alpha_max * self.dt
 
     def commands(self, decoded: dict[str, np.ndarray], state: Any, starts: np.ndarray):
         # no arc of the window leaves the disc of radius v_max horizon: farther obstacles cannot be touched
         reach = self.robot.v_max * self.config.horizon + decoded["robot_radius"] + self.config.margin
         v, w = dwa_commands(
             decoded["v"], decoded["w"], decoded["goal"], decoded["robot_radius"],
-            *sensed_obstacles(decoded, self.env_config.sensor.lidar_range, self.beam_angles, within=reach),
-            self._grid_v, self._grid_w, self.robot, self.dt, self.config,
+            *sensed_obstacles(decoded, self.layout, within=reach),
+            self._grid_v, self._grid_w, self.robot, self.config,
         )  # fmt: skip
         return v, w, state
 
@@ -103,7 +104,6 @@ def dwa_commands(
     grid_v: np.ndarray,
     grid_w: np.ndarray,
     robot: Any,
-    dt: float,
     cfg: DWAConfig,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The DWA's (v [m/s], w [rad/s]) for N envs, everything in the robot frame.
@@ -116,16 +116,15 @@ def dwa_commands(
         centres: (N, M, 2) sensed obstacle centres [m].
         radii: (N, M) their radii [m] (0 for lidar points).
         valid: (N, M) which are present.
-        grid_v: (S,) window offsets of v in [-1, 1] (units of a_max dt).
-        grid_w: (S,) window offsets of w in [-1, 1] (units of alpha_max dt).
+        grid_v: (S,) offsets [m/s] of the window's v from the observed v, within +-a_max dt.
+        grid_w: (S,) offsets [rad/s] of its w from the observed w, within +-alpha_max dt.
         robot: the env's ``RobotConfig``.
-        dt: control step [s].
         cfg: the DWA's parameters.
     """
     n, s = len(v), len(grid_v)
     t = cfg.horizon
-    cand_v = np.minimum(np.maximum(v[:, None] + grid_v * robot.a_max * dt, 0.0), robot.v_max).reshape(-1)  # (N S,)
-    cand_w = np.minimum(np.maximum(w[:, None] + grid_w * robot.alpha_max * dt, -robot.w_max), robot.w_max).reshape(-1)
+    cand_v = np.minimum(np.maximum(v[:, None] + grid_v, 0.0), robot.v_max).reshape(-1)  # (N S,)
+    cand_w = np.minimum(np.maximum(w[:, None] + grid_w, -robot.w_max), robot.w_max).reshape(-1)
     zeros = np.zeros(n * s)
     rows = np.repeat(np.arange(n), s)
     centres_r, radii_r, valid_r = centres[rows], radii[rows], valid[rows]
@@ -144,10 +143,9 @@ def dwa_commands(
         + cfg.clearance * np.minimum(dist, cfg.clearance_cap) / cfg.clearance_cap
         + cfg.velocity * cand_v / robot.v_max
     )
-    score = np.where(admissible, score, -np.inf).reshape(n, s)
-    best = np.argmax(score, axis=1)
-    none = ~np.isfinite(score[np.arange(n), best])
-    pick = np.arange(n) * s + best
+    score = np.where(admissible, score, -np.inf)
+    pick = np.arange(0, n * s, s) + np.argmax(score.reshape(n, s), axis=1)
+    none = ~np.isfinite(score[pick])
     best_v = np.where(none, 0.0, cand_v[pick])
     best_w = np.where(none, 0.0, cand_w[pick])
     stuck = (best_v < cfg.stuck_speed) & (v < cfg.stuck_speed)

@@ -16,13 +16,14 @@ import numpy as np
 
 from mca_gym.actions import from_command
 from mca_gym.policies import env_facts, policy_inputs
+from mca_gym.sensors import ObservationLayout
 
 EXPLAINED = 1e-3
 """Distance [m] from a slot circle's surface within which a lidar return is that circle's."""
 
 
 def sensed_obstacles(
-    decoded: dict[str, np.ndarray], lidar_range: float, beam_angles: np.ndarray, within: np.ndarray | None = None
+    decoded: dict[str, np.ndarray], layout: ObservationLayout, within: np.ndarray | None = None
 ) -> tuple[np.ndarray, ...]:
     """(centres (N, M, 2) [m], radii (N, M) [m], valid (N, M)) in the robot frame: slot circles, then lidar points.
 
@@ -30,17 +31,17 @@ def sensed_obstacles(
     ``within``: (N,) distance [m] from the robot centre beyond which an obstacle's surface is
     dropped (one that no motion considered can reach).
 
-    ``decoded``: ``ObservationLayout.decode`` of a batch (N, D).
+    ``decoded``: ``layout.decode`` of a batch (N, D).
     """
     circles = decoded["obstacles"]  # (N, k, 3)
     mask = decoded["obstacle_mask"]  # (N, k)
     ranges = decoded["lidar"]  # (N, B)
-    points = ranges[..., None] * np.stack([np.cos(beam_angles), np.sin(beam_angles)], axis=-1)  # (N, B, 2)
+    points = ranges[..., None] * layout.beam_directions  # (N, B, 2)
     dx = points[:, :, None, 0] - circles[:, None, :, 0]
     dy = points[:, :, None, 1] - circles[:, None, :, 1]
     gap = np.sqrt(dx * dx + dy * dy) - circles[:, None, :, 2]
     explained = (np.abs(gap) < EXPLAINED) & mask[:, None, :]
-    returns = (ranges < lidar_range * (1.0 - 1e-6)) & ~explained.any(axis=2)
+    returns = (ranges < layout.sensor.lidar_range * (1.0 - 1e-6)) & ~explained.any(axis=2)
     centres = np.concatenate([circles[..., :2], points], axis=1)
     radii = np.concatenate([circles[..., 2], np.zeros(ranges.shape)], axis=1)
     valid = np.concatenate([mask, returns], axis=1)
@@ -51,7 +52,11 @@ def sensed_obstacles(
 
 def pack(centres: np.ndarray, radii: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The same obstacles, present ones first in each row, in as many columns as the fullest row needs (>= 1)."""
-    order = np.argsort(~valid, axis=1, kind="stable")[:, : max(int(valid.sum(axis=1).max(initial=0)), 1)]
+    if len(valid) == 1:  # one env: its present columns in order (what the stable sort below gives), cheaper
+        present = np.flatnonzero(valid[0])
+        order = present[None] if len(present) else np.zeros((1, 1), dtype=np.intp)
+    else:
+        order = np.argsort(~valid, axis=1, kind="stable")[:, : max(int(valid.sum(axis=1).max(initial=0)), 1)]
     rows = np.arange(len(valid))[:, None]
     return centres[rows, order], radii[rows, order], valid[rows, order]
 
@@ -69,7 +74,6 @@ class LocalPlanner:
             raise ValueError("the reactive classics drive (v, w): run them on the flat ids, not the supervisor task")
         self.env_config, self.layout = config, layout
         self.robot, self.dt = config.robot, config.dt
-        self.beam_angles = layout.beam_angles
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         """Actions in [-1, 1] for one observation (D,) or a batch (N, D); SB3's contract."""

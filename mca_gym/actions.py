@@ -40,6 +40,8 @@ def to_commands(actions: Any, robot: RobotConfig, num_envs: int) -> tuple[np.nda
 
 def from_command(v: Any, w: Any, robot: RobotConfig) -> np.ndarray:
     """(v [m/s], w [rad/s]), scalars or arrays -> action(s) in [-1, 1], float32, last axis (v, w)."""
-    a0 = np.clip(2.0 * np.asarray(v, dtype=np.float64) / robot.v_max - 1.0, -1.0, 1.0)
-    a1 = np.clip(np.asarray(w, dtype=np.float64) / robot.w_max, -1.0, 1.0)
-    return np.stack([a0, a1], axis=-1).astype(np.float32)
+    a0 = np.minimum(np.maximum(2.0 * np.asarray(v, dtype=np.float64) / robot.v_max - 1.0, -1.0), 1.0)
+    a1 = np.minimum(np.maximum(np.asarray(w, dtype=np.float64) / robot.w_max, -1.0), 1.0)
+    out = np.empty(a0.shape + (2,), dtype=np.float32)
+    out[..., 0], out[..., 1] = a0, a1
+    return out

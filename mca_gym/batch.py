@@ -35,13 +35,19 @@ def unicycle_chord(theta: np.ndarray, v: np.ndarray, w: np.ndarray, dt: float) -
     """Exact displacement [m] over dt [s] at constant (v, w) from heading theta, (N,) arrays."""
     turn = w * dt
     straight = np.abs(turn) < SMALL_TURN
-    mid = theta + 0.5 * turn
     with np.errstate(divide="ignore", invalid="ignore"):
         radius = v / w
         arc_x = radius * (np.sin(theta + turn) - np.sin(theta))
         arc_y = radius * (np.cos(theta) - np.cos(theta + turn))
+    line_x, line_y = straight_chord(theta, v, w, dt)
+    return np.where(straight, line_x, arc_x), np.where(straight, line_y, arc_y)
+
+
+def straight_chord(theta: np.ndarray, v: np.ndarray, w: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """The displacement [m] :func:`unicycle_chord` gives where the turn w dt is below ``SMALL_TURN``."""
+    mid = theta + 0.5 * (w * dt)
     step = v * dt
-    return np.where(straight, step * np.cos(mid), arc_x), np.where(straight, step * np.sin(mid), arc_y)
+    return step * np.cos(mid), step * np.sin(mid)
 
 
 def limit_commands(
@@ -90,7 +96,7 @@ def swept_contact(
     swept = (det >= 0.0) & (t >= 0.0) & (t < 1.0)
     touching = np.sqrt(aa) - radii <= rr  # Chipmunk's point query at the start comes first
     alpha = np.where(touching, 0.0, np.where(swept, t, np.inf))
-    return np.min(np.where(valid, alpha, np.inf), axis=1, initial=np.inf)
+    return np.minimum.reduce(np.where(valid, alpha, np.inf), axis=1, initial=np.inf)
 
 
 def swept_arc_contact(
@@ -137,7 +143,7 @@ def swept_arc_contact(
         oc = np.sqrt(ox * ox + oy * oy)
         reach = radii + robot_radius[:, None]
         q = oc - rho
-        half = 2.0 * np.arcsin(np.sqrt(np.clip((reach - q) * (reach + q) / (4.0 * rho * oc), 0.0, 1.0)))
+        half = 2.0 * np.arcsin(np.sqrt(np.minimum(np.maximum((reach - q) * (reach + q) / (4.0 * rho * oc), 0.0), 1.0)))
         # signed angle from the nearest point (direction of O) to the start, in the sense of travel
         start_x, start_y = px[:, None], py[:, None]
         offset = np.arctan2(ox * start_y - oy * start_x, ox * start_x + oy * start_y)
@@ -151,7 +157,7 @@ def swept_arc_contact(
     dx, dy = x[:, None] - centres[..., 0], y[:, None] - centres[..., 1]
     touching = np.sqrt(dx * dx + dy * dy) - radii <= robot_radius[:, None]  # the start check comes first
     first = np.where(touching | inside, 0.0, np.where(enters, alpha, np.inf))
-    return np.min(np.where(valid, first, np.inf), axis=1, initial=np.inf)
+    return np.minimum.reduce(np.where(valid, first, np.inf), axis=1, initial=np.inf)
 
 
 def unicycle_contact(
@@ -169,20 +175,19 @@ def unicycle_contact(
     """First contact time fraction in [0, 1) of a disc driven at (v, w) for h [s]; inf: none.
 
     Arguments as :func:`swept_arc_contact`. Rows turning by less than ``SMALL_TURN`` rad take
-    :func:`swept_contact` on their chord, the others :func:`swept_arc_contact`; each kernel runs
-    on its own rows only.
+    :func:`swept_contact` on their chord, the others :func:`swept_arc_contact` (computed on every
+    row, as rows never mix, and overwritten on the straight ones).
     """
-    straight = np.abs(w * h) < SMALL_TURN
-    geometry = centres, radii, robot_radius, valid
-    if not straight.any():  # the usual case: every row turns
-        return swept_arc_contact(x, y, theta, v, w, h, *geometry)
-    alpha = np.empty(len(x))
-    chord, arc = np.flatnonzero(straight), np.flatnonzero(~straight)
-    dx, dy = unicycle_chord(theta[chord], v[chord], w[chord], h)
-    part = tuple(g[chord] for g in geometry)
-    alpha[chord] = swept_contact(x[chord], y[chord], x[chord] + dx, y[chord] + dy, *part)
-    part = tuple(g[arc] for g in geometry)
-    alpha[arc] = swept_arc_contact(x[arc], y[arc], theta[arc], v[arc], w[arc], h, *part)
+    if not valid.any():  # nothing to touch (open space, or every obstacle out of reach)
+        return np.full(len(x), np.inf)
+    alpha = swept_arc_contact(x, y, theta, v, w, h, centres, radii, robot_radius, valid)
+    chord = np.flatnonzero(np.abs(w * h) < SMALL_TURN)
+    if len(chord):  # rows are independent: the straight ones are recomputed on their chord
+        dx, dy = straight_chord(theta[chord], v[chord], w[chord], h)
+        xs, ys = x[chord], y[chord]
+        alpha[chord] = swept_contact(
+            xs, ys, xs + dx, ys + dy, centres[chord], radii[chord], robot_radius[chord], valid[chord]
+        )
     return alpha
 
 

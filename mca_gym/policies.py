@@ -126,7 +126,7 @@ def policy_inputs(
     obs = np.asarray(observation, dtype=np.float64)
     batched = obs.ndim == 2
     obs = np.atleast_2d(obs)
-    if obs.ndim != 2 or obs.shape[1] != layout.size or not np.all(np.isfinite(obs)):
+    if obs.ndim != 2 or obs.shape[1] != layout.size or not np.isfinite(obs).all():
         raise ValueError(f"observation must be finite with {layout.size} entries per env, got shape {obs.shape}")
     n = obs.shape[0]
     starts = np.ones(n, dtype=bool) if episode_start is None else np.asarray(episode_start, dtype=bool).reshape(n)

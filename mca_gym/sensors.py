@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -42,12 +43,12 @@ class ObservationLayout:
     previous_mode: bool = False
     """Three trailing entries: the one-hot controller of the last step (the supervisor task)."""
 
-    @property
+    @cached_property
     def size(self) -> int:
         """Observation length."""
         return 6 + 4 * self.sensor.n_obstacles + self.sensor.n_beams + (3 if self.previous_mode else 0)
 
-    @property
+    @cached_property
     def slices(self) -> dict[str, slice]:
         """Field name -> slice of the flat observation."""
         k, n = self.sensor.n_obstacles, self.sensor.n_beams
@@ -62,10 +63,19 @@ class ObservationLayout:
             **({"previous_mode": slice(6 + 4 * k + n, 6 + 4 * k + n + 3)} if self.previous_mode else {}),
         }
 
-    @property
+    @cached_property
     def beam_angles(self) -> np.ndarray:
-        """Beam angles in the robot frame [rad]."""
-        return np.arange(self.sensor.n_beams) * (2.0 * math.pi / max(self.sensor.n_beams, 1))
+        """Beam angles in the robot frame [rad] (read-only)."""
+        angles = np.arange(self.sensor.n_beams) * (2.0 * math.pi / max(self.sensor.n_beams, 1))
+        angles.flags.writeable = False
+        return angles
+
+    @cached_property
+    def beam_directions(self) -> np.ndarray:
+        """(n, 2) unit vectors of the beams in the robot frame (read-only)."""
+        directions = np.stack([np.cos(self.beam_angles), np.sin(self.beam_angles)], axis=-1)
+        directions.flags.writeable = False
+        return directions
 
     def decode(self, obs: np.ndarray) -> dict[str, np.ndarray]:
         """Fields in SI units, for one observation (D,) or a batch (B, D).

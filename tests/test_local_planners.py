@@ -36,7 +36,7 @@ def test_dwa_drives_straight_at_full_speed_in_free_space():
     cfg = DWAConfig()
     v, w = dwa_commands(
         np.array([0.5]), np.array([0.0]), np.array([[5.0, 0.0]]), np.array([0.2]),
-        *one([[50.0, 50.0]], [0.1]), *grids(cfg), ROBOT, 0.1, cfg,
+        *one([[50.0, 50.0]], [0.1]), *grids(cfg), ROBOT, cfg,
     )  # fmt: skip
     assert v[0] == pytest.approx(0.5) and w[0] == pytest.approx(0.0)
 
@@ -51,7 +51,7 @@ def test_dwa_only_sends_commands_it_can_brake_from(speed):
     centres, radii, valid = one([[0.7, 0.0]], [0.2])
     v, w = dwa_commands(
         np.array([speed]), np.array([0.0]), np.array([[5.0, 0.0]]), np.array([0.2]),
-        centres, radii, valid, *grids(cfg), ROBOT, 0.1, cfg,
+        centres, radii, valid, *grids(cfg), ROBOT, cfg,
     )  # fmt: skip
     reach = np.array([0.2 + cfg.margin])
     if abs(w[0] * cfg.horizon) < 1e-9:
@@ -71,7 +71,7 @@ def test_dwa_turns_in_place_when_it_cannot_move():
     ring = [[0.26 * math.cos(a), 0.26 * math.sin(a)] for a in np.linspace(-1.2, 1.2, 9)]
     v, w = dwa_commands(
         np.array([0.0]), np.array([0.0]), np.array([[5.0, 0.0]]), np.array([0.2]),
-        *one(ring, [0.05] * 9), *grids(cfg), ROBOT, 0.1, cfg,
+        *one(ring, [0.05] * 9), *grids(cfg), ROBOT, cfg,
     )  # fmt: skip
     assert v[0] == 0.0 and w[0] == -ROBOT.w_max
 
@@ -106,7 +106,7 @@ def test_lidar_returns_on_slot_circles_are_not_points_twice():
     obs, _ = env.reset(seed=0)
     layout = env.unwrapped.layout
     decoded = layout.decode(obs[None])
-    centres, radii, valid = sensed_obstacles(decoded, 5.0, layout.beam_angles)
+    centres, radii, valid = sensed_obstacles(decoded, layout)
     k = layout.sensor.n_obstacles
     points = centres[0, k:][valid[0, k:]]
     circles = decoded["obstacles"][0][decoded["obstacle_mask"][0]]
