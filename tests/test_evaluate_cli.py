@@ -121,3 +121,31 @@ def test_report_figures_by_one_command(tmp_path):
 def test_torch_threads_must_be_positive():
     with pytest.raises(SystemExit, match="--torch-threads must be >= 1"):
         evaluate.evaluate(evaluate.Args(policy=("expert",), episodes=1, progress=False, torch_threads=0))
+
+
+def test_video_holds_every_frame_of_the_first_episodes(tmp_path):
+    pytest.importorskip("moviepy")
+    from moviepy import VideoFileClip
+
+    args = evaluate.Args(
+        policy=("expert",), episodes=5, named=False, progress=False, video=tmp_path / "v", video_episodes=2
+    )
+    evaluate.main(args)
+    records = evaluate.evaluate(evaluate.Args(policy=("expert",), episodes=2, named=False, progress=False))
+    steps = sum(r.metrics.steps + 1 for r in records["records"]["expert"])  # a reset frame, then one per step
+    clip = VideoFileClip(str(tmp_path / "v" / "expert.mp4"))
+    try:
+        assert clip.size == [512, 512] and clip.fps == 10
+        assert round(clip.duration * clip.fps) == steps
+    finally:
+        clip.close()
+    assert sorted(p.name for p in (tmp_path / "v").iterdir()) == ["expert.mp4"]  # no partial file left
+
+
+def test_video_writer_refuses_nothing_to_write(tmp_path):
+    pytest.importorskip("moviepy")
+    from mca_gym.video import write_mp4
+
+    with pytest.raises(ValueError, match="no frames"):
+        write_mp4([], tmp_path / "x.mp4", 10)
+    assert not any(tmp_path.iterdir())

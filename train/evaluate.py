@@ -17,6 +17,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+import re
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -83,6 +84,10 @@ class Args:
     """Show a progress bar."""
     env_kwargs: str = "{}"
     """Extra gym.make kwargs as a JSON object, e.g. '{"density": "dense"}' or '{"config": {...}}'."""
+    video: Path | None = None
+    """Folder for one mp4 per policy of its first --video-episodes episodes of the suite."""
+    video_episodes: int = 3
+    """Episodes in each policy's video."""
     num_envs: int = 16
     """Worlds stepped at once (``mca_gym.vector``); the per-episode records are the same for any value."""
     torch_threads: int = 1
@@ -103,6 +108,13 @@ def evaluate(args: Args) -> dict[str, Any]:
         raise SystemExit(f"--torch-threads must be >= 1, got {args.torch_threads}")
     if args.num_envs < 1:
         raise SystemExit(f"--num-envs must be >= 1, got {args.num_envs}")
+    if args.video is not None and args.video_episodes < 1:
+        raise SystemExit(f"--video-episodes must be >= 1, got {args.video_episodes}")
+    if args.video is not None:
+        try:
+            import moviepy  # noqa: F401
+        except ImportError:
+            raise SystemExit('--video needs moviepy: pip install -e ".[train]"') from None
     if args.episodes < 1 or args.seed < 0:
         raise SystemExit(f"--episodes must be >= 1 and --seed >= 0, got {args.episodes} and {args.seed}")
     env_kwargs = parse_env_kwargs(args.env_kwargs)
@@ -182,6 +194,31 @@ def main(args: Args) -> None:
         )
         if args.figures:
             _figures(result, args)
+    if args.video:
+        for path in record_videos(args):
+            print(f"video: {path}")
+
+
+def record_videos(args: Args) -> list[Path]:
+    """``args.video/<policy>.mp4``: the first ``args.video_episodes`` episodes of the suite, one after another."""
+    from mca_gym.video import episode_frames, write_mp4
+
+    env_kwargs = parse_env_kwargs(args.env_kwargs)
+    fixed = load_scenarios(args.scenarios) if args.scenarios else None
+    count = min(args.video_episodes, len(fixed) if fixed is not None else args.episodes)
+    paths = []
+    for name in args.policy:
+        env = gym.make(baselines.env_id_for(name, args.env_id), render_mode="rgb_array", **env_kwargs)
+        policy = baselines.make_policy(name, env)
+        _set_torch_threads(args.torch_threads)
+        frames = []
+        for i in range(count):
+            options = None if fixed is None else {"scenario": fixed[i]}
+            frames += episode_frames(env, policy, seed=args.seed + i, options=options)
+        fps = env.metadata.get("render_fps", 10)
+        env.close()
+        paths.append(write_mp4(frames, args.video / f"{re.sub(r'[^A-Za-z0-9_.-]+', '_', name)}.mp4", fps))
+    return paths
 
 
 def _episode_rows(records: dict[str, list[EpisodeRecord]], trajectories: bool) -> list[dict[str, Any]]:

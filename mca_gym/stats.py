@@ -1,0 +1,91 @@
+"""Aggregate statistics over training runs, as rliable (Agarwal et al., NeurIPS 2021) defines them.
+
+A score matrix is (runs, tasks): one score per training seed and evaluation task (a suite).
+Each function is pure numpy; the bootstrap draws from an explicit ``seed``.
+
+* :func:`iqm`: the interquartile mean, the mean of the middle 50% of all scores (rliable's
+  ``scipy.stats.trim_mean(scores, 0.25, axis=None)``): robust to an outlying run, and less
+  noisy than the median with few runs.
+* :func:`stratified_bootstrap_ci`: percentile confidence interval of a statistic, resampling
+  runs with replacement within each task (rliable's ``StratifiedBootstrap``).
+* :func:`performance_profile`: the fraction of scores above each threshold tau (rliable's
+  score distribution), with stratified-bootstrap bands.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from mca_gym import validation as check
+
+
+def _matrix(scores: np.ndarray | list) -> np.ndarray:
+    """(runs, tasks) float array; a 1-D list of run scores is one task."""
+    m = np.asarray(scores, dtype=float)
+    if m.ndim == 1:
+        m = m[:, None]
+    if m.ndim != 2 or m.size == 0:
+        raise ValueError(f"scores must be a non-empty (runs, tasks) array or a list of run scores, got shape {m.shape}")
+    if not np.isfinite(m).all():
+        raise ValueError("scores must be finite (drop or impute runs with missing scores first)")
+    return m
+
+
+def iqm(scores: np.ndarray | list) -> float:
+    """Interquartile mean of all scores: the 25%-trimmed mean, as ``scipy.stats.trim_mean(x, 0.25)``."""
+    flat = np.sort(_matrix(scores).reshape(-1))
+    cut = int(0.25 * len(flat))  # scipy trims int(proportion * n) from each end
+    return float(flat[cut : len(flat) - cut].mean())
+
+
+def stratified_bootstrap_ci(
+    scores: np.ndarray | list,
+    statistic: Callable[[np.ndarray], float] = iqm,
+    reps: int = 2000,
+    confidence: float = 0.95,
+    seed: int = 0,
+) -> tuple[float, float]:
+    """Percentile interval (low, high) of ``statistic`` over ``reps`` stratified bootstrap resamples.
+
+    Each resample draws, for every task independently, as many runs as there are, with
+    replacement. With one run there is nothing to resample: the interval is the point.
+    """
+    m = _matrix(scores)
+    reps = check.integer(reps, "reps", check.Interval(1, 10_000_000))
+    confidence = check.real(confidence, "confidence", check.Interval(0.0, 1.0, low_open=True, high_open=True))
+    rng = np.random.default_rng(seed)
+    runs, tasks = m.shape
+    picks = rng.integers(0, runs, size=(reps, runs, tasks))
+    samples = np.take_along_axis(np.broadcast_to(m, (reps, runs, tasks)), picks, axis=1)
+    values = np.array([statistic(s) for s in samples])
+    tail = 100.0 * (1.0 - confidence) / 2.0
+    low, high = np.percentile(values, [tail, 100.0 - tail])
+    return float(low), float(high)
+
+
+def performance_profile(
+    scores: np.ndarray | list, taus: np.ndarray, reps: int = 2000, confidence: float = 0.95, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(fraction of scores > tau, band low, band high) for each tau: rliable's run-score distribution."""
+    m = _matrix(scores)
+    taus = np.asarray(taus, dtype=float)
+    bands = [stratified_bootstrap_ci(m, lambda s, t=t: float(np.mean(s > t)), reps, confidence, seed) for t in taus]
+    fraction = np.array([np.mean(m > t) for t in taus])
+    return fraction, np.array([b[0] for b in bands]), np.array([b[1] for b in bands])
+
+
+def summary(scores: np.ndarray | list, reps: int = 2000, seed: int = 0) -> dict[str, float | list[float]]:
+    """IQM with its 95% stratified-bootstrap interval, the mean, the spread and every run's score."""
+    m = _matrix(scores)
+    low, high = stratified_bootstrap_ci(m, iqm, reps, 0.95, seed)
+    return {
+        "iqm": iqm(m),
+        "ci_low": low,
+        "ci_high": high,
+        "mean": float(m.mean()),
+        "min": float(m.min()),
+        "max": float(m.max()),
+        "runs": m.mean(axis=1).tolist(),
+    }

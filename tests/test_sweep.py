@@ -1,0 +1,90 @@
+"""``train.sweep``: planning refuses bad input up front; trials are idempotent and resumable; the summary."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from mca_gym.train import sweep
+from mca_gym.train.sweep import SweepArgs
+
+TINY = {
+    "total_timesteps": 512,
+    "eval_episodes": 3,
+    "grid": '{"n_steps": [128]}',  # two rollouts of 2 x 128 steps
+    "train_args": '{"eval_freq": 100000, "eval_episodes": 1, "checkpoint_freq": 256}',
+}
+
+
+def args(tmp_path: Path, **overrides) -> SweepArgs:
+    return SweepArgs(**{"out": tmp_path / "sweep", "seeds": (0, 1), **TINY, **overrides})
+
+
+def test_plan_is_the_product_of_grid_and_seeds(tmp_path):
+    trials = sweep.plan(args(tmp_path, grid='{"n_epochs": [1, 2], "bc_steps": [0, 64]}', train_args="{}"))
+    assert len(trials) == 8 and len({t.name for t in trials}) == 8
+    assert {(t.seed, t.overrides["n_epochs"], t.overrides["bc_steps"]) for t in trials} == {
+        (s, e, b) for s in (0, 1) for e in (1, 2) for b in (0, 64)
+    }
+
+
+@pytest.mark.parametrize(
+    "overrides, match",
+    [
+        ({"grid": '{"no_such_key": [1]}'}, "neither a train.ppo option nor a hyperparameter"),
+        ({"grid": '{"n_epochs": []}'}, "non-empty list"),
+        ({"grid": '{"seed": [1, 2]}'}, "set by the sweep itself"),
+        ({"grid": "[1, 2]"}, "JSON object"),
+        ({"train_args": '{"bc_stepz": 5}'}, "unknown train.ppo options"),
+        ({"train_args": '{"dagger_rounds": 2}'}, "needs --bc-steps"),
+        ({"seeds": (0, 0)}, "distinct"),
+        ({"seeds": ()}, "distinct"),
+        ({"cpus_per_trial": 0.0}, "cpus-per-trial"),
+        ({"recipe": "MCA-Nothing-v0"}, "no entry"),
+    ],
+)
+def test_bad_sweeps_are_refused_before_anything_runs(tmp_path, overrides, match):
+    with pytest.raises((ValueError, SystemExit), match=match):
+        sweep.plan(args(tmp_path, **overrides))
+    assert not (tmp_path / "sweep").exists()
+
+
+def test_sequential_sweep_writes_the_summary_and_reruns_nothing(tmp_path):
+    a = args(tmp_path, backend="sequential")
+    summary = sweep.main(a)
+    assert [row["seed"] for row in summary["trials"]] == [0, 1]
+    (aggregate,) = summary["aggregates"].values()
+    assert aggregate["seeds"] == [0, 1]
+    assert aggregate["success"]["runs"] == [row["success"] for row in summary["trials"]]
+    assert 0.0 <= aggregate["success"]["ci_low"] <= aggregate["success"]["iqm"] <= aggregate["success"]["ci_high"]
+    for name in ("summary.json", "summary.md", "profile.png"):
+        assert (a.out / name).is_file()
+    stamps = {p: p.stat().st_mtime_ns for p in a.out.glob("trials/*/result.json")}
+    assert len(stamps) == 2
+    again = sweep.main(a)
+    assert {p: p.stat().st_mtime_ns for p in a.out.glob("trials/*/result.json")} == stamps  # nothing redone
+    assert json.dumps(again["aggregates"]) == json.dumps(summary["aggregates"])
+
+
+def test_a_trial_killed_after_a_checkpoint_continues_from_it(tmp_path):
+    a = args(tmp_path, seeds=(3,), backend="sequential")
+    (trial,) = sweep.plan(a)
+    config = {"trial": {"name": trial.name, "seed": 3, "overrides": trial.overrides}, "sweep": sweep._config(a)}
+    first = sweep.run_trial(config)
+    folder = a.out / "trials" / trial.name
+    (folder / "result.json").unlink()  # as if killed after training, before the result was written
+    (Path(first["run"]) / "model.zip").unlink()
+    second = sweep.run_trial(config)
+    assert second["run"] == first["run"]  # the same run folder, continued
+    timing = json.loads((Path(second["run"]) / "timing.json").read_text())
+    assert timing["resumed_at"] == 256 and second["success"] == first["success"]
+
+
+def test_tune_backend_runs_the_trials_as_tune_trials(tmp_path):
+    pytest.importorskip("ray.tune", reason="the sweep extra (ray[tune]) is not installed")
+    a = args(tmp_path, seeds=(0, 1))
+    summary = sweep.main(a)
+    assert len(summary["trials"]) == 2 and (a.out / "tune").is_dir()
+    sequential = sweep.main(args(tmp_path / "seq", seeds=(0, 1), backend="sequential"))
+    assert [r["success"] for r in summary["trials"]] == [r["success"] for r in sequential["trials"]]

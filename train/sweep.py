@@ -1,0 +1,387 @@
+"""Train PPO over many seeds (and a grid of overrides) as Ray Tune trials; rliable statistics of the results.
+
+    pip install torch==2.13.0 -e ".[train,sweep]"
+    python -m train.sweep --seeds 0 1 2 3 --total-timesteps 100000 --out sweeps/flat
+    python -m train.sweep --grid '{"learning_rate": ["lin_1e-4", "lin_3e-4"]}' --out sweeps/lr
+    python -m train.sweep --address ray://head:10001 --seeds 0 1 2 3 4 5 6 7 --out /shared/sweeps/flat
+
+Each trial is one ``train.ppo`` run (its own code, one torch thread) with seed ``s`` and one
+point of ``--grid``, whose final model is then evaluated on the suite (``train.evaluate``'s
+episodes: seeds 0 .. --eval-episodes - 1). Grid keys are ``train.ppo`` options (``bc_steps``)
+or hyperparameters of the recipe (``learning_rate``); ``--train-args`` sets options of every trial.
+
+``--out`` holds ``trials/<trial>/`` (the run folder, ``hyperparams.yml`` with the trial's exact
+recipe, ``result.json``), ``summary.json`` (one row per trial under ``trials``, and per grid
+point the IQM and 95% stratified-bootstrap interval of each score over seeds, ``mca_gym.stats``),
+``summary.md`` and ``profile.png`` (performance profile of success). Scores: success rate and
+mean path ratio, and switches on the supervisor task.
+
+A killed sweep resumes by running the same command again: Tune restores the experiment
+(``Tuner.restore``), finished trials keep their ``result.json``, and an unfinished one continues
+its run from the last checkpoint (``train.ppo --resume``).
+
+Scaling out: ``--address`` connects to a running Ray cluster, whose scheduler places trials on any
+node with ``--cpus-per-trial`` free CPUs; every node needs the project installed with the same
+extras, and ``--out`` must be a path all nodes share (NFS, or a mounted bucket). Trials are
+independent, so K machines of c CPUs run K c / cpus-per-trial of them at once.
+``--backend sequential`` runs the same trials one after another in this process, without Ray.
+
+Selection: the suite scores here are for reporting; to choose between grid points, use the
+held-apart evaluations of each run (``evaluations.npz``), never the suite.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import shutil
+import time
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+from mca_gym.train.cli import run
+from mca_gym.train.ppo import HYPERPARAMS, Args, check_args, load_hyperparams
+
+from mca_gym import stats
+from mca_gym.io import atomic_write_json, atomic_write_text
+
+SWEEP_SETS = {"env_id", "seed", "total_timesteps", "hyperparams", "runs_dir", "resume", "progress"}
+"""train.ppo options each trial takes from the sweep's flags."""
+SCORES = {"success": "success_pct", "path_ratio": "path_ratio_mean", "switches": "switches_mean"}
+"""Score name -> the suite summary's column (``train.evaluate``); success is reported as a rate in [0, 1]."""
+
+
+@dataclass
+class SweepArgs:
+    """PPO seeds x grid of overrides as Ray Tune trials, each evaluated on the suite."""
+
+    env_id: str = "MCA-LimitCycle-v0"
+    """Registered env id of training and of the evaluation suite."""
+    recipe: str | None = None
+    """Entry of the hyperparameter file to train with; default: the one of --env-id."""
+    hyperparams: Path = HYPERPARAMS
+    """rl-zoo3-style YAML holding the recipe."""
+    seeds: tuple[int, ...] = (0, 1, 2, 3)
+    """Training seeds; every grid point runs each."""
+    grid: str = "{}"
+    """JSON object: option or hyperparameter -> list of values; trials run the full product."""
+    train_args: str = "{}"
+    """JSON object of train.ppo options set in every trial, e.g. '{"bc_steps": 20000}'."""
+    total_timesteps: int | None = None
+    """Environment steps per trial; default: the recipe's n_timesteps."""
+    eval_episodes: int = 200
+    """Suite episodes evaluating each final model (seeds 0 .. n-1)."""
+    out: Path = Path("sweeps/sweep")
+    """Folder of the sweep: trial folders, Tune's state, summary.json, summary.md, profile.png."""
+    address: str | None = None
+    """Ray cluster to run on (e.g. ray://head:10001 or auto); default: a local Ray on this machine."""
+    cpus_per_trial: float = 1.0
+    """CPUs Tune reserves for each trial (each trains with one torch thread in one process)."""
+    max_concurrent: int = 0
+    """Trials running at once (0: as many as the CPUs allow)."""
+    backend: Literal["tune", "sequential"] = "tune"
+    """Ray Tune trials, or the same trials one after another in this process (no Ray)."""
+    bootstrap_reps: int = 2000
+    """Stratified-bootstrap resamples for each confidence interval."""
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One training run of the sweep: a seed and one grid point."""
+
+    name: str
+    seed: int
+    overrides: dict[str, Any] = field(default_factory=dict)
+
+
+def _json_object(text: str, flag: str) -> dict[str, Any]:
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{flag} must be a JSON object, got {text!r}: {err}") from None
+    if not isinstance(value, dict):
+        raise ValueError(f"{flag} must be a JSON object, got {text!r}")
+    return value
+
+
+def plan(args: SweepArgs) -> list[Trial]:
+    """Every trial, checked before anything runs: unknown grid keys, empty lists and bad counts are refused."""
+    if not args.seeds or len(set(args.seeds)) != len(args.seeds) or min(args.seeds) < 0:
+        raise ValueError(f"--seeds must be distinct integers >= 0, got {list(args.seeds)}")
+    if args.eval_episodes < 1 or (args.total_timesteps is not None and args.total_timesteps < 1):
+        raise ValueError("--eval-episodes and --total-timesteps must be >= 1")
+    if args.cpus_per_trial <= 0 or args.max_concurrent < 0 or args.bootstrap_reps < 1:
+        raise ValueError("--cpus-per-trial must be > 0, --max-concurrent >= 0 and --bootstrap-reps >= 1")
+    grid = _json_object(args.grid, "--grid")
+    options = {f.name for f in fields(Args)}
+    recipe = load_hyperparams(args.hyperparams, args.recipe or args.env_id)
+    for key, values in grid.items():
+        if key not in options and key not in recipe:
+            raise ValueError(
+                f"--grid key {key!r} is neither a train.ppo option nor a hyperparameter of the recipe "
+                f"({sorted(recipe)})"
+            )
+        if not isinstance(values, list) or not values:
+            raise ValueError(f"--grid {key!r} must map to a non-empty list of values, got {values!r}")
+    fixed = _json_object(args.train_args, "--train-args")
+    unknown = sorted(set(fixed) - options)
+    if unknown:
+        raise ValueError(f"--train-args has unknown train.ppo options {unknown}")
+    taken = sorted((set(fixed) | set(grid)) & SWEEP_SETS)
+    if taken:
+        raise ValueError(f"{taken} are set by the sweep itself (its own flags), not by --grid or --train-args")
+    points = [dict(zip(grid, combo, strict=True)) for combo in itertools.product(*grid.values())] or [{}]
+    trials = []
+    for index, point in enumerate(points):
+        try:  # each grid point's options are checked as train.ppo checks them, before any trial runs
+            check_args(_train_args(args, fixed, point, args.seeds[0], args.hyperparams, args.out))
+        except SystemExit as err:
+            raise ValueError(f"grid point {point}: {err}") from None
+        for seed in args.seeds:
+            label = "_".join(f"{k}={v}" for k, v in point.items()) or "recipe"
+            trials.append(Trial(f"p{index:02d}_{label}_s{seed}".replace("/", "-"), seed, point))
+    return trials
+
+
+def _train_args(
+    sweep: SweepArgs, fixed: dict[str, Any], overrides: dict[str, Any], seed: int, hyperparams: Path, folder: Path
+) -> Args:
+    """train.ppo's options for one trial: --train-args, the grid point's options, and the sweep's own."""
+    options = {f.name for f in fields(Args)}
+    return replace(
+        Args(),
+        **fixed,
+        **{k: v for k, v in overrides.items() if k in options},
+        env_id=sweep.env_id,
+        seed=seed,
+        total_timesteps=sweep.total_timesteps,
+        hyperparams=hyperparams,
+        runs_dir=folder / "runs",
+        progress=False,
+    )
+
+
+def run_trial(config: dict[str, Any]) -> dict[str, Any]:
+    """Train and evaluate one trial (a Tune function trainable; also called directly). Idempotent.
+
+    ``config``: ``trial`` (name, seed, overrides) and ``sweep`` (the SweepArgs as a dict). A trial
+    with a ``result.json`` returns it; one with a checkpoint continues from it.
+    """
+    import torch
+    from mca_gym.train import evaluate, ppo
+
+    torch.set_num_threads(1)
+    sweep = _sweep_args(config["sweep"])
+    trial = Trial(**config["trial"])
+    folder = sweep.out / "trials" / trial.name
+    result_path = folder / "result.json"
+    if result_path.is_file():
+        return json.loads(result_path.read_text())
+    folder.mkdir(parents=True, exist_ok=True)
+    options = {f.name for f in fields(Args)}
+    recipe = load_hyperparams(sweep.hyperparams, sweep.recipe or sweep.env_id)
+    recipe.update({k: v for k, v in trial.overrides.items() if k not in options})
+    hyperparams = folder / "hyperparams.yml"
+    atomic_write_text(hyperparams, yaml.safe_dump({sweep.env_id: recipe}, sort_keys=False))
+    train_args = _train_args(
+        sweep, _json_object(sweep.train_args, "--train-args"), trial.overrides, trial.seed, hyperparams, folder
+    )
+    started = time.time()
+    runs = sorted((folder / "runs").glob("*")) if (folder / "runs").is_dir() else []
+    resumable = [r for r in runs if list((r / "checkpoints").glob("model_*.zip")) or (r / "model.zip").is_file()]
+    if resumable:
+        run_folder = ppo.main(replace(train_args, resume=resumable[-1]))
+    else:
+        for stale in runs:  # killed before its first checkpoint: nothing to keep
+            shutil.rmtree(stale)
+        run_folder = ppo.main(train_args)
+    trained = time.time() - started
+    suite = evaluate.evaluate(
+        evaluate.Args(
+            policy=(f"ppo:{run_folder / 'model.zip'}",),
+            env_id=sweep.env_id,
+            episodes=sweep.eval_episodes,
+            named=False,
+            progress=False,
+            env_kwargs=train_args.env_kwargs,
+        )
+    )["suite"]
+    row = next(iter(suite.values()))
+    result = {
+        "trial": trial.name,
+        "seed": trial.seed,
+        "overrides": trial.overrides,
+        "run": str(run_folder),
+        "train_seconds": round(trained, 1),
+        "seconds": round(time.time() - started, 1),
+        "success": row["success_pct"] / 100.0,
+        **{name: row[column] for name, column in SCORES.items() if name != "success"},
+        "suite": row,
+    }
+    atomic_write_json(result_path, result)
+    return result
+
+
+def _config(args: SweepArgs) -> dict[str, Any]:
+    """The sweep's options as a trial's config carries them (absolute paths: a trial may run elsewhere)."""
+    return {**asdict(args), "out": str(args.out.resolve()), "hyperparams": str(args.hyperparams.resolve())}
+
+
+def _sweep_args(values: dict[str, Any]) -> SweepArgs:
+    """SweepArgs back from ``asdict`` (as Tune's param space carries it)."""
+    paths = {f.name for f in fields(SweepArgs) if f.type in ("Path", Path)}
+    restored = {k: Path(v) if k in paths else v for k, v in values.items()}
+    restored["seeds"] = tuple(restored["seeds"])
+    return SweepArgs(**restored)
+
+
+def tune_trial(config: dict[str, Any]) -> None:
+    """:func:`run_trial` as a Tune function trainable: reports the trial's scores once."""
+    from ray import tune
+
+    result = run_trial(config)
+    tune.report({k: result[k] for k in ("success", "path_ratio", "switches", "seconds")})
+
+
+def run_tune(args: SweepArgs, trials: list[Trial]) -> None:
+    """Run the trials on Ray Tune (restoring the experiment in ``args.out`` if one is there)."""
+    import ray
+    from ray import tune
+
+    storage = args.out.resolve()
+    ray.init(address=args.address, include_dashboard=False, log_to_driver=False)
+    try:
+        trainable = tune.with_resources(tune_trial, {"cpu": args.cpus_per_trial})
+        experiment = storage / "tune"
+        if tune.Tuner.can_restore(experiment):
+            tuner = tune.Tuner.restore(str(experiment), trainable, resume_errored=True, restart_errored=False)
+        else:
+            space = {
+                "trial": tune.grid_search([{"name": t.name, "seed": t.seed, "overrides": t.overrides} for t in trials]),
+                "sweep": _config(args),
+            }
+            tuner = tune.Tuner(
+                trainable,
+                param_space=space,
+                tune_config=tune.TuneConfig(max_concurrent_trials=args.max_concurrent or None),
+                run_config=tune.RunConfig(name="tune", storage_path=str(storage), verbose=1),
+            )
+        results = tuner.fit()
+        failed = [r for r in results if r.error is not None]
+        if failed:
+            raise RuntimeError(f"{len(failed)} trial(s) failed; the first: {failed[0].error}")
+    finally:
+        ray.shutdown()
+
+
+def summarize(args: SweepArgs, trials: list[Trial]) -> dict[str, Any]:
+    """summary.json, summary.md and profile.png from the trials' result.json files."""
+    rows = []
+    for trial in trials:
+        path = args.out / "trials" / trial.name / "result.json"
+        if not path.is_file():
+            raise RuntimeError(f"trial {trial.name} has no result ({path}); run the sweep again to finish it")
+        rows.append(json.loads(path.read_text()))
+    supervisor = "Supervisor" in args.env_id
+    names = ["success", "path_ratio"] + (["switches"] if supervisor else [])
+    points: dict[str, list[dict[str, Any]]] = {}
+    for row in rows:
+        points.setdefault(json.dumps(row["overrides"], sort_keys=True), []).append(row)
+    aggregates = {
+        key: {
+            "overrides": group[0]["overrides"],
+            "seeds": [r["seed"] for r in group],
+            **{name: _score_summary([r[name] for r in group], args.bootstrap_reps) for name in names},
+        }
+        for key, group in points.items()
+    }
+    summary = {"env_id": args.env_id, "eval_episodes": args.eval_episodes, "trials": rows, "aggregates": aggregates}
+    atomic_write_json(args.out / "summary.json", summary)
+    atomic_write_text(args.out / "summary.md", _markdown(summary, names))
+    _profile(points, args)
+    return summary
+
+
+def _score_summary(values: list[float | None], reps: int) -> dict[str, Any]:
+    """``stats.summary`` of the runs where the score is defined (path ratio needs a success), and their count."""
+    defined = [v for v in values if v is not None]
+    if not defined:
+        return {"iqm": None, "ci_low": None, "ci_high": None, "runs": values, "defined": 0}
+    return {**stats.summary(defined, reps), "runs": values, "defined": len(defined)}
+
+
+def _markdown(summary: dict[str, Any], names: list[str]) -> str:
+    head = "| overrides | seeds | " + " | ".join(f"{n} IQM [95% CI]" for n in names) + " | per seed (success) |"
+    lines = [
+        f"# Sweep on {summary['env_id']}: suite of {summary['eval_episodes']} episodes per trial",
+        "",
+        "IQM over training seeds, 95% stratified-bootstrap interval (rliable; `mca_gym.stats`). A run's path "
+        "ratio is its mean over successful episodes; runs without one are left out of that column.",
+        "",
+        head,
+        "|" + "---|" * (3 + len(names)),
+    ]
+    for agg in summary["aggregates"].values():
+        cells = [
+            "-" if agg[n]["iqm"] is None else f"{agg[n]['iqm']:.3f} [{agg[n]['ci_low']:.3f}, {agg[n]['ci_high']:.3f}]"
+            for n in names
+        ]
+        per_seed = ", ".join(f"{s}: {v:.3f}" for s, v in zip(agg["seeds"], agg["success"]["runs"], strict=True))
+        lines.append(
+            f"| {json.dumps(agg['overrides']) or '{}'} | {len(agg['seeds'])} | "
+            + " | ".join(cells)
+            + f" | {per_seed} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def _profile(points: dict[str, list[dict[str, Any]]], args: SweepArgs) -> None:
+    """Performance profile of suite success: fraction of runs above tau, per grid point, with bands."""
+    import numpy as np
+
+    from mca_gym.figures import pyplot, save_figure
+
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    taus = np.linspace(0.0, 1.0, 101)
+    for key, group in points.items():
+        fraction, low, high = stats.performance_profile([r["success"] for r in group], taus, args.bootstrap_reps)
+        (line,) = ax.plot(taus, fraction, label=key if key != "{}" else "recipe")
+        ax.fill_between(taus, low, high, color=line.get_color(), alpha=0.2)
+    ax.set_xlabel("suite success rate tau")
+    ax.set_ylabel("fraction of runs > tau")
+    ax.set_ylim(0, 1.05)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    save_figure(fig, args.out / "profile.png")
+
+
+def main(args: SweepArgs) -> dict[str, Any]:
+    """Plan, run (Tune or sequential) and summarise the sweep; returns the summary."""
+    trials = plan(args)
+    args.out.mkdir(parents=True, exist_ok=True)
+    started = time.time()
+    if args.backend == "sequential":
+        for trial in trials:
+            run_trial(
+                {
+                    "trial": {"name": trial.name, "seed": trial.seed, "overrides": trial.overrides},
+                    "sweep": _config(args),
+                }
+            )
+    else:
+        run_tune(args, trials)
+    summary = summarize(args, trials)
+    print(json.dumps({"out": str(args.out), "trials": len(trials), "wall_seconds": round(time.time() - started, 1)}))
+    return summary
+
+
+def cli() -> None:
+    """Console-script entry point."""
+    run(main, SweepArgs)
+
+
+if __name__ == "__main__":
+    cli()
