@@ -7,7 +7,7 @@ the step count, whether observations were normalised) and, for a normalised run,
 manifest promises statistics that are missing. Zips without a manifest (plain SB3 models, or
 ``train.ppo`` runs before the manifest) are read with a ``{stem}_vecnormalize.pkl`` beside them
 if there is one, else as unnormalised, with a warning. The shipped models live in
-``baselines/models/`` (see ``TRAINING.md`` there for how they were trained).
+``baselines/models/`` (each with its model card, ``ppo_flat.md`` and ``ppo_supervisor.md``).
 """
 
 from __future__ import annotations

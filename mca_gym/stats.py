@@ -10,10 +10,13 @@ Each function is pure numpy; the bootstrap draws from an explicit ``seed``.
   runs with replacement within each task (rliable's ``StratifiedBootstrap``).
 * :func:`performance_profile`: the fraction of scores above each threshold tau (rliable's
   score distribution), with stratified-bootstrap bands.
+* :func:`wilson_interval`: the 95% interval of one policy's success rate over n episodes
+  (Wilson's score interval), for a suite's rows.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -89,3 +92,18 @@ def summary(scores: np.ndarray | list, reps: int = 2000, seed: int = 0) -> dict[
         "max": float(m.max()),
         "runs": m.mean(axis=1).tolist(),
     }
+
+
+def wilson_interval(successes: int, episodes: int, z: float = 1.959964) -> tuple[float, float]:
+    """Wilson score interval (low, high) of a success rate; z = 1.96 gives 95%.
+
+    Unlike the normal approximation it stays within [0, 1] and is not empty at 0 or n successes.
+    """
+    n = check.integer(episodes, "episodes", check.Interval(1, math.inf))
+    k = check.integer(successes, "successes", check.Interval(0, n))
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    low = 0.0 if k == 0 else max(0.0, centre - half)  # exact ends where rounding would miss them
+    high = 1.0 if k == n else min(1.0, centre + half)
+    return low, high

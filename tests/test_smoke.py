@@ -26,3 +26,15 @@ def test_thousand_random_episodes_without_exception():
         obs, _ = env.reset()
     assert sum(outcomes.values()) == 1000
     assert outcomes["collision"] > 0  # random driving does hit things
+
+
+def test_readme_quickstart_runs():
+    """The README's Python block is code that works, not a sketch."""
+    import re
+    from pathlib import Path
+
+    readme = (Path(__file__).parents[1] / "README.md").read_text()
+    (block, *_) = re.findall(r"```python\n(.*?)```", readme, re.S)
+    namespace: dict = {}
+    exec(compile(block, "README.md", "exec"), namespace)
+    assert namespace["record"].metrics.success and namespace["envs"].num_envs == 256

@@ -61,3 +61,19 @@ def test_summary_lists_every_run():
     out = stats.summary([0.5, 0.7, 0.9], reps=100)
     assert out["runs"] == [0.5, 0.7, 0.9] and out["min"] == 0.5 and out["max"] == 0.9
     assert out["ci_low"] <= out["iqm"] <= out["ci_high"]
+
+
+@pytest.mark.parametrize("k, n", [(199, 200), (0, 10), (10, 10), (976, 1000), (3, 7)])
+def test_wilson_bounds_are_where_the_score_test_rejects(k, n):
+    """Wilson's interval inverts the score test: each bound p solves (k/n - p)^2 = z^2 p (1 - p) / n."""
+    z = 1.959964
+    low, high = stats.wilson_interval(k, n)
+    assert low <= k / n <= high
+    for p in (low, high):
+        assert (k / n - p) ** 2 == pytest.approx(z * z * p * (1 - p) / n, abs=1e-12)
+    assert stats.wilson_interval(0, 10)[1] == pytest.approx(0.2775, abs=1e-4)  # the textbook value
+
+
+def test_wilson_refuses_impossible_counts():
+    with pytest.raises(ValueError, match="successes"):
+        stats.wilson_interval(11, 10)

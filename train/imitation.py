@@ -20,7 +20,7 @@ DAgger's, the expert's memory is of the path actually driven. On the supervisor 
 right after a random controller ran shows that controller as the previous one, with the expert's
 different choice as the label; fitting such pairs teaches the clone to drop a controller it has
 just picked, the one- to three-step blips at mode boundaries. ``fit_after_random=False`` leaves
-them out: the blips go, and more episodes time out (``baselines/models/TRAINING.md``): the
+them out: the blips go, and more episodes time out (``docs/experiments/2026-12-14-ppo-training.md``): the
 previous controller, which the observation holds, is the label in nearly every pair, and the
 pairs where the expert switches (1.4% of them) are too few to learn where an avoidance ends.
 ``switch_weight`` weighs those pairs up in the loss, as keyframe-focused imitation does with
@@ -44,7 +44,7 @@ obstacles, and the entries (0.7% of the pairs) are few examples of it. At every 
 expert holds an avoidance, the side it holds is a label for that question too. A *side pair*
 copies that observation with the previous controller shown as attraction (as at an entry) and
 fits only the side given avoidance, log p(side) - log(p(cw) + p(ccw)), so it says nothing about
-*whether* to avoid there. Measured (``baselines/models/TRAINING.md``): with weight 1, success
+*whether* to avoid there. Measured (``docs/experiments/2026-12-14-ppo-training.md``): with weight 1, success
 moved within the spread between seeds, and the clone's side at the expert's entry states
 stayed as often wrong as without them. Off by default; the shipped model does not use them.
 

@@ -105,13 +105,10 @@ class Args:
     0: none). See ``train.imitation.CloningRegulariser``."""
     bc_fit_after_random: bool = True
     """Supervisor task with --bc-noise: also fit the pair right after a random controller ran (its
-    observation shows that controller as the previous one). Off: those pairs are left out; that
-    removed the clone's mode blips but added timeouts (TRAINING.md)."""
+    observation shows that controller as the previous one). Off: those pairs are left out."""
     bc_switch_weight: float = 1.0
     """Supervisor task: weight in the cloning loss of the demonstrations where the expert switches
-    controller (1.4% of the pairs) and of each episode's first one; 10 for the shipped
-    supervisor: without it the clone, which sees the previous controller, held avoidances past
-    their end (TRAINING.md)."""
+    controller and of each episode's first one."""
     bc_lag: float = 0.0
     """Supervisor task: probability that, where the demonstrating expert switches controller, the
     previous controller runs one more step (repeated, so lags are geometric). The pair after a
