@@ -1,4 +1,4 @@
-"""Warm starts from the expert: demonstrations, DART, lag and wrong-side perturbations, side pairs, weights, losses."""
+"""Warm starts from the expert: the WarmStart config, demonstrations, DART and lag, pair weights, losses."""
 
 import gymnasium as gym
 import numpy as np
@@ -45,7 +45,7 @@ def test_dart_noise_perturbs_what_runs_not_the_labels(env_id):
     supervisor = isinstance(env.action_space, gym.spaces.Discrete)
     clean, noisy = imitation.Demonstrations(), imitation.Demonstrations()
     imitation._roll_out(env, ExpertPolicy.for_env(env), None, supervisor, 120, 5, clean)
-    perturb = imitation._perturbation(0.3, supervisor, np.random.default_rng(0))
+    perturb = imitation.Perturbation(0.3, 0.0, supervisor, np.random.default_rng(0))
     episodes, _, _ = imitation._roll_out(env, ExpertPolicy.for_env(env), None, supervisor, 120, 5, noisy, perturb)
     assert episodes == 0  # one episode throughout, so the replay below needs no reset
     assert set(noisy.weights) == {1.0}  # by default every pair is fitted, with the same weight
@@ -97,8 +97,9 @@ def test_supervisor_dart_can_leave_out_pairs_whose_previous_controller_was_a_ran
     env = gym.make("MCA-LimitCycle-Supervisor-v0")
     previous = mca_gym.observation_layout(env.unwrapped).slices["previous_mode"]
     data = imitation.Demonstrations()
-    perturb = imitation._perturbation(0.3, True, np.random.default_rng(0))
-    episodes, _, _ = imitation._roll_out(env, ExpertPolicy.for_env(env), None, True, 120, 5, data, perturb, False)
+    perturb = imitation.Perturbation(0.3, 0.0, True, np.random.default_rng(0))
+    config = imitation.WarmStart(steps=120, noise=0.3, fit_after_random=False)
+    episodes, _, _ = imitation._roll_out(env, ExpertPolicy.for_env(env), None, True, 120, 5, data, perturb, config)
     assert episodes == 0  # one episode: each pair's predecessor is the step before it
     for i in range(1, len(data)):
         observed = int(np.argmax(data.observations[i][previous]))
@@ -117,7 +118,8 @@ def test_supervisor_switch_weight_marks_the_experts_switches_and_the_first_pick(
     env = gym.make("MCA-LimitCycle-Supervisor-v0")
     previous = mca_gym.observation_layout(env.unwrapped).slices["previous_mode"]
     data = imitation.Demonstrations()
-    episodes, _, _ = imitation._roll_out(env, ExpertPolicy.for_env(env), None, True, 120, 5, data, switch_weight=8.0)
+    config = imitation.WarmStart(steps=120, switch_weight=8.0)
+    episodes, _, _ = imitation._roll_out(env, ExpertPolicy.for_env(env), None, True, 120, 5, data, config=config)
     assert episodes == 0
     switches = [i for i in range(1, len(data)) if data.labels[i] != data.labels[i - 1]]
     assert switches and [i for i, w in enumerate(data.weights) if w == 8.0] == [0, *switches]
@@ -132,11 +134,10 @@ def test_lag_runs_the_old_controller_where_the_expert_switches():
     """After a lag the observation shows the controller the expert left, and the label is its new one."""
     env = gym.make("MCA-LimitCycle-Supervisor-v0")
     previous = mca_gym.observation_layout(env.unwrapped).slices["previous_mode"]
-    rng = np.random.default_rng(0)
     data = imitation.Demonstrations()
-    episodes, successes, _ = imitation._roll_out(
-        env, ExpertPolicy.for_env(env), None, True, 1500, 5, data, switch_weight=8.0, lags=lambda: rng.random() < 0.5
-    )
+    lag = imitation.Perturbation(0.0, 0.5, True, np.random.default_rng(0))
+    config = imitation.WarmStart(steps=1500, switch_weight=8.0, lag=0.5)
+    episodes, successes, _ = imitation._roll_out(env, ExpertPolicy.for_env(env), None, True, 1500, 5, data, lag, config)
     assert episodes > 0 and successes == episodes  # a one-step delay of a switch stays safe
     obs = np.array(data.observations)
     ran = np.where(obs[:, previous].max(axis=1) > 0.5, obs[:, previous].argmax(axis=1), -1)
@@ -150,44 +151,44 @@ def test_lag_runs_the_old_controller_where_the_expert_switches():
     assert set(weights[own_decisions]) == {8.0} and set(weights[~own_decisions]) == {1.0}
 
 
-def test_wrong_side_runs_the_other_avoidance_where_the_expert_enters_one():
-    """After a wrong side the observation shows the other avoidance, and the label is the expert's side."""
-    env = gym.make("MCA-LimitCycle-Supervisor-v0")
-    previous = mca_gym.observation_layout(env.unwrapped).slices["previous_mode"]
-    rng = np.random.default_rng(0)
-    data = imitation.Demonstrations()
-    imitation._roll_out(
-        env,
-        ExpertPolicy.for_env(env),
-        None,
-        True,
-        1500,
-        5,
-        data,
-        switch_weight=8.0,
-        wrong_sides=lambda: rng.random() < 0.5,
-    )
-    obs = np.array(data.observations)
-    ran = np.where(obs[:, previous].max(axis=1) > 0.5, obs[:, previous].argmax(axis=1), -1)
-    labels, weights = np.array(data.labels), np.array(data.weights)
-    detours = [i for i in range(1, len(data)) if ran[i] != -1 and ran[i] != labels[i - 1]]
-    assert detours, "no entry ran the other side"
-    for i in detours:  # entered from attraction, on the side opposite to the expert's
-        assert ran[i - 1] == 0 and {int(ran[i]), int(labels[i - 1])} == {1, 2}
-        assert weights[i] == 1.0  # a correction, not one of the expert's own decisions
-    # without a lag the wrong side runs one step: the next pair's previous controller is the expert's
-    assert all(ran[i + 1] == labels[i] for i in detours if i + 1 < len(data) and ran[i + 1] != -1)
+@pytest.mark.parametrize(
+    "fields, match",
+    [
+        ({"steps": 10, "lag": 1.0}, "WarmStart.lag"),
+        ({"steps": 10, "noise": 1.5}, "WarmStart.noise"),
+        ({"steps": 10, "switch_weight": 0.0}, "WarmStart.switch_weight"),
+        ({"steps": 10, "coef": float("nan")}, "WarmStart.coef"),
+        ({"steps": -1}, "WarmStart.steps"),
+        ({"steps": 10, "epochs": 0}, "WarmStart.epochs"),
+        ({"steps": 10.0}, "WarmStart.steps must be an integer"),
+        ({"dagger_rounds": 2}, "needs warm_start.steps"),
+        ({"noise": 0.2}, "needs warm_start.steps"),
+        ({"coef": 0.5}, "needs warm_start.steps"),
+        ({"lag": 0.5}, "needs warm_start.steps"),
+        ({"fit_after_random": False}, "needs warm_start.steps"),
+    ],
+)
+def test_warm_start_config_refuses_what_could_not_work(fields, match):
+    with pytest.raises(ValueError, match=match):
+        imitation.WarmStart(**fields)
 
 
-def test_lag_and_wrong_side_need_the_supervisor_task_and_a_probability():
-    with pytest.raises(ValueError, match="supervisor task"):
-        imitation.warm_start(None, "MCA-LimitCycle-v0", steps=10, epochs=1, seed=0, lag=0.5)
-    with pytest.raises(ValueError, match="lag must be"):
-        imitation.warm_start(None, "MCA-LimitCycle-Supervisor-v0", steps=10, epochs=1, seed=0, lag=1.0)
-    with pytest.raises(ValueError, match="supervisor task"):
-        imitation.warm_start(None, "MCA-LimitCycle-v0", steps=10, epochs=1, seed=0, wrong_side=0.5)
-    with pytest.raises(ValueError, match="wrong_side must be"):
-        imitation.warm_start(None, "MCA-LimitCycle-Supervisor-v0", steps=10, epochs=1, seed=0, wrong_side=1.5)
+@pytest.mark.parametrize("fields", [{"lag": 0.5}, {"switch_weight": 5.0}, {"fit_after_random": False}])
+def test_supervisor_only_fields_are_refused_on_the_flat_task(fields):
+    config = imitation.WarmStart(steps=10, **fields)
+    with pytest.raises(ValueError, match="supervisor task only"):
+        imitation.warm_start(None, "MCA-LimitCycle-v0", config, seed=0)
+    config.check_task(True, "MCA-LimitCycle-Supervisor-v0")  # accepted where they apply
+
+
+def test_pair_weights_follow_what_ran_the_step_before():
+    config = imitation.WarmStart(steps=10, fit_after_random=False, switch_weight=4.0)
+    assert imitation.pair_weight(config, imitation.RANDOM, False, True) == 0.0
+    assert imitation.pair_weight(config, imitation.LAG, True, True) == 1.0
+    assert imitation.pair_weight(config, imitation.EXPERT, False, True) == 4.0
+    assert imitation.pair_weight(config, None, True, False) == 4.0
+    assert imitation.pair_weight(config, imitation.EXPERT, False, False) == 1.0
+    assert imitation.pair_weight(imitation.WarmStart(steps=10), imitation.RANDOM, False, False) == 1.0
 
 
 def test_weighted_cloning_loss_is_the_weighted_mean_negative_log_likelihood():
@@ -201,47 +202,3 @@ def test_weighted_cloning_loss_is_the_weighted_mean_negative_log_likelihood():
         plain = imitation.cloning_loss(model.policy, obs, labels).item()
     assert weighted == pytest.approx((weights * nll).mean().item())
     assert plain == pytest.approx(nll.mean().item())
-
-
-def test_side_pairs_copy_the_avoidance_states_as_entries_with_the_side_as_label():
-    """Where the expert holds an avoidance, a side pair follows: same state, previous shown as attraction."""
-    env = gym.make("MCA-LimitCycle-Supervisor-v0")
-    previous = mca_gym.observation_layout(env.unwrapped).slices["previous_mode"]
-    data = imitation.Demonstrations()
-    imitation._roll_out(env, ExpertPolicy.for_env(env), None, True, 1000, 5, data, side_weight=2.0)
-    obs, labels, weights = np.array(data.observations), np.array(data.labels), np.array(data.weights)
-    side = np.flatnonzero(labels >= imitation.SIDE_LABEL_OFFSET)
-    held = [i for i in range(len(data)) if labels[i] in (1, 2) and obs[i, previous].argmax() == labels[i]]
-    assert len(side) == len(held) > 0 and np.array_equal(side, np.array(held) + 1)
-    for i in side:
-        assert labels[i] == labels[i - 1] + imitation.SIDE_LABEL_OFFSET and weights[i] == 2.0
-        assert np.array_equal(obs[i, previous], [1.0, 0.0, 0.0])  # shown as attraction, as at an entry
-        rest = np.ones(obs.shape[1], dtype=bool)
-        rest[previous] = False
-        assert np.array_equal(obs[i, rest], obs[i - 1, rest])
-
-
-def test_side_labels_count_only_the_side_given_avoidance():
-    """log p(side) - log(p(cw) + p(ccw)): the attraction probability does not enter."""
-    model = PPO("MlpPolicy", gym.make("MCA-LimitCycle-Supervisor-v0"), n_steps=64, seed=0, device="cpu")
-    obs = torch.as_tensor(np.array([model.observation_space.sample() for _ in range(4)], dtype=np.float32))
-    labels = torch.as_tensor([0, 1, 1 + imitation.SIDE_LABEL_OFFSET, 2 + imitation.SIDE_LABEL_OFFSET])
-    with torch.no_grad():
-        p = model.policy.get_distribution(obs).distribution.probs
-        expected = -torch.log(
-            torch.stack([p[0, 0], p[1, 1], p[2, 1] / (p[2, 1] + p[2, 2]), p[3, 2] / (p[3, 1] + p[3, 2])])
-        )
-        loss = imitation.cloning_loss(model.policy, obs, labels).item()
-    assert loss == pytest.approx(expected.mean().item(), rel=1e-5)
-
-
-def test_side_weight_needs_the_supervisor_task_and_a_non_negative_number():
-    with pytest.raises(ValueError, match="supervisor task"):
-        imitation.warm_start(None, "MCA-LimitCycle-v0", steps=10, epochs=1, seed=0, side_weight=1.0)
-    with pytest.raises(ValueError, match="side_weight must be"):
-        imitation.warm_start(None, "MCA-LimitCycle-Supervisor-v0", steps=10, epochs=1, seed=0, side_weight=-1.0)
-
-
-def test_dart_noise_must_be_a_probability_or_small_std():
-    with pytest.raises(ValueError, match="noise"):
-        imitation.warm_start(None, "MCA-LimitCycle-v0", steps=10, epochs=1, seed=0, noise=1.5)

@@ -22,9 +22,9 @@ def args(tmp_path: Path, **overrides) -> SweepArgs:
 
 
 def test_plan_is_the_product_of_grid_and_seeds(tmp_path):
-    trials = sweep.plan(args(tmp_path, grid='{"n_epochs": [1, 2], "bc_steps": [0, 64]}', train_args="{}"))
+    trials = sweep.plan(args(tmp_path, grid='{"n_epochs": [1, 2], "warm_start.steps": [0, 64]}', train_args="{}"))
     assert len(trials) == 8 and len({t.name for t in trials}) == 8
-    assert {(t.seed, t.overrides["n_epochs"], t.overrides["bc_steps"]) for t in trials} == {
+    assert {(t.seed, t.overrides["n_epochs"], t.overrides["warm_start.steps"]) for t in trials} == {
         (s, e, b) for s in (0, 1) for e in (1, 2) for b in (0, 64)
     }
 
@@ -36,12 +36,15 @@ def test_plan_is_the_product_of_grid_and_seeds(tmp_path):
         ({"grid": '{"n_epochs": []}'}, "non-empty list"),
         ({"grid": '{"seed": [1, 2]}'}, "set by the sweep itself"),
         ({"grid": "[1, 2]"}, "JSON object"),
-        ({"train_args": '{"bc_stepz": 5}'}, "unknown train.ppo options"),
-        ({"train_args": '{"dagger_rounds": 2}'}, "needs --bc-steps"),
+        ({"train_args": '{"bc_steps": 5}'}, "unknown train.ppo options"),
+        ({"train_args": '{"warm_start.dagger_rounds": 2}'}, "needs warm_start.steps"),
+        ({"grid": '{"warm_start.lag": [0.5]}', "train_args": '{"warm_start.steps": 10}'}, "supervisor task only"),
+        ({"grid": '{"recipe": ["ppo"]}'}, "set by the sweep itself"),
         ({"seeds": (0, 0)}, "distinct"),
         ({"seeds": ()}, "distinct"),
         ({"cpus_per_trial": 0.0}, "cpus-per-trial"),
         ({"recipe": "MCA-Nothing-v0"}, "no entry"),
+        ({"recipe": "ppo", "grid": '{"warm_start.noise": [2.0]}'}, "WarmStart.noise"),
     ],
 )
 def test_bad_sweeps_are_refused_before_anything_runs(tmp_path, overrides, match):
@@ -88,3 +91,13 @@ def test_tune_backend_runs_the_trials_as_tune_trials(tmp_path):
     assert len(summary["trials"]) == 2 and (a.out / "tune").is_dir()
     sequential = sweep.main(args(tmp_path / "seq", seeds=(0, 1), backend="sequential"))
     assert [r["success"] for r in summary["trials"]] == [r["success"] for r in sequential["trials"]]
+
+
+def test_trials_start_from_the_recipe_with_the_grid_on_top(tmp_path):
+    a = args(tmp_path, recipe="ppo-supervisor", grid='{"warm_start.lag": [0.0, 0.25]}', train_args="{}")
+    trials = sweep.plan(a)
+    options = [sweep._train_args(a, {}, t.overrides, t.seed, a.hyperparams, a.out) for t in trials]
+    assert {o.env_id for o in options} == {"MCA-LimitCycle-Supervisor-v0"}
+    assert sorted({o.warm_start.lag for o in options}) == [0.0, 0.25]
+    assert all(o.warm_start.steps == 400_000 and o.warm_start.switch_weight == 10.0 for o in options)
+    assert all(o.seed == t.seed and o.recipe is None for o, t in zip(options, trials, strict=True))

@@ -1,5 +1,7 @@
 """PPO end to end on both tasks: train a few thousand steps, save, reload, evaluate 3 episodes."""
 
+import json
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -10,6 +12,7 @@ import torch  # noqa: E402
 import yaml  # noqa: E402
 from mca_gym.baselines.ppo import load_ppo, read_manifest  # noqa: E402
 from mca_gym.train import ppo  # noqa: E402
+from mca_gym.train.imitation import WarmStart  # noqa: E402
 from stable_baselines3 import PPO  # noqa: E402
 
 from mca_gym.evaluation import run_episode  # noqa: E402
@@ -51,7 +54,10 @@ def test_the_same_seed_trains_the_same_weights(tmp_path):
     """Warm start (DART noise), PPO and the cloning term draw only from the seed: two runs agree bit for bit."""
     runs = [
         _train(
-            tmp_path / name, "MCA-LimitCycle-v0", vec_env="dummy", bc_steps=300, bc_epochs=1, bc_noise=0.2, bc_coef=0.5
+            tmp_path / name,
+            "MCA-LimitCycle-v0",
+            vec_env="dummy",
+            warm_start=WarmStart(steps=300, epochs=1, noise=0.2, coef=0.5),
         )
         for name in ("a", "b")
     ]
@@ -60,7 +66,7 @@ def test_the_same_seed_trains_the_same_weights(tmp_path):
 
 
 def test_resume_continues_the_run_to_its_total(tmp_path):
-    first = _train(tmp_path, "MCA-LimitCycle-v0", vec_env="dummy", bc_steps=300, bc_epochs=1, bc_coef=0.5)
+    first = _train(tmp_path, "MCA-LimitCycle-v0", vec_env="dummy", warm_start=WarmStart(steps=300, epochs=1, coef=0.5))
     (first / "model.zip").unlink()  # as if killed after the checkpoint at 1,024 steps
     history = np.load(first / "evaluations.npz")["timesteps"].tolist()
     resumed = ppo.main(ppo.Args(resume=first, progress=False))
@@ -72,72 +78,39 @@ def test_resume_continues_the_run_to_its_total(tmp_path):
 
 
 def test_warm_start_records_each_round(tmp_path):
-    run = _train(tmp_path, "MCA-LimitCycle-Supervisor-v0", vec_env="dummy", bc_steps=400, bc_epochs=2, dagger_rounds=1)
+    run = _train(
+        tmp_path,
+        "MCA-LimitCycle-Supervisor-v0",
+        vec_env="dummy",
+        warm_start=WarmStart(steps=400, epochs=2, dagger_rounds=1),
+    )
     rounds = yaml.safe_load((run / "config.yaml").read_text())["warm_start"]
     assert [(r["round"], r["driver"], r["transitions"]) for r in rounds] == [(0, "expert", 400), (1, "clone", 800)]
     assert all(np.isfinite(r["fit_loss"]) for r in rounds)
 
 
-@pytest.mark.parametrize("coef", [-0.1, float("nan")])
-def test_cloning_term_weight_must_be_a_number_at_least_zero(tmp_path, coef):
-    with pytest.raises(SystemExit, match="--bc-coef must be"):
-        _train(tmp_path, "MCA-LimitCycle-v0", vec_env="dummy", bc_steps=100, bc_coef=coef)
-
-
-@pytest.mark.parametrize(("weight", "bc_steps"), [(0.0, 100), (float("nan"), 100), (5.0, 0)])
-def test_switch_weight_must_be_positive_and_needs_a_warm_start(tmp_path, weight, bc_steps):
-    with pytest.raises(SystemExit, match="--bc-switch-weight"):
-        _train(tmp_path, "MCA-LimitCycle-Supervisor-v0", vec_env="dummy", bc_steps=bc_steps, bc_switch_weight=weight)
-
-
-@pytest.mark.parametrize(("lag", "bc_steps"), [(-0.1, 100), (1.0, 100), (float("nan"), 100), (0.5, 0)])
-def test_lag_must_be_a_probability_and_needs_a_warm_start(tmp_path, lag, bc_steps):
-    with pytest.raises(SystemExit, match="--bc-lag"):
-        _train(tmp_path, "MCA-LimitCycle-Supervisor-v0", vec_env="dummy", bc_steps=bc_steps, bc_lag=lag)
-
-
-@pytest.mark.parametrize(("p", "bc_steps"), [(-0.1, 100), (1.5, 100), (float("nan"), 100), (0.5, 0)])
-def test_wrong_side_must_be_a_probability_and_needs_a_warm_start(tmp_path, p, bc_steps):
-    with pytest.raises(SystemExit, match="--bc-wrong-side"):
-        _train(tmp_path, "MCA-LimitCycle-Supervisor-v0", vec_env="dummy", bc_steps=bc_steps, bc_wrong_side=p)
-
-
-@pytest.mark.parametrize(("weight", "bc_steps"), [(-1.0, 100), (float("nan"), 100), (1.0, 0)])
-def test_side_weight_must_be_non_negative_and_needs_a_warm_start(tmp_path, weight, bc_steps):
-    with pytest.raises(SystemExit, match="--bc-side-weight"):
-        _train(tmp_path, "MCA-LimitCycle-Supervisor-v0", vec_env="dummy", bc_steps=bc_steps, bc_side_weight=weight)
-
-
-@pytest.mark.parametrize(
-    "flag",
-    [
-        {"bc_switch_weight": 5.0},
-        {"bc_fit_after_random": False},
-        {"bc_lag": 0.3},
-        {"bc_wrong_side": 0.3},
-        {"bc_side_weight": 1.0},
-    ],
-)
-def test_switch_flags_are_refused_on_the_flat_task(tmp_path, flag):
+@pytest.mark.parametrize("fields", [{"switch_weight": 5.0}, {"fit_after_random": False}, {"lag": 0.3}])
+def test_switch_options_are_refused_on_the_flat_task_before_a_run_folder_exists(tmp_path, fields):
     with pytest.raises(SystemExit, match="supervisor task only"):
-        _train(tmp_path, "MCA-LimitCycle-v0", vec_env="dummy", bc_steps=100, **flag)
+        _train(tmp_path / "runs", "MCA-LimitCycle-v0", vec_env="dummy", warm_start=WarmStart(steps=100, **fields))
+    assert not any((tmp_path / "runs").glob("MCA-*"))
 
 
 def test_frozen_actor_trains_only_the_critic(tmp_path):
     # three updates: checkpoints after the first and the second (the last one runs at learning rate 0)
-    run = _train(tmp_path, "MCA-LimitCycle-v0", vec_env="dummy", critic_warmup_steps=10_000, total_timesteps=3072)
+    run = _train(
+        tmp_path,
+        "MCA-LimitCycle-v0",
+        vec_env="dummy",
+        warm_start=WarmStart(critic_warmup_steps=10_000),
+        total_timesteps=3072,
+    )
     first = PPO.load(run / "checkpoints" / "model_1024.zip").policy.state_dict()
     last = PPO.load(run / "checkpoints" / "model_2048.zip").policy.state_dict()
     actor = [k for k in first if k.startswith(("action_net", "mlp_extractor.policy_net", "log_std"))]
     critic = [k for k in first if k.startswith(("value_net", "mlp_extractor.value_net"))]
     assert actor and all(torch.equal(first[k], last[k]) for k in actor)
     assert critic and not all(torch.equal(first[k], last[k]) for k in critic)
-
-
-@pytest.mark.parametrize("flag", [{"dagger_rounds": 2}, {"bc_noise": 0.2}, {"bc_coef": 0.5}])
-def test_dagger_dart_and_the_cloning_term_need_behaviour_cloning_steps(tmp_path, flag):
-    with pytest.raises(SystemExit, match="needs --bc-steps"):
-        _train(tmp_path, "MCA-LimitCycle-v0", vec_env="dummy", **flag)
 
 
 def test_missing_model_file_is_a_clear_error(tmp_path):
@@ -169,3 +142,44 @@ def test_evaluations_log_the_project_metrics_and_a_short_run_logs_one(tmp_path):
     assert {f"eval/{name}" for name in expected | {"switches_mean"}} <= tags
     assert {"rollout/success_rate", "rollout/collision_rate", "rollout/out_of_bounds_rate"} <= tags
     assert "eval/trajectories" in EventAccumulator(str(events)).Reload().Tags()["images"]
+
+
+@pytest.mark.parametrize(("recipe", "shipped"), [("ppo", "ppo_flat"), ("ppo-supervisor", "ppo_supervisor")])
+def test_recipes_hold_the_shipped_models_options(recipe, shipped):
+    """The named recipe is the command each shipped model was trained with (its recorded config)."""
+    from pathlib import Path
+
+    args = ppo.recipe_args(ppo.HYPERPARAMS, recipe)
+    record = yaml.safe_load((Path(ppo.__file__).parents[1] / "baselines/models" / f"{shipped}_config.yaml").read_text())
+    saved = record["args"]
+    assert args.env_id == record["env_id"] and args.seed == int(saved["seed"])
+    assert json.loads(args.env_kwargs) == json.loads(saved["env_kwargs"])
+    assert (args.vec_env == "subproc") == (saved["subproc"] == "True")
+    for option in ("eval_freq", "eval_episodes", "checkpoint_freq"):
+        assert getattr(args, option) == int(saved[option])
+    ws = args.warm_start
+    assert (ws.steps, ws.epochs, ws.noise, ws.coef) == (
+        int(saved["bc_steps"]), int(saved["bc_epochs"]), float(saved["bc_noise"]), float(saved["bc_coef"])
+    )  # fmt: skip
+    assert ws.critic_warmup_steps == int(saved["critic_warmup_steps"]) and ws.dagger_rounds == int(
+        saved["dagger_rounds"]
+    )
+    assert ws.switch_weight == float(saved.get("bc_switch_weight", 1.0)) and ws.lag == float(saved.get("bc_lag", 0.0))
+    assert ws.fit_after_random == (saved.get("bc_fit_after_random", "True") == "True")
+    assert ppo.load_hyperparams(ppo.HYPERPARAMS, recipe) == record["hyperparams"]
+    assert ppo.load_hyperparams(ppo.HYPERPARAMS, args.env_id) == record["hyperparams"]  # rl-zoo3's entry, by env id
+
+
+def test_flags_override_single_fields_of_a_recipe():
+    import tyro
+
+    default = ppo._recipe_default(["--recipe", "ppo", "--seed", "3"])
+    args = tyro.cli(ppo.Args, default=default, args=["--recipe", "ppo", "--seed", "3", "--warm-start.noise", "0.1"])
+    assert args.seed == 3 and args.warm_start.noise == 0.1
+    assert args.warm_start.steps == 150_000 and args.recipe == "ppo" and args.vec_env == "subproc"
+    assert ppo._recipe_default(["--seed", "3"]) is None
+
+
+def test_unknown_recipe_is_named_with_the_recipes_there_are():
+    with pytest.raises(ValueError, match=r"no recipe 'nope'; recipes: \['ppo', 'ppo-supervisor'\]"):
+        ppo.recipe_args(ppo.HYPERPARAMS, "nope")

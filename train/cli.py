@@ -22,15 +22,17 @@ def parse_env_kwargs(text: str) -> dict[str, Any]:
     return value
 
 
-def run(main: Callable[[Any], Any], args_type: type) -> None:
-    """Parse the command line into ``args_type`` and run ``main``; refused input ends with its message.
+def run(main: Callable[[Any], Any], args_type: type, default: Any = None) -> None:
+    """Parse the command line into ``args_type`` (flags over ``default``) and run ``main``.
+
+    Refused input ends with its message.
 
     The library raises ``ValueError`` (or ``FileNotFoundError``) naming what is wrong before it
     changes anything; on the command line that message is the whole answer, without a traceback.
     """
     import tyro
 
-    args = tyro.cli(args_type)
+    args = tyro.cli(args_type, default=default)
     try:
         main(args)
     except (ValueError, FileNotFoundError) as err:

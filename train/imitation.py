@@ -1,66 +1,37 @@
-"""Warm starts of a PPO actor from the MCA expert: behaviour cloning, DART and DAgger.
+"""Warm starts of a PPO actor from the MCA expert: behaviour cloning, DART, DAgger, a cloning term.
 
 Behaviour cloning (round 0) fits the actor to the expert's choices on states the *expert*
 visits. A clone's small errors take it to states the expert never showed it, and errors compound
 there (Ross, Gordon and Bagnell, "A Reduction of Imitation Learning and Structured Prediction to
-No-Regret Online Learning", AISTATS 2011). Each DAgger round therefore lets the *clone* drive, asks
-the expert what it would do at every state the clone reached, adds those labels to the data and
-refits on all of it.
+No-Regret Online Learning", AISTATS 2011). Two answers are implemented:
 
-The expert acts on the observation alone (``mca_gym.policies.ExpertPolicy``), so it can label the
-clone's states: its dead reckoning reads the applied (v, w) from the observation, whoever chose
-them. Its supervisor memory (active mode, escape radius) follows its own choices, not the
-clone's; that is the usual approximation of a stateful DAgger expert.
+* **DAgger** rounds let the *clone* drive, ask the expert what it would do at every state the clone
+  reached, add those labels and refit on all of it. The expert acts on the observation alone
+  (``mca_gym.policies.ExpertPolicy``), so it can label the clone's states; its supervisor memory
+  follows its own choices, the usual approximation of a stateful DAgger expert.
+* **DART** (Laskey, Lee, Fox, Dragan and Goldberg, "DART: Noise Injection for Robust Imitation
+  Learning", CoRL 2017): the expert drives, but what runs is perturbed (:class:`Perturbation`)
+  while the label stays its clean choice, so the data cover the states just off its path with the
+  correction back. On the supervisor task a second perturbation, the *lag*, makes an expert's
+  switch wait a step: the next pair shows the old controller with the new choice as its label,
+  the state a clone reaches when it switches late.
 
-DART (Laskey, Lee, Fox, Dragan and Goldberg, "DART: Noise Injection for Robust Imitation
-Learning", CoRL 2017) is the other answer to compounding errors: the *expert* drives, but the
-action it executes is perturbed (``noise``), while the label is its clean choice. The demonstrations
-then cover the states just off the expert's path, labelled with the correction back, and, unlike
-DAgger's, the expert's memory is of the path actually driven. On the supervisor task, the pair
-right after a random controller ran shows that controller as the previous one, with the expert's
-different choice as the label; fitting such pairs teaches the clone to drop a controller it has
-just picked, the one- to three-step blips at mode boundaries. ``fit_after_random=False`` leaves
-them out: the blips go, and more episodes time out (``docs/experiments/2026-12-14-ppo-training.md``): the
-previous controller, which the observation holds, is the label in nearly every pair, and the
-pairs where the expert switches (1.4% of them) are too few to learn where an avoidance ends.
-``switch_weight`` weighs those pairs up in the loss, as keyframe-focused imitation does with
-the frames where the expert's action changes (Wen et al., "Keyframe-Focused Visual Imitation
-Learning", ICML 2021), and with them each episode's first pair, whose observation holds no
-previous controller. A clone that misses such a frame switches late, and is then where the
-expert never was: still in the old controller past the switch point. ``lag`` puts those states
-in the demonstrations, DART aimed at that error: where the expert switches, the old controller
-runs one more step with probability ``lag`` (again at the next step, so lags are geometric),
-and the next pair shows the old controller with the expert's new choice as the label. Unlike a
-random controller, a lag never shows the clone a controller the expert did not run just before,
-so it teaches no early exits. ``wrong_side`` aims at the clone's other error, entering an
-avoidance on the side the expert does not take: where the expert enters one, the other side
-runs instead with that probability, and the next pair shows it with the expert's side as the
-label (held on, like a late switch, with probability ``lag``).
-
-``side_weight`` adds data for the side decision itself. The clone picks the other side at about
-one in ten of the expert's entries (seeds 900,000 on), while the observation alone fixes the
-expert's side in all but 2% of them: the side is a shortest-path question over the sensed
-obstacles, and the entries (0.7% of the pairs) are few examples of it. At every step where the
-expert holds an avoidance, the side it holds is a label for that question too. A *side pair*
-copies that observation with the previous controller shown as attraction (as at an entry) and
-fits only the side given avoidance, log p(side) - log(p(cw) + p(ccw)), so it says nothing about
-*whether* to avoid there. Measured (``docs/experiments/2026-12-14-ppo-training.md``): with weight 1, success
-moved within the spread between seeds, and the clone's side at the expert's entry states
-stayed as often wrong as without them. Off by default; the shipped model does not use them.
+How much each pair counts is :func:`pair_weight`'s: on the supervisor task the expert's own
+switches and each episode's first pick (no previous controller in the observation) can weigh
+more, as keyframe-focused imitation weighs the frames where the expert's action changes (Wen et
+al., ICML 2021), and the pair right after a random controller ran can be left out.
 
 ``CloningRegulariser`` keeps the demonstrations in play during PPO: after each PPO update it
-takes as many gradient steps on the labels' negative log-likelihood, weighted, as the update took
-on PPO's loss. Alternating the two approximates minimising L_PPO + coef * L_BC, the
-demonstration-augmented policy gradient (Rajeswaran et al., "Learning Complex Dexterous
-Manipulation with Deep Reinforcement Learning and Demonstrations", RSS 2018), which holds the
-policy near the expert where PPO's advantages are too noisy to tell two near-equal paths apart.
+takes as many gradient steps on the labels' weighted negative log-likelihood as the update took
+on PPO's loss, an alternating form of the demonstration-augmented policy gradient (Rajeswaran et
+al., "Learning Complex Dexterous Manipulation with Deep Reinforcement Learning and
+Demonstrations", RSS 2018).
 
 Written by hand on the SB3 policy: the ``imitation`` package pins gymnasium ~0.29 and SB3 ~2.2.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -68,12 +39,69 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-from mca_gym.controllers.mode import Mode
+from mca_gym import validation as check
 from mca_gym.policies import ExpertPolicy
 
-_OTHER_SIDE = {Mode.AVOID_CW: Mode.AVOID_CCW, Mode.AVOID_CCW: Mode.AVOID_CW}
-SIDE_LABEL_OFFSET = 3
-"""A supervisor label ``side + 3`` (4: cw, 5: ccw) is a side pair's: the side given avoidance."""
+SUPERVISOR_ONLY = ("fit_after_random", "switch_weight", "lag")
+"""WarmStart fields that act on controller switches, so only on the supervisor task."""
+
+
+@dataclass(frozen=True)
+class WarmStart:
+    """Warm start of the actor from the MCA expert, and the cloning term during PPO; off with ``steps`` 0."""
+
+    steps: int = 0
+    """Expert transitions to clone (and, per DAgger round, clone-driven transitions to label)."""
+    epochs: int = 20
+    """Epochs of behaviour cloning over the demonstrations (again after each DAgger round)."""
+    noise: float = 0.0
+    """DART: action std on each entry of the [-1, 1] action (flat task), or the probability that a
+    uniformly drawn controller runs instead of the expert's (supervisor task)."""
+    dagger_rounds: int = 0
+    """DAgger rounds after cloning: the clone drives, the expert labels."""
+    critic_warmup_steps: int = 0
+    """First PPO steps that train only the value function."""
+    coef: float = 0.0
+    """Weight of the cloning term on the demonstrations during PPO (0: none)."""
+    fit_after_random: bool = True
+    """Supervisor task with noise: also fit the pair right after a random controller ran."""
+    switch_weight: float = 1.0
+    """Supervisor task: weight of the pairs where the expert switches controller, and of each
+    episode's first pair."""
+    lag: float = 0.0
+    """Supervisor task: probability that, where the expert switches, the previous controller runs
+    one more step (repeated, so lags are geometric)."""
+
+    def __post_init__(self) -> None:
+        check.fields(
+            self,
+            {
+                "steps": check.NON_NEGATIVE,
+                "epochs": check.Interval(1, 10_000),
+                "noise": check.PROBABILITY,
+                "dagger_rounds": check.Interval(0, 1000),
+                "critic_warmup_steps": check.NON_NEGATIVE,
+                "coef": check.Interval(0.0, 1e6),
+                "switch_weight": check.Interval(0.0, 1e6, low_open=True),
+                "lag": check.Interval(0.0, 1.0, high_open=True),  # 1 would never let the expert switch
+            },
+        )
+        needs_demonstrations = [
+            name
+            for name, value in (("noise", self.noise), ("dagger_rounds", self.dagger_rounds), ("coef", self.coef))
+            if value
+        ] + [name for name in SUPERVISOR_ONLY if getattr(self, name) != getattr(WarmStart, name)]
+        if needs_demonstrations and not self.steps:
+            raise ValueError(f"warm_start.{needs_demonstrations[0]} needs warm_start.steps > 0 (the demonstrations)")
+
+    def check_task(self, supervisor: bool, env_id: str) -> None:
+        """Refuse the supervisor-only fields on a flat task."""
+        changed = [name for name in SUPERVISOR_ONLY if getattr(self, name) != getattr(WarmStart, name)]
+        if changed and not supervisor:
+            raise ValueError(
+                f"warm_start.{changed[0]} acts on controller switches, so it applies to the supervisor task only, "
+                f"not to {env_id}"
+            )
 
 
 @dataclass
@@ -124,95 +152,39 @@ class RoundReport:
 
 
 def warm_start(
-    model: Any,
-    env_id: str,
-    steps: int,
-    epochs: int,
-    seed: int,
-    dagger_rounds: int = 0,
-    env_kwargs: dict[str, Any] | None = None,
-    noise: float = 0.0,
-    fit_after_random: bool = True,
-    switch_weight: float = 1.0,
-    lag: float = 0.0,
-    wrong_side: float = 0.0,
-    side_weight: float = 0.0,
+    model: Any, env_id: str, config: WarmStart, seed: int, env_kwargs: dict[str, Any] | None = None
 ) -> tuple[list[RoundReport], Demonstrations]:
-    """Behaviour cloning on ``steps`` expert transitions, then ``dagger_rounds`` DAgger rounds.
+    """Behaviour cloning on ``config.steps`` expert transitions, then ``config.dagger_rounds`` DAgger rounds.
 
-    ``noise`` perturbs what the expert executes in round 0 (DART), never its labels. Flat task:
-    Gaussian noise of that standard deviation on each action entry (the action spans [-1, 1]),
-    clipped to the box. Supervisor task: with that probability, a uniformly drawn controller
-    runs instead of the expert's. The draws come from a generator seeded with ``seed``.
-
-    Each DAgger round lets the clone drive ``steps`` steps. After every round the actor is
-    refitted for ``epochs`` epochs on all labels so far.
-
-    Flat task: the label is the expert's (v, w) action. Supervisor task: its active controller.
-    The rollouts also feed VecNormalize's observation statistics, so the clone sees observations
-    scaled as PPO will. Episodes use seeds from ``seed + 500_000`` on, apart from training's
-    and evaluation's.
-
-    Supervisor task: ``fit_after_random`` False leaves out the pair right after a random
-    controller ran; ``switch_weight`` weighs the pairs where the expert switches controller
-    (see ``_roll_out``); ``lag`` is the probability that, where the expert switches, the
-    controller of the step before runs once more (and again at the next step, so lags are
-    geometric): the pair after a lag shows the old controller with the expert's new choice as
-    the label, the state a clone reaches when it switches late; ``wrong_side`` is the probability
-    that, where the expert enters an avoidance from attraction, the other side runs instead
-    (then kept with probability ``lag`` per step, as a late switch back), the state a clone
-    reaches when it enters on the wrong side; ``side_weight`` > 0 adds a side pair of that weight
-    for every pair where the expert holds an avoidance (module docstring).
+    Round 0: the expert drives, perturbed by :class:`Perturbation` (DART noise, lags; draws
+    from a generator seeded with ``seed``); each DAgger round the clone drives ``config.steps``
+    steps. Every state is labelled by the expert: its (v, w) action (flat task) or its
+    controller (supervisor task), weighted by :func:`pair_weight`. After every round the actor
+    is refitted for ``config.epochs`` epochs on all labels so far. The rollouts also feed
+    VecNormalize's observation statistics, so the clone sees observations scaled as PPO will.
+    Episodes use seeds from ``seed + 500_000`` on, apart from training's and evaluation's.
 
     Returns each round's report and the demonstrations (for ``CloningRegulariser``).
+
+    Raises:
+        ValueError: no steps, or supervisor-only fields on a flat task.
     """
-    if steps <= 0:
-        raise ValueError(f"warm start needs a positive number of steps, got {steps}")
-    if dagger_rounds < 0:
-        raise ValueError(f"dagger_rounds must be >= 0, got {dagger_rounds}")
-    if not 0.0 <= noise <= 1.0:
-        raise ValueError(f"noise must lie in [0, 1] (action std or switch probability), got {noise}")
-    if not (np.isfinite(switch_weight) and switch_weight > 0.0):
-        raise ValueError(f"switch_weight must be a positive number, got {switch_weight}")
-    if not 0.0 <= lag < 1.0:
-        raise ValueError(f"lag must be a probability in [0, 1), got {lag}")
-    if not 0.0 <= wrong_side <= 1.0:
-        raise ValueError(f"wrong_side must be a probability in [0, 1], got {wrong_side}")
-    if not (np.isfinite(side_weight) and side_weight >= 0.0):
-        raise ValueError(f"side_weight must be a number >= 0, got {side_weight}")
+    if config.steps <= 0:
+        raise ValueError(f"warm start needs a positive number of steps, got {config.steps}")
     env = gym.make(env_id, **(env_kwargs or {}))
     supervisor = isinstance(env.action_space, gym.spaces.Discrete)
-    if (lag or wrong_side or side_weight) and not supervisor:
-        raise ValueError(
-            f"lag, wrong_side and side_weight act on avoidance sides and switches, so they need the supervisor "
-            f"task, not {env_id}"
-        )
+    config.check_task(supervisor, env_id)
     expert = ExpertPolicy.for_env(env)
     data = Demonstrations()
     reports = []
     next_seed = seed + 500_000
-    rng = np.random.default_rng(seed)
-    perturb = _perturbation(noise, supervisor, rng)
-    lags = (lambda: rng.random() < lag) if lag else None
-    wrong_sides = (lambda: rng.random() < wrong_side) if wrong_side else None
-    for round_ in range(dagger_rounds + 1):
+    perturbation = Perturbation(config.noise, config.lag, supervisor, np.random.default_rng(seed))
+    for round_ in range(config.dagger_rounds + 1):
         clone = None if round_ == 0 else model
         episodes, successes, next_seed = _roll_out(
-            env,
-            expert,
-            clone,
-            supervisor,
-            steps,
-            next_seed,
-            data,
-            perturb if clone is None else None,
-            fit_after_random,
-            switch_weight,
-            lags if clone is None else None,
-            wrong_sides if clone is None else None,
-            side_weight if clone is None else 0.0,
+            env, expert, clone, supervisor, config.steps, next_seed, data, perturbation, config
         )
-        loss = _fit(model, data, epochs, seed + round_, new=steps)
+        loss = _fit(model, data, config.epochs, seed + round_, new=config.steps)
         reports.append(
             RoundReport(
                 round=round_,
@@ -227,6 +199,54 @@ def warm_start(
     return reports, data
 
 
+EXPERT, RANDOM, LAG, CLONE = "expert", "random", "lag", "clone"
+"""What ran at a step: the expert's choice, a DART draw that differs from it, a lag, the clone's choice."""
+
+
+@dataclass
+class Perturbation:
+    """What runs while the expert demonstrates, instead of its choice (its label stays its own).
+
+    ``noise``: DART, Gaussian of that std on each action entry clipped to the box (flat task), or
+    a uniformly drawn controller with that probability (supervisor task). ``lag`` (supervisor
+    task): where the expert leaves the controller it ran the step before, that controller runs
+    once more with this probability, checked first.
+    """
+
+    noise: float
+    lag: float
+    supervisor: bool
+    rng: np.random.Generator
+
+    def __call__(self, label: Any, previous: int | None) -> tuple[Any, str]:
+        """(what runs, which of EXPERT, RANDOM, LAG) for the expert's ``label`` after its ``previous`` controller."""
+        if self.lag and previous not in (None, label) and self.rng.random() < self.lag:
+            return previous, LAG
+        if not self.noise:
+            return label, EXPERT
+        if self.supervisor:
+            executed = int(self.rng.integers(3)) if self.rng.random() < self.noise else label
+            return executed, EXPERT if executed == label else RANDOM
+        noisy = np.clip(label + self.rng.normal(0.0, self.noise, size=np.shape(label)), -1.0, 1.0)
+        return noisy.astype(np.float32), RANDOM
+
+
+def pair_weight(config: WarmStart, ran_before: str | None, first_pick: bool, switched: bool) -> float:
+    """Weight of a (state, expert label) pair in the cloning loss; 0 keeps it out of the fit.
+
+    ``ran_before``: what ran at the step before (EXPERT, RANDOM, LAG, CLONE; None after a
+    reset). ``first_pick``: the episode's first supervisor pair (no previous controller in the
+    observation). ``switched``: the expert leaves the controller it ran the step before.
+    """
+    if ran_before == RANDOM and not config.fit_after_random:
+        return 0.0  # its observation shows the random controller as the previous one
+    if ran_before == LAG:
+        return 1.0  # the correction of a late switch, not one of the expert's own
+    if first_pick or switched:
+        return config.switch_weight
+    return 1.0
+
+
 def _roll_out(
     env: gym.Env,
     expert: ExpertPolicy,
@@ -235,68 +255,35 @@ def _roll_out(
     steps: int,
     first_seed: int,
     data: Demonstrations,
-    perturb: Callable[[Any], Any] | None = None,
-    fit_after_random: bool = True,
-    switch_weight: float = 1.0,
-    lags: Callable[[], bool] | None = None,
-    wrong_sides: Callable[[], bool] | None = None,
-    side_weight: float = 0.0,
+    perturbation: Perturbation | None = None,
+    config: WarmStart | None = None,
 ) -> tuple[int, int, int]:
-    """Drive ``steps`` steps (expert if ``clone`` is None), labelling every state with the expert.
-
-    ``perturb(label) -> executed action`` turns the expert's choice into what runs (DART).
-    Supervisor task with the expert driving: ``fit_after_random`` False gives the pair after a
-    step where a random controller ran instead of the expert's weight 0 (kept, not fitted);
-    ``switch_weight`` is the weight of a pair where the expert leaves the controller it ran the
-    step before (its mode switches, 1.4% of the pairs) and of an episode's first pair, where the
-    observation holds no previous controller. ``lags()`` True makes an expert's switch wait one
-    step, the controller it left running again; ``wrong_sides()`` True makes an expert's entry
-    into an avoidance run the other side. The pair after either weighs 1. ``side_weight`` > 0:
-    where the expert holds the avoidance it ran the step before, a side pair of that weight too.
+    """Drive ``steps`` steps (the expert, perturbed, if ``clone`` is None), labelling every state with the expert.
 
     Returns (episodes ended, successes among them, next unused seed).
     """
+    config = config or WarmStart()
     normalizer = _normalizer(clone)
     seed = first_seed
     obs, _ = env.reset(seed=seed)
     state, start = None, np.ones(1, dtype=bool)
     episodes = successes = 0
-    after_random, after_detour, own_previous = False, False, None
+    ran_before, previous = None, None  # previous: the expert's own controller of the step before
     for _ in range(steps):
-        first_pick = supervisor and bool(start[0])  # no previous controller in the observation
+        first_pick = supervisor and bool(start[0])
         action, state = expert.predict(obs, state, start)
         start[:] = False
         label = int(state.modes[0]) if supervisor else action
-        # Supervisor task under DART: after a random controller the observation shows it as the
-        # previous one, and the label (the expert's choice) differs from it. Such pairs teach the
-        # clone to leave a controller it has just picked, which it then does after its own early
-        # picks at a mode boundary (1-3-step blips).
-        if after_random and not fit_after_random:
-            weight = 0.0
-        elif after_detour:  # a correction of the perturbation, not one of the expert's own switches
-            weight = 1.0
-        elif first_pick or (own_previous is not None and label != own_previous):
-            weight = switch_weight
-        else:
-            weight = 1.0
-        data.append(obs, label, weight)
-        if side_weight and label in _OTHER_SIDE and label == own_previous:
-            data.append(_as_entry(obs, env), label + SIDE_LABEL_OFFSET, side_weight)
-        # a detour is a lag or a wrong side: an error of the clone's kind, corrected at the next pair
-        executed, detour = label, False
+        switched = previous is not None and label != previous
+        data.append(obs, label, pair_weight(config, ran_before, first_pick, switched))
         if clone is not None:
             learned, _ = clone.predict(_scaled(normalizer, obs[None])[0], deterministic=True)
-            executed = int(learned) if supervisor else learned
-        elif lags is not None and own_previous not in (None, label) and lags():
-            executed, detour = own_previous, True
-        elif wrong_sides is not None and own_previous == Mode.ATTRACTION and label in _OTHER_SIDE and wrong_sides():
-            executed, detour = _OTHER_SIDE[label], True
-        elif perturb is not None:
-            executed = perturb(label)
-        experts_own = supervisor and clone is None and executed == label
-        after_random = supervisor and clone is None and not (experts_own or detour)
-        own_previous = executed if experts_own or detour else None
-        after_detour = detour
+            executed, ran_before = (int(learned) if supervisor else learned), CLONE
+        elif perturbation is not None:
+            executed, ran_before = perturbation(label, previous)
+        else:
+            executed, ran_before = label, EXPERT
+        previous = executed if supervisor and ran_before in (EXPERT, LAG) else None
         obs, _, terminated, truncated, info = env.step(executed)
         if terminated or truncated:
             episodes += 1
@@ -304,26 +291,8 @@ def _roll_out(
             seed += 1
             obs, _ = env.reset(seed=seed)
             start[:] = True
-            after_random, after_detour, own_previous = False, False, None
+            ran_before, previous = None, None
     return episodes, successes, seed + 1
-
-
-def _as_entry(obs: np.ndarray, env: gym.Env) -> np.ndarray:
-    """``obs`` with the previous controller shown as attraction, as where an avoidance begins."""
-    previous = env.unwrapped.layout.slices["previous_mode"]
-    entry = obs.copy()
-    entry[previous] = 0.0
-    entry[previous.start + Mode.ATTRACTION] = 1.0
-    return entry
-
-
-def _perturbation(noise: float, supervisor: bool, rng: np.random.Generator) -> Callable[[Any], Any] | None:
-    """DART's executed action: the label perturbed by ``noise`` (see ``warm_start``); None without noise."""
-    if noise == 0.0:
-        return None
-    if supervisor:
-        return lambda mode: int(rng.integers(3)) if rng.random() < noise else mode
-    return lambda action: np.clip(action + rng.normal(0.0, noise, size=np.shape(action)), -1.0, 1.0).astype(np.float32)
 
 
 def _normalizer(model: Any | None) -> Any | None:
@@ -372,23 +341,8 @@ def _fit(model: Any, data: Demonstrations, epochs: int, seed: int, new: int) -> 
 
 
 def cloning_loss(policy: Any, observations: Any, labels: Any, weights: Any | None = None) -> Any:
-    """Mean (``weights``-weighted) negative log-likelihood of the expert's labels under the policy (torch scalar).
-
-    Side labels (``side + SIDE_LABEL_OFFSET``, supervisor task) count the side given avoidance:
-    log p(side) - log(p(cw) + p(ccw)).
-    """
-    import torch
-
-    distribution = policy.get_distribution(observations)
-    if labels.dtype.is_floating_point or not bool((labels >= SIDE_LABEL_OFFSET).any()):
-        return _weighted_mean(-distribution.log_prob(labels), weights)
-    side = labels >= SIDE_LABEL_OFFSET
-    actions = torch.where(side, labels - SIDE_LABEL_OFFSET, labels)
-    log_probs = distribution.distribution.logits  # normalised: log p of each controller
-    given_avoidance = log_probs.gather(1, actions[:, None])[:, 0] - torch.logsumexp(
-        log_probs[:, [Mode.AVOID_CW, Mode.AVOID_CCW]], dim=1
-    )
-    return _weighted_mean(-torch.where(side, given_avoidance, distribution.log_prob(actions)), weights)
+    """Mean (``weights``-weighted) negative log-likelihood of the expert's labels under the policy (torch scalar)."""
+    return _weighted_mean(-policy.get_distribution(observations).log_prob(labels), weights)
 
 
 def _weighted_mean(losses: Any, weights: Any | None) -> Any:

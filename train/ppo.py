@@ -1,10 +1,11 @@
 """Train PPO (stable-baselines3) on an mca-gym task.
 
-    python -m train.ppo --env-id MCA-LimitCycle-v0 --total-timesteps 1000000 --seed 0
-    python -m train.ppo --env-id MCA-LimitCycle-Supervisor-v0 --bc-steps 20000
+    python -m train.ppo --recipe ppo                     # a shipped model's whole run
+    python -m train.ppo --env-id MCA-LimitCycle-Supervisor-v0 --warm-start.steps 20000
     python -m train.ppo --resume runs/MCA-LimitCycle-v0__0__1765000000
 
-Hyperparameters come from ``train/hyperparams/ppo.yml`` (rl-zoo3 format, keyed by env id).
+Hyperparameters come from ``train/hyperparams/ppo.yml``: an env id's entry (rl-zoo3's format),
+or with ``--recipe NAME`` a recipe's, whose options then become the defaults of every flag.
 Each run writes ``runs/{env_id}__{seed}__{unix_time}/``: ``config.yaml`` (resolved
 hyperparameters and arguments), ``model.zip`` (final), ``checkpoints/model_{steps}.zip``,
 TensorBoard logs in ``tb/``, the evaluation history ``evaluations.npz`` (held-apart seeds) and
@@ -24,7 +25,7 @@ import json
 import os
 import time
 import warnings
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -35,7 +36,7 @@ import yaml
 from mca_gym.baselines.ppo import read_manifest
 from mca_gym.train.callbacks import Checkpoint, Evaluation, FrozenActor, Milestone, RolloutOutcomes, read_history
 from mca_gym.train.cli import parse_env_kwargs, run
-from mca_gym.train.imitation import CloningRegulariser, warm_start
+from mca_gym.train.imitation import CloningRegulariser, WarmStart, warm_start
 from mca_gym.train.runs import load_demonstrations, open_run, save_demonstrations, save_run
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import CallbackList
@@ -46,6 +47,8 @@ import mca_gym  # (registers the env ids)
 from mca_gym.io import atomic_write_json, atomic_write_text
 
 HYPERPARAMS = Path(__file__).parent / "hyperparams" / "ppo.yml"
+RECIPE_KEYS = {"options", "hyperparameters"}
+"""The keys that make an entry of the hyperparameter file a recipe rather than an env id's."""
 EVAL_SEED_OFFSET = 1_000_000
 """Evaluation episodes use seeds from here on, apart from training's."""
 _PPO_KEYS = (
@@ -93,40 +96,11 @@ class Args:
     resume: Path | None = None
     """A run folder (or a checkpoint in it) to continue from its latest checkpoint, with the run's
     own options; only --total-timesteps, --progress and --device apply."""
-    bc_steps: int = 0
-    """Expert transitions for a behaviour-cloning warm start of the actor (0: none)."""
-    bc_epochs: int = 20
-    """Epochs of behaviour cloning over those transitions (and over the aggregate after each DAgger round)."""
-    bc_noise: float = 0.0
-    """DART noise while the expert demonstrates: action std (flat task) or the probability that a random
-    controller runs (supervisor task); the labels stay the expert's clean choices."""
-    bc_coef: float = 0.0
-    """Weight of a cloning term on the warm start's demonstrations kept during PPO (needs bc_steps;
-    0: none). See ``train.imitation.CloningRegulariser``."""
-    bc_fit_after_random: bool = True
-    """Supervisor task with --bc-noise: also fit the pair right after a random controller ran (its
-    observation shows that controller as the previous one). Off: those pairs are left out."""
-    bc_switch_weight: float = 1.0
-    """Supervisor task: weight in the cloning loss of the demonstrations where the expert switches
-    controller and of each episode's first one."""
-    bc_lag: float = 0.0
-    """Supervisor task: probability that, where the demonstrating expert switches controller, the
-    previous controller runs one more step (repeated, so lags are geometric). The pair after a
-    lag shows the old controller with the expert's switch as the label (weight 1): a late
-    switch, the clone's own error, and its correction."""
-    bc_wrong_side: float = 0.0
-    """Supervisor task: probability that, where the demonstrating expert enters an avoidance, the
-    other side runs instead (kept on with probability --bc-lag per step). The pair after shows
-    the wrong side with the expert's side as the label (weight 1): the clone's other error."""
-    bc_side_weight: float = 0.0
-    """Supervisor task: weight of a side pair added wherever the demonstrating expert holds an
-    avoidance: the observation with the previous controller shown as attraction, fitted only on
-    the side given avoidance (0: none). See ``train.imitation``."""
-    dagger_rounds: int = 0
-    """DAgger rounds after cloning: the clone drives bc_steps steps, the expert labels them (needs bc_steps)."""
-    critic_warmup_steps: int = 0
-    """First PPO steps that train only the value function, so a cloned actor is not moved by advantages
-    from an untrained critic."""
+    warm_start: WarmStart = field(default_factory=WarmStart)
+    """Warm start from the MCA expert and the cloning term during PPO (off with steps 0)."""
+    recipe: str | None = None
+    """A named recipe of the hyperparameter file (e.g. ppo, ppo-supervisor): its options become
+    the defaults, so flags override single fields, and its PPO hyperparameters are used."""
     progress: bool = True
     """Show a progress bar."""
     device: str = "cpu"
@@ -137,12 +111,48 @@ class Args:
     thread keeps a run bit-for-bit reproducible (the envs run in their own processes anyway)."""
 
 
-def load_hyperparams(path: Path, env_id: str) -> dict[str, Any]:
-    """The env's entry of a zoo-style hyperparameter file (YAML anchors resolved)."""
+def load_hyperparams(path: Path, name: str) -> dict[str, Any]:
+    """PPO hyperparameters of an env id's entry (rl-zoo3's) or of a recipe's, in a zoo-style file."""
     table = yaml.safe_load(Path(path).read_text())
-    if env_id not in table:
-        raise SystemExit(f"{path} has no entry for {env_id!r}; entries: {sorted(table)}")
-    return dict(table[env_id])
+    if name not in table:
+        raise SystemExit(f"{path} has no entry for {name!r}; entries: {sorted(table)}")
+    entry = table[name]
+    return dict(entry["hyperparameters"] if RECIPE_KEYS <= set(entry) else entry)
+
+
+def recipe_args(path: Path, name: str) -> Args:
+    """The options of recipe ``name`` in the hyperparameter file, as ``Args`` (the rest at their defaults).
+
+    A recipe is an entry with ``options`` (``Args`` fields, ``warm_start`` as a mapping, ``env_kwargs``
+    as a mapping or JSON) and ``hyperparameters`` (usually a YAML alias of its env id's entry).
+
+    Raises:
+        ValueError: no such recipe, or an option ``Args`` does not have.
+    """
+    table = yaml.safe_load(Path(path).read_text())
+    recipes = sorted(k for k, v in table.items() if isinstance(v, dict) and RECIPE_KEYS <= set(v))
+    if name not in recipes:
+        raise ValueError(f"{path} has no recipe {name!r}; recipes: {recipes}")
+    options = dict(table[name]["options"])
+    allowed = {f.name for f in fields(Args)} - {"recipe", "hyperparams", "resume"}
+    unknown = sorted(set(options) - allowed)
+    if unknown:
+        raise ValueError(f"recipe {name!r} sets options train.ppo does not take from a recipe: {unknown}")
+    if isinstance(options.get("env_kwargs"), dict):
+        options["env_kwargs"] = json.dumps(options["env_kwargs"])
+    warm = WarmStart(**options.pop("warm_start", {}))
+    return replace(Args(), **options, warm_start=warm, recipe=name, hyperparams=Path(path))
+
+
+def _recipe_default(argv: list[str]) -> Args | None:
+    """The defaults a ``--recipe NAME`` on the command line gives (read before the other flags)."""
+    import argparse
+
+    peek = argparse.ArgumentParser(add_help=False)
+    peek.add_argument("--recipe", default=None)
+    peek.add_argument("--hyperparams", type=Path, default=HYPERPARAMS)
+    known, _ = peek.parse_known_args(argv)
+    return None if known.recipe is None else recipe_args(known.hyperparams, known.recipe)
 
 
 def schedule(value: Any) -> Any:
@@ -199,53 +209,19 @@ def check_args(args: Args) -> None:
     """Refuse option combinations that could not work, before anything is built or written."""
     if args.torch_threads < 1:
         raise SystemExit(f"--torch-threads must be >= 1, got {args.torch_threads}")
-    if args.dagger_rounds and not args.bc_steps:
-        raise SystemExit("--dagger-rounds needs --bc-steps (the transitions per round)")
-    if args.bc_noise and not args.bc_steps:
-        raise SystemExit("--bc-noise needs --bc-steps (the noise perturbs the expert's demonstrations)")
-    if args.bc_coef < 0 or not np.isfinite(args.bc_coef):
-        raise SystemExit(f"--bc-coef must be a number >= 0, got {args.bc_coef}")
-    if not (np.isfinite(args.bc_switch_weight) and args.bc_switch_weight > 0):
-        raise SystemExit(f"--bc-switch-weight must be a positive number, got {args.bc_switch_weight}")
-    if args.bc_switch_weight != 1.0 and not args.bc_steps:
-        raise SystemExit("--bc-switch-weight needs --bc-steps (it weighs the warm start's demonstrations)")
-    if args.bc_coef and not args.bc_steps:
-        raise SystemExit("--bc-coef needs --bc-steps (it keeps the warm start's demonstrations)")
     for flag, value in (("--eval-freq", args.eval_freq), ("--eval-episodes", args.eval_episodes)):
         if value < 1:
             raise SystemExit(f"{flag} must be >= 1, got {value}")
     if args.checkpoint_freq < 1:
         raise SystemExit(f"--checkpoint-freq must be >= 1, got {args.checkpoint_freq}")
-    if not 0.0 <= args.bc_lag < 1.0:  # a lag of 1 would never let the expert switch
-        raise SystemExit(f"--bc-lag must be a probability in [0, 1), got {args.bc_lag}")
-    if not 0.0 <= args.bc_wrong_side <= 1.0:
-        raise SystemExit(f"--bc-wrong-side must be a probability in [0, 1], got {args.bc_wrong_side}")
-    if not (np.isfinite(args.bc_side_weight) and args.bc_side_weight >= 0.0):
-        raise SystemExit(f"--bc-side-weight must be a number >= 0, got {args.bc_side_weight}")
-    for flag, value in (
-        ("--bc-lag", args.bc_lag),
-        ("--bc-wrong-side", args.bc_wrong_side),
-        ("--bc-side-weight", args.bc_side_weight),
-    ):
-        if value and not args.bc_steps:
-            raise SystemExit(f"{flag} needs --bc-steps (it acts on the warm start's demonstrations)")
     try:  # the env options are checked completely (mca_gym.validation) before a run folder exists
         probe = gym.make(args.env_id, **parse_env_kwargs(args.env_kwargs))
     except (ValueError, TypeError, gym.error.Error) as err:
         raise SystemExit(f"--env-id {args.env_id} with --env-kwargs {args.env_kwargs}: {err}") from None
-    supervisor_only = (
-        args.bc_switch_weight != 1.0
-        or not args.bc_fit_after_random
-        or args.bc_lag
-        or args.bc_wrong_side
-        or args.bc_side_weight
-    )
-    if supervisor_only and not isinstance(probe.action_space, gym.spaces.Discrete):
-        raise SystemExit(
-            "--bc-switch-weight, --no-bc-fit-after-random, --bc-lag, --bc-wrong-side and --bc-side-weight act "
-            "on controller switches and sides, so they apply "
-            f"to the supervisor task only; {args.env_id} has action space {probe.action_space}"
-        )
+    try:
+        args.warm_start.check_task(isinstance(probe.action_space, gym.spaces.Discrete), args.env_id)
+    except ValueError as err:
+        raise SystemExit(str(err)) from None
     probe.close()
 
 
@@ -257,7 +233,7 @@ def main(args: Args) -> Path:
         run, args, checkpoint = open_run(args)
     check_args(args)
     torch.set_num_threads(args.torch_threads)
-    hp = load_hyperparams(args.hyperparams, args.env_id)
+    hp = load_hyperparams(args.hyperparams, args.recipe or args.env_id)
     env_kwargs = parse_env_kwargs(args.env_kwargs)
     n_envs = args.n_envs or int(hp.get("n_envs", 1))
     total = args.total_timesteps or int(float(hp["n_timesteps"]))
@@ -301,30 +277,18 @@ def main(args: Args) -> Path:
             "total_timesteps": total,
             "mca_gym": mca_gym.__version__,
         }
-        if args.bc_steps:
-            rounds, demonstrations = warm_start(
-                model,
-                args.env_id,
-                args.bc_steps,
-                args.bc_epochs,
-                args.seed,
-                args.dagger_rounds,
-                env_kwargs,
-                args.bc_noise,
-                args.bc_fit_after_random,
-                args.bc_switch_weight,
-                args.bc_lag,
-                args.bc_wrong_side,
-                args.bc_side_weight,
-            )
+        if args.warm_start.steps:
+            rounds, demonstrations = warm_start(model, args.env_id, args.warm_start, args.seed, env_kwargs)
             config["warm_start"] = [asdict(r) for r in rounds]
             config["warm_start_seconds"] = time.time() - began
-            if args.bc_coef:  # kept with the run, so a resumed run keeps its cloning term
+            if args.warm_start.coef:  # kept with the run, so a resumed run keeps its cloning term
                 save_demonstrations(demonstrations_path, demonstrations)
         atomic_write_text(run / "config.yaml", yaml.safe_dump(config, sort_keys=False))
-    if args.bc_coef:
+    if args.warm_start.coef:
         demonstrations = load_demonstrations(demonstrations_path)
-        regulariser = [CloningRegulariser(demonstrations, args.bc_coef, args.critic_warmup_steps, args.seed)]
+        regulariser = [
+            CloningRegulariser(demonstrations, args.warm_start.coef, args.warm_start.critic_warmup_steps, args.seed)
+        ]
     done = model.num_timesteps
     evaluator = Evaluation(
         eval_env,
@@ -338,7 +302,7 @@ def main(args: Args) -> Path:
             evaluator,
             Milestone(evaluator, run / "milestones.json", began),
             Checkpoint(run / "checkpoints", args.checkpoint_freq, {"env_id": args.env_id}, last=done),
-            FrozenActor(args.critic_warmup_steps),
+            FrozenActor(args.warm_start.critic_warmup_steps),
             RolloutOutcomes(),
             *regulariser,
         ]
@@ -379,7 +343,13 @@ def main(args: Args) -> Path:
 
 def cli() -> None:
     """Console-script entry point."""
-    run(main, Args)
+    import sys
+
+    try:
+        default = _recipe_default(sys.argv[1:])
+    except ValueError as err:
+        raise SystemExit(f"error: {err}") from None
+    run(main, Args, default=default)
 
 
 if __name__ == "__main__":

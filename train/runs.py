@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import io
 import typing
-from dataclasses import fields, replace
+from dataclasses import fields, is_dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -37,7 +37,7 @@ def open_run(args: Any) -> tuple[Path, Any, Path]:
         raise SystemExit(f"--resume {target}: {run} is not a train.ppo run folder (it has no config.yaml)")
     config = yaml.safe_load(config_path.read_text())
     saved = config.get("args", {})
-    if not isinstance(saved.get("seed"), int):
+    if not isinstance(saved.get("seed"), int) or any(k.startswith("bc_") for k in saved):  # before WarmStart
         raise SystemExit(f"--resume {target}: {config_path} was written by an older train.ppo; start a new run")
     cls = type(args)
     hints = typing.get_type_hints(cls)
@@ -46,6 +46,8 @@ def open_run(args: Any) -> tuple[Path, Any, Path]:
         if f.name in saved:
             value, hint = saved[f.name], hints[f.name]
             is_path = hint is Path or Path in typing.get_args(hint)
+            if is_dataclass(hint) and isinstance(value, dict):  # a nested config (the warm start)
+                value = hint(**value)
             restored[f.name] = Path(value) if is_path and value is not None else value
     resumed = replace(
         cls(**restored),
@@ -83,6 +85,8 @@ def save_demonstrations(path: Path, demonstrations: Demonstrations) -> None:
 def load_demonstrations(path: Path) -> Demonstrations:
     """The pairs :func:`save_demonstrations` kept."""
     if not path.is_file():
-        raise SystemExit(f"{path} is missing: the cloning term (--bc-coef) needs the warm start's demonstrations")
+        raise SystemExit(
+            f"{path} is missing: the cloning term (--warm-start.coef) needs the warm start's demonstrations"
+        )
     with np.load(path) as data:
         return Demonstrations(list(data["observations"]), list(data["labels"]), list(data["weights"]))

@@ -7,8 +7,9 @@
 
 Each trial is one ``train.ppo`` run (its own code, one torch thread) with seed ``s`` and one
 point of ``--grid``, whose final model is then evaluated on the suite (``train.evaluate``'s
-episodes: seeds 0 .. --eval-episodes - 1). Grid keys are ``train.ppo`` options (``bc_steps``)
-or hyperparameters of the recipe (``learning_rate``); ``--train-args`` sets options of every trial.
+episodes: seeds 0 .. --eval-episodes - 1). Trials start from ``--recipe`` (or train.ppo's
+defaults); grid keys are ``train.ppo`` options (``warm_start.steps``) or PPO hyperparameters
+(``learning_rate``); ``--train-args`` sets options of every trial.
 
 ``--out`` holds ``trials/<trial>/`` (the run folder, ``hyperparams.yml`` with the trial's exact
 recipe, ``result.json``), ``summary.json`` (one row per trial under ``trials``, and per grid
@@ -42,12 +43,13 @@ from typing import Any, Literal
 
 import yaml
 from mca_gym.train.cli import run
-from mca_gym.train.ppo import HYPERPARAMS, Args, check_args, load_hyperparams
+from mca_gym.train.imitation import WarmStart
+from mca_gym.train.ppo import HYPERPARAMS, Args, check_args, load_hyperparams, recipe_args
 
 from mca_gym import stats
 from mca_gym.io import atomic_write_json, atomic_write_text
 
-SWEEP_SETS = {"env_id", "seed", "total_timesteps", "hyperparams", "runs_dir", "resume", "progress"}
+SWEEP_SETS = {"env_id", "seed", "total_timesteps", "hyperparams", "runs_dir", "resume", "progress", "recipe"}
 """train.ppo options each trial takes from the sweep's flags."""
 SCORES = {"success": "success_pct", "path_ratio": "path_ratio_mean", "switches": "switches_mean"}
 """Score name -> the suite summary's column (``train.evaluate``); success is reported as a rate in [0, 1]."""
@@ -57,10 +59,11 @@ SCORES = {"success": "success_pct", "path_ratio": "path_ratio_mean", "switches":
 class SweepArgs:
     """PPO seeds x grid of overrides as Ray Tune trials, each evaluated on the suite."""
 
-    env_id: str = "MCA-LimitCycle-v0"
-    """Registered env id of training and of the evaluation suite."""
+    env_id: str | None = None
+    """Registered env id of training and of the evaluation suite; default: the recipe's, else MCA-LimitCycle-v0."""
     recipe: str | None = None
-    """Entry of the hyperparameter file to train with; default: the one of --env-id."""
+    """A recipe of the hyperparameter file (ppo, ppo-supervisor) whose options and hyperparameters
+    every trial starts from; default: train.ppo's defaults and the env id's hyperparameters."""
     hyperparams: Path = HYPERPARAMS
     """rl-zoo3-style YAML holding the recipe."""
     seeds: tuple[int, ...] = (0, 1, 2, 3)
@@ -68,7 +71,7 @@ class SweepArgs:
     grid: str = "{}"
     """JSON object: option or hyperparameter -> list of values; trials run the full product."""
     train_args: str = "{}"
-    """JSON object of train.ppo options set in every trial, e.g. '{"bc_steps": 20000}'."""
+    """JSON object of train.ppo options set in every trial, e.g. '{"warm_start.steps": 20000}'."""
     total_timesteps: int | None = None
     """Environment steps per trial; default: the recipe's n_timesteps."""
     eval_episodes: int = 200
@@ -106,6 +109,37 @@ def _json_object(text: str, flag: str) -> dict[str, Any]:
     return value
 
 
+OPTIONS = {f.name for f in fields(Args)} - {"warm_start"} | {f"warm_start.{f.name}" for f in fields(WarmStart)}
+"""train.ppo options a grid or --train-args may set (the warm start's as ``warm_start.<field>``)."""
+
+
+def base_args(sweep: SweepArgs) -> Args:
+    """The options every trial starts from: the recipe's, or train.ppo's defaults on the sweep's env id."""
+    base = recipe_args(sweep.hyperparams, sweep.recipe) if _is_recipe(sweep) else Args()
+    return replace(base, env_id=env_id(sweep))
+
+
+def env_id(sweep: SweepArgs) -> str:
+    """The env id of the sweep: --env-id, else the recipe's, else MCA-LimitCycle-v0."""
+    if sweep.env_id is not None:
+        return sweep.env_id
+    return recipe_args(sweep.hyperparams, sweep.recipe).env_id if _is_recipe(sweep) else Args().env_id
+
+
+def _is_recipe(sweep: SweepArgs) -> bool:
+    if sweep.recipe is None:
+        return False
+    entry = yaml.safe_load(sweep.hyperparams.read_text()).get(sweep.recipe)
+    return isinstance(entry, dict) and {"options", "hyperparameters"} <= set(entry)
+
+
+def with_options(args: Args, options: dict[str, Any]) -> Args:
+    """``args`` with train.ppo options set; ``warm_start.<field>`` keys set one field of the warm start."""
+    warm = {k.split(".", 1)[1]: v for k, v in options.items() if k.startswith("warm_start.")}
+    flat = {k: v for k, v in options.items() if not k.startswith("warm_start.")}
+    return replace(args, **flat, warm_start=replace(args.warm_start, **warm))
+
+
 def plan(args: SweepArgs) -> list[Trial]:
     """Every trial, checked before anything runs: unknown grid keys, empty lists and bad counts are refused."""
     if not args.seeds or len(set(args.seeds)) != len(args.seeds) or min(args.seeds) < 0:
@@ -115,18 +149,17 @@ def plan(args: SweepArgs) -> list[Trial]:
     if args.cpus_per_trial <= 0 or args.max_concurrent < 0 or args.bootstrap_reps < 1:
         raise ValueError("--cpus-per-trial must be > 0, --max-concurrent >= 0 and --bootstrap-reps >= 1")
     grid = _json_object(args.grid, "--grid")
-    options = {f.name for f in fields(Args)}
-    recipe = load_hyperparams(args.hyperparams, args.recipe or args.env_id)
+    hyperparameters = load_hyperparams(args.hyperparams, args.recipe or env_id(args))
     for key, values in grid.items():
-        if key not in options and key not in recipe:
+        if key not in OPTIONS and key not in hyperparameters:
             raise ValueError(
                 f"--grid key {key!r} is neither a train.ppo option nor a hyperparameter of the recipe "
-                f"({sorted(recipe)})"
+                f"({sorted(hyperparameters)})"
             )
         if not isinstance(values, list) or not values:
             raise ValueError(f"--grid {key!r} must map to a non-empty list of values, got {values!r}")
     fixed = _json_object(args.train_args, "--train-args")
-    unknown = sorted(set(fixed) - options)
+    unknown = sorted(set(fixed) - OPTIONS)
     if unknown:
         raise ValueError(f"--train-args has unknown train.ppo options {unknown}")
     taken = sorted((set(fixed) | set(grid)) & SWEEP_SETS)
@@ -137,7 +170,7 @@ def plan(args: SweepArgs) -> list[Trial]:
     for index, point in enumerate(points):
         try:  # each grid point's options are checked as train.ppo checks them, before any trial runs
             check_args(_train_args(args, fixed, point, args.seeds[0], args.hyperparams, args.out))
-        except SystemExit as err:
+        except (SystemExit, ValueError, TypeError) as err:
             raise ValueError(f"grid point {point}: {err}") from None
         for seed in args.seeds:
             label = "_".join(f"{k}={v}" for k, v in point.items()) or "recipe"
@@ -148,16 +181,14 @@ def plan(args: SweepArgs) -> list[Trial]:
 def _train_args(
     sweep: SweepArgs, fixed: dict[str, Any], overrides: dict[str, Any], seed: int, hyperparams: Path, folder: Path
 ) -> Args:
-    """train.ppo's options for one trial: --train-args, the grid point's options, and the sweep's own."""
-    options = {f.name for f in fields(Args)}
+    """train.ppo's options for one trial: the base, --train-args, the grid point's options, and the sweep's own."""
+    options = {**fixed, **{k: v for k, v in overrides.items() if k in OPTIONS}}
     return replace(
-        Args(),
-        **fixed,
-        **{k: v for k, v in overrides.items() if k in options},
-        env_id=sweep.env_id,
+        with_options(base_args(sweep), options),
         seed=seed,
         total_timesteps=sweep.total_timesteps,
         hyperparams=hyperparams,
+        recipe=None,  # the trial's hyperparameters are its own file's, by env id
         runs_dir=folder / "runs",
         progress=False,
     )
@@ -180,11 +211,10 @@ def run_trial(config: dict[str, Any]) -> dict[str, Any]:
     if result_path.is_file():
         return json.loads(result_path.read_text())
     folder.mkdir(parents=True, exist_ok=True)
-    options = {f.name for f in fields(Args)}
-    recipe = load_hyperparams(sweep.hyperparams, sweep.recipe or sweep.env_id)
-    recipe.update({k: v for k, v in trial.overrides.items() if k not in options})
+    hyperparameters = load_hyperparams(sweep.hyperparams, sweep.recipe or env_id(sweep))
+    hyperparameters.update({k: v for k, v in trial.overrides.items() if k not in OPTIONS})
     hyperparams = folder / "hyperparams.yml"
-    atomic_write_text(hyperparams, yaml.safe_dump({sweep.env_id: recipe}, sort_keys=False))
+    atomic_write_text(hyperparams, yaml.safe_dump({env_id(sweep): hyperparameters}, sort_keys=False))
     train_args = _train_args(
         sweep, _json_object(sweep.train_args, "--train-args"), trial.overrides, trial.seed, hyperparams, folder
     )
@@ -201,7 +231,7 @@ def run_trial(config: dict[str, Any]) -> dict[str, Any]:
     suite = evaluate.evaluate(
         evaluate.Args(
             policy=(f"ppo:{run_folder / 'model.zip'}",),
-            env_id=sweep.env_id,
+            env_id=env_id(sweep),
             episodes=sweep.eval_episodes,
             named=False,
             progress=False,
@@ -284,7 +314,7 @@ def summarize(args: SweepArgs, trials: list[Trial]) -> dict[str, Any]:
         if not path.is_file():
             raise RuntimeError(f"trial {trial.name} has no result ({path}); run the sweep again to finish it")
         rows.append(json.loads(path.read_text()))
-    supervisor = "Supervisor" in args.env_id
+    supervisor = "Supervisor" in env_id(args)
     names = ["success", "path_ratio"] + (["switches"] if supervisor else [])
     points: dict[str, list[dict[str, Any]]] = {}
     for row in rows:
@@ -297,7 +327,7 @@ def summarize(args: SweepArgs, trials: list[Trial]) -> dict[str, Any]:
         }
         for key, group in points.items()
     }
-    summary = {"env_id": args.env_id, "eval_episodes": args.eval_episodes, "trials": rows, "aggregates": aggregates}
+    summary = {"env_id": env_id(args), "eval_episodes": args.eval_episodes, "trials": rows, "aggregates": aggregates}
     atomic_write_json(args.out / "summary.json", summary)
     atomic_write_text(args.out / "summary.md", _markdown(summary, names))
     _profile(points, args)

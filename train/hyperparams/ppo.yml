@@ -40,3 +40,38 @@ MCA-LimitCycle-Supervisor-v0: &supervisor
 
 MCA-LimitCycle-Supervisor-Dense-v0:
   <<: *supervisor
+
+# Recipes: each shipped model's whole training run, `python -m train.ppo --recipe NAME` (flags
+# override single options). `options` are train.ppo's; `hyperparameters` the env id's entry above.
+# The shipped supervisor is the run's checkpoints/model_200000.zip (baselines/models/ppo_supervisor.md).
+ppo:
+  options:
+    env_id: MCA-LimitCycle-v0
+    env_kwargs: {config: {reward: {time: -0.03}}}
+    seed: 0
+    vec_env: subproc
+    eval_freq: 50000
+    eval_episodes: 100
+    checkpoint_freq: 50000
+    warm_start: {steps: 150000, epochs: 20, noise: 0.25, critic_warmup_steps: 20000, coef: 1.0}
+  hyperparameters: *flat
+
+ppo-supervisor:
+  options:
+    env_id: MCA-LimitCycle-Supervisor-v0
+    env_kwargs: {config: {reward: {switch: -0.5}}}
+    seed: 0
+    vec_env: subproc
+    eval_freq: 50000
+    eval_episodes: 100
+    checkpoint_freq: 50000
+    warm_start:
+      steps: 400000
+      epochs: 20
+      noise: 0.1
+      lag: 0.5
+      fit_after_random: false
+      switch_weight: 10.0
+      critic_warmup_steps: 20000
+      coef: 0.3
+  hyperparameters: *supervisor
