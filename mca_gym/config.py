@@ -154,6 +154,56 @@ class GeneratorConfig:
             )
 
 
+@dataclass(frozen=True)
+class Randomization:
+    """Per-episode variation of the generator (domain randomisation), all off by default.
+
+    Before each random scenario the env draws, from its own ``np_random`` and in this order,
+    whether the episode takes the dense preset's obstacle count and clusters, the robot radius,
+    a factor on the obstacle radii, the square arena's side and the minimum start-goal distance
+    (``mca_gym.scenarios.episode_generator``). A range (0, 0), or a factor range (1, 1), keeps the
+    generator's own value and draws nothing; with everything off no draw is made, so default
+    episodes are unchanged.
+    """
+
+    dense_probability: float = 0.0
+    """Probability that an episode takes the dense preset's ``n_obstacles`` and ``cluster_probability``."""
+    robot_radius: tuple[float, float] = (0.0, 0.0)
+    """Range of the robot radius [m]."""
+    radius_factor: tuple[float, float] = (1.0, 1.0)
+    """Range of a factor on both ends of the generator's obstacle radius range."""
+    arena: tuple[float, float] = (0.0, 0.0)
+    """Range of the side [m] of the square arena, from the generator's lower-left corner."""
+    start_goal_distance: tuple[float, float] = (0.0, 0.0)
+    """Range of the minimum start-goal distance [m]."""
+
+    def __post_init__(self) -> None:
+        positive_or_off = Interval(0.0, check.MAX_COORDINATE)
+        check.fields(
+            self,
+            {
+                "dense_probability": check.PROBABILITY,
+                "robot_radius": positive_or_off,
+                "radius_factor": Interval(0.0, 1e3, low_open=True),
+                "arena": positive_or_off,
+                "start_goal_distance": positive_or_off,
+            },
+        )
+        for name in ("robot_radius", "radius_factor", "arena", "start_goal_distance"):
+            lo, hi = getattr(self, name)
+            if lo > hi:
+                raise ValueError(f"Randomization.{name} must be (lo, hi) with lo <= hi, got {(lo, hi)}")
+        if self.robot_radius != (0.0, 0.0) and self.robot_radius[0] <= 0.0:
+            raise ValueError(
+                f"Randomization.robot_radius must be (0, 0) or a range of positive radii, got {self.robot_radius}"
+            )
+
+    @property
+    def active(self) -> bool:
+        """Whether any setting varies (else the generator is used as it is, drawing nothing)."""
+        return self != Randomization()
+
+
 DENSITIES: dict[str, dict[str, Any]] = {
     "default": {},
     "dense": {"n_obstacles": (8, 12), "cluster_probability": 0.5},
@@ -205,6 +255,7 @@ class EnvConfig:
     sensor: SensorConfig = field(default_factory=SensorConfig)
     reward: RewardConfig = field(default_factory=RewardConfig)
     generator: GeneratorConfig = field(default_factory=GeneratorConfig)
+    randomization: Randomization = field(default_factory=Randomization)
     render: RenderConfig = field(default_factory=RenderConfig)
 
     def __post_init__(self) -> None:
@@ -218,7 +269,11 @@ class EnvConfig:
                 f"EnvConfig.dt = {self.dt} s lets the robot drive v_max * dt = {reach:g} m in one step, beyond "
                 f"its lidar range of {self.sensor.lidar_range} m; use dt <= {longest:g} s"
             )
-        largest = max(self.generator.robot_radius, self.generator.radius[1])
+        largest = max(
+            self.generator.robot_radius,
+            self.randomization.robot_radius[1],
+            self.generator.radius[1] * self.randomization.radius_factor[1],
+        )
         if largest > self.sensor.radius_scale:
             raise ValueError(
                 f"the generator draws radii up to {largest} m, beyond sensor.radius_scale = "

@@ -4,7 +4,7 @@
     envs = gym.make_vec("MCA-LimitCycle-v0", num_envs=256)        # this class
     obs, infos = envs.reset(seed=0)       # sub-env i runs gym.make(id).reset(seed=0 + i)'s episode
 
-The same episodes as ``gym.make``: scenarios come from :func:`mca_gym.scenarios.sample_scenario`
+The same episodes as ``gym.make``: scenarios come from :func:`mca_gym.scenarios.draw_scenario`
 with one generator per sub-env, the robot obeys the same :func:`mca_gym.robot.limit_command`,
 and the kernels of :mod:`mca_gym.batch` compute the exact geometry pymunk computes for the single
 env (swept disc against circles, box arena) and the same observation. A test pins obs (1e-5),
@@ -39,7 +39,7 @@ from mca_gym.actions import to_commands
 from mca_gym.batch import BatchSensors, BatchTracker, limit_commands, sweep
 from mca_gym.config import MAX_EPISODE_STEPS, EnvConfig, make_env_config
 from mca_gym.metrics import ControllerTracker, EpisodeMetrics, episode_metrics
-from mca_gym.scenarios import Scenario, check_generator, resolve_scenario, sample_scenario
+from mca_gym.scenarios import Scenario, check_generation, draw_scenario, resolve_scenario
 
 _RESET_OPTIONS = ("scenarios", "reset_mask")
 _MODES = {m.value: m for m in AutoresetMode}
@@ -85,7 +85,7 @@ class MCAVectorEnv(VectorEnv):
         self.render_mode = None
         self._fixed = None if scenario is None else self._checked(resolve_scenario(scenario))
         if self._fixed is None:
-            check_generator(self.config.generator)
+            check_generation(self.config)
         self._sensors = BatchSensors(self.config.sensor, self.config.robot, self._observes_previous_mode)
         self.layout = self._sensors.layout
         self.single_observation_space = spaces.Box(-1.0, 1.0, (self.layout.size,), np.float32)
@@ -281,7 +281,7 @@ class MCAVectorEnv(VectorEnv):
         chosen = {}
         for i in index:
             scenario = given[i] or self._fixed
-            chosen[i] = self._checked(scenario or sample_scenario(self._rngs[i], self.config.generator))
+            chosen[i] = self._checked(scenario or draw_scenario(self._rngs[i], self.config))
         width = max([len(s.obstacles) for s in chosen.values()], default=0)
         if width > self._valid.shape[1]:  # padding grows to the largest map seen, never shrinks
             pad = width - self._valid.shape[1]

@@ -1,8 +1,10 @@
 import math
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
+import mca_gym
 from mca_gym import NAMED_SCENARIOS, Scenario, load_scenarios, make_env_config, sample_scenario, save_scenarios
 from mca_gym.config import GeneratorConfig
 from mca_gym.planning.shortest_path import segment_clearance, shortest_path
@@ -79,3 +81,62 @@ def test_generator_gives_up_with_clear_error():
     impossible = GeneratorConfig(n_obstacles=(8, 8), radius=(3.0, 3.0), max_tries=20)
     with pytest.raises(RuntimeError, match="no feasible scenario"):
         sample_scenario(np.random.default_rng(0), impossible)
+
+
+# -- per-episode randomisation of the generator ----------------------------------------------------
+
+BROAD = {
+    "dense_probability": 0.5,
+    "robot_radius": [0.1, 0.35],
+    "radius_factor": [0.7, 1.3],
+    "arena": [8.0, 12.0],
+    "start_goal_distance": [4.0, 7.0],
+}
+
+
+def test_randomization_off_draws_nothing_and_keeps_the_generator():
+    from mca_gym.scenarios import episode_generator
+
+    config = mca_gym.EnvConfig()
+    rng = np.random.default_rng(3)
+    before = rng.bit_generator.state
+    assert episode_generator(rng, config) is config.generator and rng.bit_generator.state == before
+
+
+def test_randomized_episodes_cover_the_ranges_and_repeat_with_the_seed():
+    env = gym.make("MCA-LimitCycle-v0", config={"randomization": BROAD})
+    scenarios = [env.reset(seed=s)[1] and env.unwrapped.scenario for s in range(60)]
+    radii = [s.robot_radius for s in scenarios]
+    sides = [s.bounds[2] - s.bounds[0] for s in scenarios]
+    counts = [len(s.obstacles) for s in scenarios]
+    assert 0.1 <= min(radii) < 0.15 and 0.3 < max(radii) <= 0.35
+    assert 8.0 <= min(sides) < 9.0 and 11.0 < max(sides) <= 12.0
+    assert max(counts) > 8 and min(counts) < 8  # dense and default episodes both occur
+    env.reset(seed=7)
+    again = env.unwrapped.scenario
+    assert again == scenarios[7]
+
+
+def test_randomized_vector_env_runs_the_same_episodes_as_gym_make():
+    config = {"randomization": BROAD}
+    envs = gym.make_vec("MCA-LimitCycle-v0", num_envs=4, config=config)
+    envs.reset(seed=20)
+    single = gym.make("MCA-LimitCycle-v0", config=config)
+    for i in range(4):
+        single.reset(seed=20 + i)
+        assert envs.unwrapped.scenarios[i] == single.unwrapped.scenario
+
+
+@pytest.mark.parametrize(
+    "randomization, match",
+    [
+        ({"arena": [12.0, 8.0]}, "lo <= hi"),
+        ({"robot_radius": [0.0, 0.3]}, "positive radii"),
+        ({"robot_radius": [0.1, 3.0]}, "radius_scale"),
+        ({"arena": [5.0, 10.0]}, "corner"),
+        ({"dense_probability": 1.5}, "dense_probability"),
+    ],
+)
+def test_randomization_that_could_not_work_is_refused_at_make(randomization, match):
+    with pytest.raises(ValueError, match=match):
+        gym.make("MCA-LimitCycle-v0", config={"randomization": randomization})

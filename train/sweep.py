@@ -76,6 +76,9 @@ class SweepArgs:
     """Environment steps per trial; default: the recipe's n_timesteps."""
     eval_episodes: int = 200
     """Suite episodes evaluating each final model (seeds 0 .. n-1)."""
+    eval_env_kwargs: str = "{}"
+    """gym.make kwargs of the evaluation suite as a JSON object; default: the env id's own suite,
+    whatever the trials train on (e.g. '{"density": "dense"}' for the dense suite)."""
     out: Path = Path("sweeps/sweep")
     """Folder of the sweep: trial folders, Tune's state, summary.json, summary.md, profile.png."""
     address: str | None = None
@@ -149,6 +152,7 @@ def plan(args: SweepArgs) -> list[Trial]:
     if args.cpus_per_trial <= 0 or args.max_concurrent < 0 or args.bootstrap_reps < 1:
         raise ValueError("--cpus-per-trial must be > 0, --max-concurrent >= 0 and --bootstrap-reps >= 1")
     grid = _json_object(args.grid, "--grid")
+    _json_object(args.eval_env_kwargs, "--eval-env-kwargs")
     hyperparameters = load_hyperparams(args.hyperparams, args.recipe or env_id(args))
     for key, values in grid.items():
         if key not in OPTIONS and key not in hyperparameters:
@@ -235,7 +239,7 @@ def run_trial(config: dict[str, Any]) -> dict[str, Any]:
             episodes=sweep.eval_episodes,
             named=False,
             progress=False,
-            env_kwargs=train_args.env_kwargs,
+            env_kwargs=sweep.eval_env_kwargs,
         )
     )["suite"]
     row = next(iter(suite.values()))

@@ -15,7 +15,7 @@ from mca_gym.config import EnvConfig, make_env_config
 from mca_gym.controllers.mode import Mode
 from mca_gym.metrics import ControllerTracker, EpisodeMetrics, EpisodeTracker
 from mca_gym.robot import limit_command
-from mca_gym.scenarios import Scenario, check_generator, resolve_scenario, sample_scenario
+from mca_gym.scenarios import Scenario, check_generation, draw_scenario, resolve_scenario
 from mca_gym.sensors import ObservationLayout, Sensors
 from mca_gym.world import World
 
@@ -61,7 +61,7 @@ class MCALimitCycleEnv(gym.Env):
     The reward depends on the state and the action only, never on who drives.
 
     ## Starting State
-    ``reset(seed=...)`` draws a scenario from ``self.np_random`` (``mca_gym.sample_scenario``):
+    ``reset(seed=...)`` draws a scenario from ``self.np_random`` (``mca_gym.scenarios.draw_scenario``):
     start and goal >= 6 m apart, at least one obstacle on the straight line, and a proven
     collision-free path with 0.3 m clearance beyond the robot radius.
     ``reset(options={"scenario": ...})`` runs a given scenario: a dict in the JSON form, a
@@ -109,7 +109,7 @@ class MCALimitCycleEnv(gym.Env):
         self.render_mode = render_mode
         self._fixed_scenario = None if scenario is None else self._representable(resolve_scenario(scenario))
         if self._fixed_scenario is None:
-            check_generator(self.config.generator)
+            check_generation(self.config)
         self._sensors = Sensors(self.config.sensor, self.config.robot, self._observes_previous_mode)
         self.layout: ObservationLayout = self._sensors.layout
         self.observation_space = spaces.Box(-1.0, 1.0, (self.layout.size,), np.float32)
@@ -171,7 +171,7 @@ class MCALimitCycleEnv(gym.Env):
         super().reset(seed=seed)
         if scenario is None:
             try:
-                scenario = sample_scenario(self.np_random, self.config.generator)
+                scenario = draw_scenario(self.np_random, self.config)
             except BaseException:  # the generator gave up (too tight settings): undo its draws
                 self._np_random, self._np_random_seed = previous
                 if state is not None:

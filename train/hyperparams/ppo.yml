@@ -75,3 +75,49 @@ ppo-supervisor:
       critic_warmup_steps: 20000
       coef: 0.3
   hyperparameters: *supervisor
+
+# The same runs on a broader training distribution: per episode, the dense generator with
+# probability 0.5, robot radius 0.1-0.35 m, obstacle radii x 0.7-1.3, square arenas of 8-11 m
+# (the goal distance stays within the observation's 15 m), start-goal distance >= 4-7 m.
+ppo-broad:
+  options:
+    env_id: MCA-LimitCycle-v0
+    env_kwargs: &broad_flat
+      config:
+        reward: {time: -0.03}
+        randomization: &broad
+          dense_probability: 0.5
+          robot_radius: [0.1, 0.35]
+          radius_factor: [0.7, 1.3]
+          arena: [8.0, 11.0]
+          start_goal_distance: [4.0, 7.0]
+    seed: 0
+    vec_env: batched
+    eval_freq: 50000
+    eval_episodes: 100
+    checkpoint_freq: 50000
+    warm_start: {steps: 150000, epochs: 20, noise: 0.25, critic_warmup_steps: 20000, coef: 1.0}
+  hyperparameters: *flat
+
+ppo-supervisor-broad:
+  options:
+    env_id: MCA-LimitCycle-Supervisor-v0
+    env_kwargs:
+      config:
+        reward: {switch: -0.5}
+        randomization: *broad
+    seed: 0
+    vec_env: batched
+    eval_freq: 50000
+    eval_episodes: 100
+    checkpoint_freq: 50000
+    warm_start:
+      steps: 400000
+      epochs: 20
+      noise: 0.1
+      lag: 0.5
+      fit_after_random: false
+      switch_weight: 10.0
+      critic_warmup_steps: 20000
+      coef: 0.3
+  hyperparameters: *supervisor
