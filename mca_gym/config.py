@@ -161,7 +161,7 @@ class Randomization:
     Before each random scenario the env draws, from its own ``np_random`` and in this order,
     whether the episode takes the dense preset's obstacle count and clusters, the robot radius,
     a factor on the obstacle radii, the square arena's side and the minimum start-goal distance
-    (``mca_gym.scenarios.episode_generator``). A range (0, 0), or a factor range (1, 1), keeps the
+    (``mca_gym.randomization.episode_generator``). A range (0, 0), or a factor range (1, 1), keeps the
     generator's own value and draws nothing; with everything off no draw is made, so default
     episodes are unchanged.
     """

@@ -12,9 +12,7 @@ from the generator it is given (the env passes its ``np_random``).
 
 from __future__ import annotations
 
-import dataclasses
 import functools
-import itertools
 import json
 import math
 from collections.abc import Mapping, Sequence
@@ -25,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from mca_gym import validation as check
-from mca_gym.config import DENSITIES, EnvConfig, GeneratorConfig, Randomization
+from mca_gym.config import GeneratorConfig
 from mca_gym.io import atomic_write_json
 from mca_gym.planning.shortest_path import free_space_provably_connected, shortest_path
 
@@ -236,97 +234,6 @@ def sample_scenario(rng: np.random.Generator, cfg: GeneratorConfig | None = None
         f"sample_scenario found no feasible scenario in {cfg.max_tries} tries; loosen the "
         "generator settings (fewer or smaller obstacles, smaller path_clearance or start-goal distance)"
     )
-
-
-def draw_scenario(rng: np.random.Generator, config: EnvConfig) -> Scenario:
-    """An episode's random scenario, as both envs draw it: its generator (randomised or not), then the map."""
-    return sample_scenario(rng, episode_generator(rng, config))
-
-
-def check_generation(config: EnvConfig) -> None:
-    """At make: the generator draws a scenario, and the randomisation's extremes could work.
-
-    Raises:
-        ValueError: as :func:`check_generator` and :func:`check_randomization` say.
-    """
-    check_generator(config.generator)
-    check_randomization(config)
-
-
-def episode_generator(rng: np.random.Generator, config: EnvConfig) -> GeneratorConfig:
-    """The generator of one episode: ``config.generator`` varied by ``config.randomization``.
-
-    The draws come from ``rng`` in ``Randomization``'s documented order; with the randomisation
-    off, the generator itself, and no draw.
-    """
-    spread = config.randomization
-    if not spread.active:
-        return config.generator
-    dense = spread.dense_probability > 0.0 and bool(rng.random() < spread.dense_probability)
-    varied = [None if bounds == off else float(rng.uniform(*bounds)) for bounds, off in _ranges(spread)]
-    return _varied(config.generator, dense, *varied)
-
-
-_OFF = {"robot_radius": (0.0, 0.0), "radius_factor": (1.0, 1.0), "arena": (0.0, 0.0), "start_goal_distance": (0.0, 0.0)}
-"""The value of each ``Randomization`` range that keeps the generator's own setting."""
-
-
-def _ranges(spread: Randomization) -> list[tuple[tuple[float, float], tuple[float, float]]]:
-    return [(getattr(spread, name), off) for name, off in _OFF.items()]
-
-
-def _varied(
-    base: GeneratorConfig,
-    dense: bool,
-    robot_radius: float | None,
-    factor: float | None,
-    arena: float | None,
-    distance: float | None,
-) -> GeneratorConfig:
-    """``base`` with the dense preset (if ``dense``) and each drawn value that is not None."""
-    changes: dict[str, Any] = dict(DENSITIES["dense"]) if dense else {}
-    if robot_radius is not None:
-        changes["robot_radius"] = robot_radius
-    if factor is not None:
-        changes["radius"] = (base.radius[0] * factor, base.radius[1] * factor)
-    if arena is not None:
-        x0, y0 = base.bounds[0], base.bounds[1]
-        changes["bounds"] = (x0, y0, x0 + arena, y0 + arena)
-    if distance is not None:
-        changes["min_start_goal_distance"] = distance
-    return dataclasses.replace(base, **changes)
-
-
-def check_randomization(config: EnvConfig) -> None:
-    """Refuse a randomisation whose extremes could not work, at make.
-
-    Every corner of its ranges must make a valid generator, and the hardest corner (dense, the
-    largest robot and obstacles, the smallest arena, the farthest start and goal) must draw a
-    scenario.
-
-    Raises:
-        ValueError: naming the corner and what is wrong with it.
-    """
-    spread = config.randomization
-    if not spread.active:
-        return
-    options = [(False, True) if spread.dense_probability > 0.0 else (False,)]
-    options += [(None,) if bounds == off else bounds for bounds, off in _ranges(spread)]
-    for corner in itertools.product(*options):
-        try:
-            _varied(config.generator, *corner)
-        except ValueError as err:
-            raise ValueError(
-                f"Randomization corner (dense, robot radius, radius factor, arena, start-goal distance) = {corner} "
-                f"makes no valid generator: {err}"
-            ) from None
-    hardest = [max(o, key=lambda v: -1 if v is None else v) for o in options]
-    if spread.arena != _OFF["arena"]:
-        hardest[3] = spread.arena[0]  # the smallest arena is the hardest
-    try:
-        check_generator(_varied(config.generator, *hardest))
-    except ValueError as err:
-        raise ValueError(f"Randomization's hardest corner {tuple(hardest)}: {err}") from None
 
 
 @functools.lru_cache(maxsize=64)

@@ -4,7 +4,7 @@
     envs = gym.make_vec("MCA-LimitCycle-v0", num_envs=256)        # this class
     obs, infos = envs.reset(seed=0)       # sub-env i runs gym.make(id).reset(seed=0 + i)'s episode
 
-The same episodes as ``gym.make``: scenarios come from :func:`mca_gym.scenarios.draw_scenario`
+The same episodes as ``gym.make``: scenarios come from :func:`mca_gym.randomization.draw_scenario`
 with one generator per sub-env, the robot obeys the same :func:`mca_gym.robot.limit_command`,
 and the kernels of :mod:`mca_gym.batch` compute the exact geometry pymunk computes for the single
 env (swept disc against circles, box arena) and the same observation. A test pins obs (1e-5),
@@ -39,7 +39,8 @@ from mca_gym.actions import to_commands
 from mca_gym.batch import BatchSensors, BatchTracker, limit_commands, sweep
 from mca_gym.config import MAX_EPISODE_STEPS, EnvConfig, make_env_config
 from mca_gym.metrics import ControllerTracker, EpisodeMetrics, episode_metrics
-from mca_gym.scenarios import Scenario, check_generation, draw_scenario, resolve_scenario
+from mca_gym.randomization import check_generation, draw_scenario
+from mca_gym.scenarios import Scenario, resolve_scenario
 
 _RESET_OPTIONS = ("scenarios", "reset_mask")
 _MODES = {m.value: m for m in AutoresetMode}

@@ -95,7 +95,7 @@ BROAD = {
 
 
 def test_randomization_off_draws_nothing_and_keeps_the_generator():
-    from mca_gym.scenarios import episode_generator
+    from mca_gym.randomization import episode_generator
 
     config = mca_gym.EnvConfig()
     rng = np.random.default_rng(3)

@@ -14,8 +14,9 @@ from mca_gym.actions import to_command
 from mca_gym.config import EnvConfig, make_env_config
 from mca_gym.controllers.mode import Mode
 from mca_gym.metrics import ControllerTracker, EpisodeMetrics, EpisodeTracker
+from mca_gym.randomization import check_generation, draw_scenario
 from mca_gym.robot import limit_command
-from mca_gym.scenarios import Scenario, check_generation, draw_scenario, resolve_scenario
+from mca_gym.scenarios import Scenario, resolve_scenario
 from mca_gym.sensors import ObservationLayout, Sensors
 from mca_gym.world import World
 
@@ -61,7 +62,7 @@ class MCALimitCycleEnv(gym.Env):
     The reward depends on the state and the action only, never on who drives.
 
     ## Starting State
-    ``reset(seed=...)`` draws a scenario from ``self.np_random`` (``mca_gym.scenarios.draw_scenario``):
+    ``reset(seed=...)`` draws a scenario from ``self.np_random`` (``mca_gym.randomization.draw_scenario``):
     start and goal >= 6 m apart, at least one obstacle on the straight line, and a proven
     collision-free path with 0.3 m clearance beyond the robot radius.
     ``reset(options={"scenario": ...})`` runs a given scenario: a dict in the JSON form, a
