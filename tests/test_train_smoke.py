@@ -1,5 +1,6 @@
 """PPO end to end on both tasks: train a few thousand steps, save, reload, evaluate 3 episodes."""
 
+import dataclasses
 import json
 
 import gymnasium as gym
@@ -144,13 +145,15 @@ def test_evaluations_log_the_project_metrics_and_a_short_run_logs_one(tmp_path):
     assert "eval/trajectories" in EventAccumulator(str(events)).Reload().Tags()["images"]
 
 
-@pytest.mark.parametrize(("recipe", "shipped"), [("ppo", "ppo_flat"), ("ppo-supervisor", "ppo_supervisor")])
-def test_recipes_hold_the_shipped_models_options(recipe, shipped):
-    """The named recipe is the command each shipped model was trained with (its recorded config)."""
+def _shipped_record(name):
     from pathlib import Path
 
-    args = ppo.recipe_args(ppo.HYPERPARAMS, recipe)
-    record = yaml.safe_load((Path(ppo.__file__).parents[1] / "baselines/models" / f"{shipped}_config.yaml").read_text())
+    return yaml.safe_load((Path(ppo.__file__).parents[1] / "baselines/models" / f"{name}_config.yaml").read_text())
+
+
+def test_the_flat_recipe_holds_the_options_the_shipped_flat_model_was_trained_with():
+    """Its run predates the WarmStart config: the recorded flags map onto the recipe's fields."""
+    args, record = ppo.recipe_args(ppo.HYPERPARAMS, "ppo"), _shipped_record("ppo_flat")
     saved = record["args"]
     assert args.env_id == record["env_id"] and args.seed == int(saved["seed"])
     assert json.loads(args.env_kwargs) == json.loads(saved["env_kwargs"])
@@ -164,10 +167,19 @@ def test_recipes_hold_the_shipped_models_options(recipe, shipped):
     assert ws.critic_warmup_steps == int(saved["critic_warmup_steps"]) and ws.dagger_rounds == int(
         saved["dagger_rounds"]
     )
-    assert ws.switch_weight == float(saved.get("bc_switch_weight", 1.0)) and ws.lag == float(saved.get("bc_lag", 0.0))
-    assert ws.fit_after_random == (saved.get("bc_fit_after_random", "True") == "True")
-    assert ppo.load_hyperparams(ppo.HYPERPARAMS, recipe) == record["hyperparams"]
+    assert ppo.load_hyperparams(ppo.HYPERPARAMS, "ppo") == record["hyperparams"]
     assert ppo.load_hyperparams(ppo.HYPERPARAMS, args.env_id) == record["hyperparams"]  # rl-zoo3's entry, by env id
+
+
+def test_the_supervisor_recipe_is_the_shipped_supervisor_run():
+    args, record = ppo.recipe_args(ppo.HYPERPARAMS, "ppo-supervisor"), _shipped_record("ppo_supervisor")
+    saved = dict(record["args"])
+    ignored = {"hyperparams", "runs_dir", "recipe", "progress", "resume"}  # where it ran, not what it trained
+    expected = {k: v for k, v in saved.items() if k not in ignored}
+    got = {k: v for k, v in dataclasses.asdict(args).items() if k not in ignored}
+    got["env_kwargs"], expected["env_kwargs"] = json.loads(got["env_kwargs"]), json.loads(expected["env_kwargs"])
+    assert got == expected
+    assert ppo.load_hyperparams(ppo.HYPERPARAMS, "ppo-supervisor") == record["hyperparams"]
 
 
 def test_flags_override_single_fields_of_a_recipe():

@@ -18,29 +18,33 @@ hyperparams:
     - 128
 args:
   env_id: MCA-LimitCycle-Supervisor-v0
-  total_timesteps: None
-  seed: '0'
-  n_envs: None
-  subproc: 'True'
-  env_kwargs: '{"config": {"reward": {"switch": -0.5}}}'
-  hyperparams: /work/snap4/train/hyperparams/ppo.yml
-  runs_dir: /work/train_runs/sup_lagw1_0.5
-  eval_freq: '50000'
-  eval_episodes: '100'
-  checkpoint_freq: '50000'
-  resume: None
-  bc_steps: '400000'
-  bc_epochs: '20'
-  bc_noise: '0.1'
-  bc_coef: '0.3'
-  bc_fit_after_random: 'False'
-  bc_switch_weight: '10.0'
-  bc_lag: '0.5'
-  dagger_rounds: '0'
-  critic_warmup_steps: '20000'
-  progress: 'False'
+  total_timesteps: null
+  seed: 2
+  n_envs: null
+  vec_env: batched
+  env_kwargs: '{"config": {"reward": {"switch": -0.5}, "randomization": {"dense_probability":
+    0.5, "robot_radius": [0.1, 0.35], "radius_factor": [0.7, 1.3], "arena": [8.0,
+    11.0], "start_goal_distance": [4.0, 7.0]}}}'
+  hyperparams: /work/sweeps/ppo-supervisor-broad/trials/p00_recipe_s2/hyperparams.yml
+  runs_dir: /work/sweeps/ppo-supervisor-broad/trials/p00_recipe_s2/runs
+  eval_freq: 50000
+  eval_episodes: 100
+  checkpoint_freq: 50000
+  resume: null
+  warm_start:
+    steps: 400000
+    epochs: 20
+    noise: 0.1
+    dagger_rounds: 0
+    critic_warmup_steps: 20000
+    coef: 0.3
+    fit_after_random: false
+    switch_weight: 10.0
+    lag: 0.5
+  recipe: null
+  progress: false
   device: cpu
-  torch_threads: '1'
+  torch_threads: 1
 n_envs: 2
 total_timesteps: 200000
 mca_gym: 0.1.0
@@ -48,7 +52,7 @@ warm_start:
 - round: 0
   driver: expert
   transitions: 400000
-  episodes: 2219
-  success_rate: 0.9887336638125281
-  fit_loss: 0.08572708256542683
-warm_start_seconds: 253.40622329711914
+  episodes: 2106
+  success_rate: 0.9724596391263058
+  fit_loss: 0.17774132862687111
+warm_start_seconds: 238.02940225601196

@@ -43,7 +43,6 @@ MCA-LimitCycle-Supervisor-Dense-v0:
 
 # Recipes: each shipped model's whole training run, `python -m train.ppo --recipe NAME` (flags
 # override single options). `options` are train.ppo's; `hyperparameters` the env id's entry above.
-# The shipped supervisor is the run's checkpoints/model_200000.zip (baselines/models/ppo_supervisor.md).
 ppo:
   options:
     env_id: MCA-LimitCycle-v0
@@ -55,26 +54,6 @@ ppo:
     checkpoint_freq: 50000
     warm_start: {steps: 150000, epochs: 20, noise: 0.25, critic_warmup_steps: 20000, coef: 1.0}
   hyperparameters: *flat
-
-ppo-supervisor:
-  options:
-    env_id: MCA-LimitCycle-Supervisor-v0
-    env_kwargs: {config: {reward: {switch: -0.5}}}
-    seed: 0
-    vec_env: subproc
-    eval_freq: 50000
-    eval_episodes: 100
-    checkpoint_freq: 50000
-    warm_start:
-      steps: 400000
-      epochs: 20
-      noise: 0.1
-      lag: 0.5
-      fit_after_random: false
-      switch_weight: 10.0
-      critic_warmup_steps: 20000
-      coef: 0.3
-  hyperparameters: *supervisor
 
 # The same runs on a broader training distribution: per episode, the dense generator with
 # probability 0.5, robot radius 0.1-0.35 m, obstacle radii x 0.7-1.3, square arenas of 8-11 m
@@ -99,15 +78,42 @@ ppo-broad:
     warm_start: {steps: 150000, epochs: 20, noise: 0.25, critic_warmup_steps: 20000, coef: 1.0}
   hyperparameters: *flat
 
-ppo-supervisor-broad:
+# The shipped supervisor: ppo-supervisor-broad with seed 2, chosen on held-apart seeds by the rule
+# of docs/experiments/2026-12-15-broad-distribution.md.
+ppo-supervisor: &supervisor_broad
   options:
     env_id: MCA-LimitCycle-Supervisor-v0
     env_kwargs:
       config:
         reward: {switch: -0.5}
         randomization: *broad
-    seed: 0
+    seed: 2
     vec_env: batched
+    eval_freq: 50000
+    eval_episodes: 100
+    checkpoint_freq: 50000
+    warm_start:
+      steps: 400000
+      epochs: 20
+      noise: 0.1
+      lag: 0.5
+      fit_after_random: false
+      switch_weight: 10.0
+      critic_warmup_steps: 20000
+      coef: 0.3
+  hyperparameters: *supervisor
+
+# The experiment's name for the same recipe (train.sweep sets the seeds).
+ppo-supervisor-broad:
+  <<: *supervisor_broad
+
+# The supervisor recipe shipped before 2026-12-15 (default generator only), trained with an older env.
+ppo-supervisor-default:
+  options:
+    env_id: MCA-LimitCycle-Supervisor-v0
+    env_kwargs: {config: {reward: {switch: -0.5}}}
+    seed: 0
+    vec_env: subproc
     eval_freq: 50000
     eval_episodes: 100
     checkpoint_freq: 50000
