@@ -266,8 +266,7 @@ class BatchSensors:
         self.cfg = sensor
         self._inv_v = 1.0 / robot.v_max
         self._inv_w = 1.0 / robot.w_max
-        angles = self.layout.beam_angles
-        self._beam_cos, self._beam_sin = np.cos(angles), np.sin(angles)
+        self._beam_cos, self._beam_sin = self.layout.beam_directions.T
         self._lidar = self.layout.slices["lidar"]
 
     def observe(

@@ -193,7 +193,7 @@ class Randomization:
             lo, hi = getattr(self, name)
             if lo > hi:
                 raise ValueError(f"Randomization.{name} must be (lo, hi) with lo <= hi, got {(lo, hi)}")
-        if self.robot_radius != (0.0, 0.0) and self.robot_radius[0] <= 0.0:
+        if self.robot_radius != type(self).robot_radius and self.robot_radius[0] <= 0.0:
             raise ValueError(
                 f"Randomization.robot_radius must be (0, 0) or a range of positive radii, got {self.robot_radius}"
             )
@@ -201,7 +201,11 @@ class Randomization:
     @property
     def active(self) -> bool:
         """Whether any setting varies (else the generator is used as it is, drawing nothing)."""
-        return self != Randomization()
+        return self != RANDOMIZATION_OFF
+
+
+RANDOMIZATION_OFF = Randomization()
+"""Every setting at the value that keeps the generator's own (the default)."""
 
 
 DENSITIES: dict[str, dict[str, Any]] = {

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from mca_gym.config import DENSITIES, EnvConfig, GeneratorConfig, Randomization
+from mca_gym.config import DENSITIES, RANDOMIZATION_OFF, EnvConfig, GeneratorConfig, Randomization
 from mca_gym.scenarios import Scenario, check_generator, sample_scenario
 
 
@@ -47,8 +47,10 @@ def episode_generator(rng: np.random.Generator, config: EnvConfig) -> GeneratorC
     return _varied(config.generator, dense, *varied)
 
 
-_OFF = {"robot_radius": (0.0, 0.0), "radius_factor": (1.0, 1.0), "arena": (0.0, 0.0), "start_goal_distance": (0.0, 0.0)}
-"""The value of each ``Randomization`` range that keeps the generator's own setting."""
+_OFF = {
+    name: getattr(RANDOMIZATION_OFF, name) for name in ("robot_radius", "radius_factor", "arena", "start_goal_distance")
+}
+"""Each ``Randomization`` range, in the order drawn, at the value that keeps the generator's own setting."""
 
 
 def _ranges(spread: Randomization) -> list[tuple[tuple[float, float], tuple[float, float]]]:

@@ -124,8 +124,7 @@ class Sensors:
         self.cfg = sensor
         self._inv_v = 1.0 / robot.v_max
         self._inv_w = 1.0 / robot.w_max
-        angles = self.layout.beam_angles
-        self._beam_dirs = np.stack([np.cos(angles), np.sin(angles)])  # (2, n) robot frame
+        self._beam_dirs = self.layout.beam_directions.T  # (2, n) robot frame
         self._obstacle_start = 6
         self._lidar_start = 6 + 4 * sensor.n_obstacles
 

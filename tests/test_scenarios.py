@@ -105,7 +105,10 @@ def test_randomization_off_draws_nothing_and_keeps_the_generator():
 
 def test_randomized_episodes_cover_the_ranges_and_repeat_with_the_seed():
     env = gym.make("MCA-LimitCycle-v0", config={"randomization": BROAD})
-    scenarios = [env.reset(seed=s)[1] and env.unwrapped.scenario for s in range(60)]
+    scenarios = []
+    for seed in range(60):
+        env.reset(seed=seed)
+        scenarios.append(env.unwrapped.scenario)
     radii = [s.robot_radius for s in scenarios]
     sides = [s.bounds[2] - s.bounds[0] for s in scenarios]
     counts = [len(s.obstacles) for s in scenarios]

@@ -111,13 +111,18 @@ class Args:
     thread keeps a run bit-for-bit reproducible (the envs run in their own processes anyway)."""
 
 
+def is_recipe(entry: Any) -> bool:
+    """Whether an entry of the hyperparameter file is a recipe (else an env id's hyperparameters)."""
+    return isinstance(entry, dict) and RECIPE_KEYS <= set(entry)
+
+
 def load_hyperparams(path: Path, name: str) -> dict[str, Any]:
     """PPO hyperparameters of an env id's entry (rl-zoo3's) or of a recipe's, in a zoo-style file."""
     table = yaml.safe_load(Path(path).read_text())
     if name not in table:
         raise SystemExit(f"{path} has no entry for {name!r}; entries: {sorted(table)}")
     entry = table[name]
-    return dict(entry["hyperparameters"] if RECIPE_KEYS <= set(entry) else entry)
+    return dict(entry["hyperparameters"] if is_recipe(entry) else entry)
 
 
 def recipe_args(path: Path, name: str) -> Args:
@@ -130,7 +135,7 @@ def recipe_args(path: Path, name: str) -> Args:
         ValueError: no such recipe, or an option ``Args`` does not have.
     """
     table = yaml.safe_load(Path(path).read_text())
-    recipes = sorted(k for k, v in table.items() if isinstance(v, dict) and RECIPE_KEYS <= set(v))
+    recipes = sorted(k for k, v in table.items() if is_recipe(v))
     if name not in recipes:
         raise ValueError(f"{path} has no recipe {name!r}; recipes: {recipes}")
     options = dict(table[name]["options"])

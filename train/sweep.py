@@ -44,7 +44,7 @@ from typing import Any, Literal
 import yaml
 from mca_gym.train.cli import run
 from mca_gym.train.imitation import WarmStart
-from mca_gym.train.ppo import HYPERPARAMS, Args, check_args, load_hyperparams, recipe_args
+from mca_gym.train.ppo import HYPERPARAMS, Args, check_args, is_recipe, load_hyperparams, recipe_args
 from mca_gym.train.sweep_summary import summarize
 
 from mca_gym.io import atomic_write_json, atomic_write_text
@@ -117,23 +117,15 @@ OPTIONS = {f.name for f in fields(Args)} - {"warm_start"} | {f"warm_start.{f.nam
 
 
 def base_args(sweep: SweepArgs) -> Args:
-    """The options every trial starts from: the recipe's, or train.ppo's defaults on the sweep's env id."""
-    base = recipe_args(sweep.hyperparams, sweep.recipe) if _is_recipe(sweep) else Args()
-    return replace(base, env_id=env_id(sweep))
+    """The options every trial starts from: the recipe's, or train.ppo's defaults; on --env-id if given."""
+    recipe = sweep.recipe is not None and is_recipe(yaml.safe_load(sweep.hyperparams.read_text()).get(sweep.recipe))
+    base = recipe_args(sweep.hyperparams, sweep.recipe) if recipe else Args()
+    return base if sweep.env_id is None else replace(base, env_id=sweep.env_id)
 
 
 def env_id(sweep: SweepArgs) -> str:
-    """The env id of the sweep: --env-id, else the recipe's, else MCA-LimitCycle-v0."""
-    if sweep.env_id is not None:
-        return sweep.env_id
-    return recipe_args(sweep.hyperparams, sweep.recipe).env_id if _is_recipe(sweep) else Args().env_id
-
-
-def _is_recipe(sweep: SweepArgs) -> bool:
-    if sweep.recipe is None:
-        return False
-    entry = yaml.safe_load(sweep.hyperparams.read_text()).get(sweep.recipe)
-    return isinstance(entry, dict) and {"options", "hyperparameters"} <= set(entry)
+    """The env id of the sweep: --env-id, else the recipe's, else train.ppo's default."""
+    return base_args(sweep).env_id
 
 
 def with_options(args: Args, options: dict[str, Any]) -> Args:
