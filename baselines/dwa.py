@@ -123,20 +123,20 @@ def dwa_commands(
     """
     n, s = len(v), len(grid_v)
     t = cfg.horizon
-    cand_v = np.minimum(np.maximum(v[:, None] + grid_v, 0.0), robot.v_max).reshape(-1)  # (N S,)
-    cand_w = np.minimum(np.maximum(w[:, None] + grid_w, -robot.w_max), robot.w_max).reshape(-1)
+    cand_v = np.minimum(np.maximum(v[:, None] + grid_v, 0.0), robot.v_max)  # (N, S)
+    cand_w = np.minimum(np.maximum(w[:, None] + grid_w, -robot.w_max), robot.w_max)
+    flat_v, flat_w = cand_v.reshape(-1), cand_w.reshape(-1)
     zeros = np.zeros(n * s)
-    rows = np.repeat(np.arange(n), s)
-    centres_r, radii_r, valid_r = centres[rows], radii[rows], valid[rows]
-    reach = robot_radius[rows] + cfg.margin
-    end_x, end_y = unicycle_chord(zeros, cand_v, cand_w, t)
-    alpha = unicycle_contact(zeros, zeros, zeros, cand_v, cand_w, t, centres_r, radii_r, reach, valid_r)
+    if n > 1:  # each env's obstacles against each of its S arcs (one env's are shared by every row as they are)
+        centres, radii, valid = (np.repeat(a, s, axis=0) for a in (centres, radii, valid))
+    reach = np.repeat(robot_radius + cfg.margin, s)
+    end_x, end_y = unicycle_chord(zeros, flat_v, flat_w, t)
+    alpha = unicycle_contact(zeros, zeros, zeros, flat_v, flat_w, t, centres, radii, reach, valid).reshape(n, s)
     hits = alpha < np.inf
     dist = np.where(hits, cand_v * t * np.where(hits, alpha, 0.0), cfg.clearance_cap)  # arc length to the contact
     admissible = (cand_v <= np.sqrt(2.0 * dist * robot.a_max)) & (alpha > 0.0)
-    heading_end = cand_w * t
-    gx, gy = goal[rows, 0] - end_x, goal[rows, 1] - end_y
-    bearing = np.arctan2(gy, gx) - heading_end
+    gx, gy = goal[:, :1] - end_x.reshape(n, s), goal[:, 1:] - end_y.reshape(n, s)
+    bearing = np.arctan2(gy, gx) - cand_w * t  # goal bearing from the heading at the end of the horizon
     error = np.abs(np.arctan2(np.sin(bearing), np.cos(bearing)))
     score = (
         cfg.heading * (1.0 - error / math.pi)
@@ -144,9 +144,9 @@ def dwa_commands(
         + cfg.velocity * cand_v / robot.v_max
     )
     score = np.where(admissible, score, -np.inf)
-    pick = np.arange(0, n * s, s) + np.argmax(score.reshape(n, s), axis=1)
-    none = ~np.isfinite(score[pick])
-    best_v = np.where(none, 0.0, cand_v[pick])
-    best_w = np.where(none, 0.0, cand_w[pick])
+    pick = np.arange(0, n * s, s) + np.argmax(score, axis=1)  # flat index of each env's best command
+    none = ~admissible.any(axis=1)
+    best_v = np.where(none, 0.0, flat_v[pick])
+    best_w = np.where(none, 0.0, flat_w[pick])
     stuck = (best_v < cfg.stuck_speed) & (v < cfg.stuck_speed)
     return best_v, np.where(stuck, -robot.w_max, best_w)

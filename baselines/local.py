@@ -54,9 +54,10 @@ def pack(centres: np.ndarray, radii: np.ndarray, valid: np.ndarray) -> tuple[np.
     """The same obstacles, present ones first in each row, in as many columns as the fullest row needs (>= 1)."""
     if len(valid) == 1:  # one env: its present columns in order (what the stable sort below gives), cheaper
         present = np.flatnonzero(valid[0])
-        order = present[None] if len(present) else np.zeros((1, 1), dtype=np.intp)
-    else:
-        order = np.argsort(~valid, axis=1, kind="stable")[:, : max(int(valid.sum(axis=1).max(initial=0)), 1)]
+        if not len(present):
+            present = np.zeros(1, dtype=np.intp)
+        return centres[:, present], radii[:, present], valid[:, present]
+    order = np.argsort(~valid, axis=1, kind="stable")[:, : max(int(valid.sum(axis=1).max(initial=0)), 1)]
     rows = np.arange(len(valid))[:, None]
     return centres[rows, order], radii[rows, order], valid[rows, order]
 

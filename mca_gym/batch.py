@@ -35,10 +35,9 @@ def unicycle_chord(theta: np.ndarray, v: np.ndarray, w: np.ndarray, dt: float) -
     """Exact displacement [m] over dt [s] at constant (v, w) from heading theta, (N,) arrays."""
     turn = w * dt
     straight = np.abs(turn) < SMALL_TURN
-    with np.errstate(divide="ignore", invalid="ignore"):
-        radius = v / w
-        arc_x = radius * (np.sin(theta + turn) - np.sin(theta))
-        arc_y = radius * (np.cos(theta) - np.cos(theta + turn))
+    radius = v / np.where(straight, 1.0, w)  # the straight rows' arc is discarded below
+    arc_x = radius * (np.sin(theta + turn) - np.sin(theta))
+    arc_y = radius * (np.cos(theta) - np.cos(theta + turn))
     line_x, line_y = straight_chord(theta, v, w, dt)
     return np.where(straight, line_x, arc_x), np.where(straight, line_y, arc_y)
 
@@ -77,10 +76,10 @@ def swept_contact(
         ay: (N,) start y [m].
         bx: (N,) end x [m].
         by: (N,) end y [m].
-        centres: (N, M, 2) circle centres [m].
-        radii: (N, M) circle radii [m].
+        centres: (N, M, 2) circle centres [m] (or (1, M, 2): the same circles for every row).
+        radii: (N, M) circle radii [m] (or (1, M)).
         robot_radius: (N,) disc radius [m].
-        valid: (N, M) which circles exist (the rest is padding).
+        valid: (N, M) which circles exist (the rest is padding) (or (1, M)).
     """
     dax, day = ax[:, None] - centres[..., 0], ay[:, None] - centres[..., 1]
     dbx, dby = bx[:, None] - centres[..., 0], by[:, None] - centres[..., 1]
@@ -128,10 +127,10 @@ def swept_arc_contact(
         v: (N,) forward speed [m/s], held for h.
         w: (N,) angular speed [rad/s], held for h; nonzero.
         h: duration [s].
-        centres: (N, M, 2) circle centres [m].
-        radii: (N, M) circle radii [m].
+        centres: (N, M, 2) circle centres [m] (or (1, M, 2): the same circles for every row).
+        radii: (N, M) circle radii [m] (or (1, M)).
         robot_radius: (N,) disc radius [m].
-        valid: (N, M) which circles exist (the rest is padding).
+        valid: (N, M) which circles exist (the rest is padding) (or (1, M)).
     """
     # rows that do not turn (w = 0 among them) overflow here and are masked out by ``valid``
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
@@ -174,9 +173,11 @@ def unicycle_contact(
 ) -> np.ndarray:
     """First contact time fraction in [0, 1) of a disc driven at (v, w) for h [s]; inf: none.
 
-    Arguments as :func:`swept_arc_contact`. Rows turning by less than ``SMALL_TURN`` rad take
-    :func:`swept_contact` on their chord, the others :func:`swept_arc_contact` (computed on every
-    row, as rows never mix, and overwritten on the straight ones).
+    Arguments as :func:`swept_arc_contact`; the obstacles (``centres``, ``radii``, ``valid``) may
+    also be given once for every row, with a leading dimension of 1 (a planner testing many motions
+    of one robot). Rows turning by less than ``SMALL_TURN`` rad take :func:`swept_contact` on their
+    chord, the others :func:`swept_arc_contact` (computed on every row, as rows never mix, and
+    overwritten on the straight ones).
     """
     if not valid.any():  # nothing to touch (open space, or every obstacle out of reach)
         return np.full(len(x), np.inf)
@@ -185,9 +186,9 @@ def unicycle_contact(
     if len(chord):  # rows are independent: the straight ones are recomputed on their chord
         dx, dy = straight_chord(theta[chord], v[chord], w[chord], h)
         xs, ys = x[chord], y[chord]
-        alpha[chord] = swept_contact(
-            xs, ys, xs + dx, ys + dy, centres[chord], radii[chord], robot_radius[chord], valid[chord]
-        )
+        if len(valid) > 1:
+            centres, radii, valid = centres[chord], radii[chord], valid[chord]
+        alpha[chord] = swept_contact(xs, ys, xs + dx, ys + dy, centres, radii, robot_radius[chord], valid)
     return alpha
 
 
