@@ -197,7 +197,7 @@ SAGITTA_SLACK = 1e-9
 
 
 def arc_sagitta(v: np.ndarray | float, w: np.ndarray | float, h: float) -> np.ndarray:
-    """Largest distance [m] of the arc driven at (v, w) for h [s] from its chord (beyond a half turn, the diameter)."""
+    """Largest distance [m] of each arc driven at (v, w) for h [s] from its chord: :func:`mca_gym.robot.arc_sagitta`."""
     with np.errstate(divide="ignore", invalid="ignore"):
         rho = np.abs(np.asarray(v, dtype=float) / np.asarray(w, dtype=float))
         turn = np.abs(np.asarray(w, dtype=float) * h)

@@ -47,6 +47,18 @@ def unicycle_displacement(theta: float, v: float, w: float, dt: float) -> tuple[
     )
 
 
+def arc_sagitta(v: float, w: float, h: float) -> float:
+    """Largest distance [m] of the arc driven at (v, w), w != 0, for h [s] from its chord.
+
+    Beyond a half turn it is the arc's diameter.
+
+    The batched form is :func:`mca_gym.batch.arc_sagitta`.
+    """
+    rho = abs(v / w)
+    turn = abs(w * h)
+    return rho * (1.0 - math.cos(0.5 * turn)) if turn <= math.pi else 2.0 * rho
+
+
 def unicycle_step(pose: Pose, v: float, w: float, dt: float) -> Pose:
     """Exact unicycle pose after dt [s] at constant (v [m/s], w [rad/s]); theta is not wrapped."""
     x, y, theta = pose

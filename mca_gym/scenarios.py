@@ -25,7 +25,7 @@ import numpy as np
 from mca_gym import validation as check
 from mca_gym.config import GeneratorConfig
 from mca_gym.io import atomic_write_json
-from mca_gym.planning.shortest_path import free_space_provably_connected, shortest_path
+from mca_gym.planning.shortest_path import provably_connected, shortest_path
 
 DEFAULT_BOUNDS = (0.0, 0.0, 10.0, 10.0)
 """Default arena [xmin, ymin, xmax, ymax] [m]."""
@@ -262,7 +262,7 @@ def _path_exists(
     when it does not apply, the exact tangent-graph shortest path decides.
     """
     radii = obstacles[:, 2] + inflation
-    if free_space_provably_connected(obstacles[:, :2], radii, bounds):  # type: ignore[arg-type]
+    if provably_connected(start, goal, obstacles[:, :2], radii, bounds):  # type: ignore[arg-type]
         return True
     return shortest_path(start, goal, obstacles, inflation, bounds).feasible
 

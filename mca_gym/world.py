@@ -27,8 +27,8 @@ import math
 import numpy as np
 import pymunk
 
-from mca_gym.batch import SAGITTA_SLACK, arc_sagitta, swept_arc_contact
-from mca_gym.robot import SMALL_TURN, unicycle_displacement
+from mca_gym.batch import SAGITTA_SLACK, swept_arc_contact
+from mca_gym.robot import SMALL_TURN, arc_sagitta, unicycle_displacement
 from mca_gym.scenarios import Scenario
 
 _ROBOT_CATEGORY = 0b01
@@ -100,7 +100,7 @@ class World:
 
     def _arc_contact(self, start: pymunk.Vec2d, end: pymunk.Vec2d, theta: float, v: float, w: float, h: float) -> float:
         """First contact time fraction of the arc from ``start`` (the chord to ``end``); inf: none."""
-        widen = float(arc_sagitta(v, w, h)) + SAGITTA_SLACK  # every point of the arc is this close to the chord
+        widen = arc_sagitta(v, w, h) + SAGITTA_SLACK  # every point of the arc is this close to the chord
         space_hits = self.space.segment_query(start, end, self._radius + widen, self._query_filter)
         if not space_hits:
             return math.inf

@@ -97,25 +97,85 @@ def _assert_collision_free(points, obstacles, clearance, bounds):
     )
 
 
-def test_connectivity_shortcut_never_contradicts_the_exact_solver():
-    from mca_gym.planning.shortest_path import free_space_provably_connected
+def _free(point, obstacles):
+    return np.min(np.hypot(*(obstacles[:, :2] - point).T) - obstacles[:, 2]) > 0
 
+
+def _ring(centre, radius, count, disc):
+    angles = np.linspace(0.0, 2.0 * np.pi, count, endpoint=False)
+    return np.c_[centre[0] + radius * np.cos(angles), centre[1] + radius * np.sin(angles), np.full(count, disc)]
+
+
+def test_connectivity_shortcut_never_contradicts_the_exact_solver():
+    from mca_gym.planning.shortest_path import provably_connected
+
+    bounds = (0, 0, 10, 10)
     rng = np.random.default_rng(0)
-    proven = 0
-    for _ in range(1500):
-        obstacles = np.c_[rng.uniform(0, 10, (6, 2)), rng.uniform(0.3, 1.6, 6)]
+    proven = tested = separated = 0
+    for trial in range(1800):
+        kind = trial % 3
+        if kind == 0:  # scattered discs
+            obstacles = np.c_[rng.uniform(0, 10, (6, 2)), rng.uniform(0.3, 1.6, 6)]
+        elif kind == 1:  # chains of overlapping discs, some closing on themselves or on a wall
+            centres = rng.uniform(0, 10, (10, 2))
+            for k in range(1, 10):
+                if rng.random() < 0.7:
+                    angle = rng.uniform(-np.pi, np.pi)
+                    centres[k] = centres[k - 1] + 0.9 * np.array([np.cos(angle), np.sin(angle)])
+            obstacles = np.c_[centres, rng.uniform(0.3, 1.6, 10)]
+        else:  # rings, closed or with gaps, anywhere (also across walls and corners)
+            centre = rng.uniform(0, 10, 2)
+            ring = _ring(centre, rng.uniform(0.8, 2.5), int(rng.integers(6, 14)), rng.uniform(0.3, 0.8))
+            obstacles = ring[rng.random(len(ring)) < 0.9]
+            if not len(obstacles):
+                continue
         start, goal = rng.uniform(0, 10, 2), rng.uniform(0, 10, 2)
-        free = [np.min(np.hypot(*(obstacles[:, :2] - p).T) - obstacles[:, 2]) > 0 for p in (start, goal)]
-        if all(free) and free_space_provably_connected(obstacles[:, :2], obstacles[:, 2], (0, 0, 10, 10)):
+        if kind == 2 and rng.random() < 0.5:
+            start = np.clip(centre + rng.normal(0.0, 0.3, 2), 0.0, 10.0)  # inside the ring
+        if not (_free(start, obstacles) and _free(goal, obstacles)):
+            continue
+        tested += 1
+        feasible = shortest_path(start, goal, obstacles, 0.0, bounds).feasible
+        separated += not feasible
+        if provably_connected(start, goal, obstacles[:, :2], obstacles[:, 2], bounds):
             proven += 1
-            assert shortest_path(start, goal, obstacles, 0.0, (0, 0, 10, 10)).feasible
-    assert proven > 300
+            assert feasible
+    assert tested > 900 and proven > 500 and separated > 50
+
+
+def test_connectivity_shortcut_fills_a_ring_only_when_start_and_goal_are_outside_its_box():
+    from mca_gym.planning.shortest_path import provably_connected
+
+    bounds = (0, 0, 10, 10)
+    ring = _ring((5.0, 5.0), 1.5, 10, 0.6)  # closed: its neighbours overlap
+    assert not provably_connected((5.0, 5.0), (9.0, 9.0), ring[:, :2], ring[:, 2], bounds)
+    assert not shortest_path((5.0, 5.0), (9.0, 9.0), ring, 0.0, bounds).feasible
+    assert provably_connected((0.5, 0.5), (9.0, 9.0), ring[:, :2], ring[:, 2], bounds)
+    assert shortest_path((0.5, 0.5), (9.0, 9.0), ring, 0.0, bounds).feasible
+    # inside the ring's box but outside the ring: connected, yet not proven (the test is only sufficient)
+    corner = (3.05, 3.05)
+    assert _free(np.array(corner), ring) and shortest_path(corner, (9.0, 9.0), ring, 0.0, bounds).feasible
+    assert not provably_connected(corner, (9.0, 9.0), ring[:, :2], ring[:, 2], bounds)
+
+
+def test_connectivity_shortcut_fills_a_pocket_against_one_wall_but_not_a_barrier():
+    from mca_gym.planning.shortest_path import provably_connected
+
+    bounds = (0, 0, 10, 10)
+    pocket = _ring((0.5, 5.0), 1.6, 12, 0.6)  # crosses the left wall only: a pocket against it
+    assert not provably_connected((0.4, 5.0), (9.0, 9.0), pocket[:, :2], pocket[:, 2], bounds)
+    assert not shortest_path((0.4, 5.0), (9.0, 9.0), pocket, 0.0, bounds).feasible
+    assert provably_connected((9.0, 1.0), (9.0, 9.0), pocket[:, :2], pocket[:, 2], bounds)
+    # a chain from the left wall to the right one: start and goal lie outside its box, on either side
+    barrier = np.c_[np.linspace(0.0, 10.0, 12), np.full(12, 5.0), np.full(12, 0.6)]
+    assert not provably_connected((5.0, 1.0), (5.0, 9.0), barrier[:, :2], barrier[:, 2], bounds)
+    assert not shortest_path((5.0, 1.0), (5.0, 9.0), barrier, 0.0, bounds).feasible
 
 
 def test_connectivity_shortcut_sees_a_cut_off_corner():
-    from mca_gym.planning.shortest_path import free_space_provably_connected
+    from mca_gym.planning.shortest_path import provably_connected
 
     # crosses the left and bottom walls but leaves the corner (0, 0) outside: a pocket is cut off
     corner_cut = np.array([[1.0, 1.0, 1.2]])
-    assert not free_space_provably_connected(corner_cut[:, :2], corner_cut[:, 2], (0, 0, 10, 10))
+    assert not provably_connected((0.1, 0.1), (5.0, 5.0), corner_cut[:, :2], corner_cut[:, 2], (0, 0, 10, 10))
     assert not shortest_path((0.1, 0.1), (5.0, 5.0), corner_cut, 0.0, (0, 0, 10, 10)).feasible

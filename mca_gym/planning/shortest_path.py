@@ -74,10 +74,14 @@ def shortest_path(
     return graph.solve(start, goal, arc_step)
 
 
-def free_space_provably_connected(
-    centres: np.ndarray, radii: np.ndarray, bounds: tuple[float, float, float, float]
+def provably_connected(
+    start: np.ndarray,
+    goal: np.ndarray,
+    centres: np.ndarray,
+    radii: np.ndarray,
+    bounds: tuple[float, float, float, float],
 ) -> bool:
-    """Sufficient test that the arena minus the discs is connected (no search).
+    """Sufficient test that ``start`` and ``goal`` (both free) lie in one piece of the free space (no search).
 
     Take the contact graph whose nodes are the discs and the region outside the arena, with an
     edge per connected piece of each pairwise intersection. If it is a forest, the union of the
@@ -85,7 +89,13 @@ def free_space_provably_connected(
     complement, the free space, is connected. A disc crossing two adjacent walls without
     covering their corner meets the outside in two pieces: two edges, a cycle, and indeed it
     cuts off the corner. Discs at least as wide as the arena are refused (they could touch
-    opposite walls). ``False`` means "not proven", not "disconnected".
+    opposite walls).
+
+    A cluster of touching discs that crosses at most one wall can only enclose pockets inside its
+    own bounding box (a pocket's boundary is made of the cluster's arcs and that wall's segment
+    between them). When start and goal both lie outside that box, filling the pockets changes
+    nothing between them, and the filled cluster is simply connected: its cycles are left out of
+    the test. ``False`` means "not proven", not "disconnected".
     """
     x0, y0, x1, y1 = bounds
     n = len(radii)
@@ -93,31 +103,56 @@ def free_space_provably_connected(
         return True
     if np.any(2.0 * radii >= min(x1 - x0, y1 - y0)):
         return False
-    parent = list(range(n + 1))  # node n: outside of the arena
-
-    def join(a: int, b: int) -> bool:
-        while parent[a] != a:
-            a = parent[a]
-        while parent[b] != b:
-            b = parent[b]
-        parent[a] = b
-        return a != b  # False: this edge closes a cycle
-
-    d = np.hypot(centres[:, None, 0] - centres[None, :, 0], centres[:, None, 1] - centres[None, :, 1])
-    for a, b in zip(*np.nonzero(np.triu(d <= radii[:, None] + radii[None, :], k=1)), strict=True):
-        if not join(int(a), int(b)):
+    cx, cy = centres[:, 0], centres[:, 1]
+    walls = np.stack([cx - radii <= x0, cy - radii <= y0, cx + radii >= x1, cy + radii >= y1], axis=1)
+    d = np.hypot(cx[:, None] - cx[None, :], cy[:, None] - cy[None, :])
+    pairs = [
+        (int(a), int(b)) for a, b in zip(*np.nonzero(np.triu(d <= radii[:, None] + radii[None, :], k=1)), strict=True)
+    ]
+    cluster = _UnionFind(n)
+    for a, b in pairs:
+        cluster.join(a, b)
+    roots = np.array([cluster.root(k) for k in range(n)])
+    low, high = np.c_[cx - radii, cy - radii], np.c_[cx + radii, cy + radii]
+    filled = np.zeros(n, dtype=bool)
+    for root in set(roots.tolist()):
+        members = roots == root
+        if np.count_nonzero(walls[members].any(axis=0)) > 1:
+            continue
+        box_low, box_high = low[members].min(axis=0), high[members].max(axis=0)
+        filled[members] = not any(np.all((box_low <= p) & (p <= box_high)) for p in (start, goal))
+    graph = _UnionFind(n + 1)  # node n: outside of the arena
+    for a, b in pairs:
+        if not filled[a] and not graph.join(a, b):
             return False
     corners = ((0, 1, x0, y0), (1, 2, x1, y0), (2, 3, x1, y1), (3, 0, x0, y1))
     for k in range(n):
-        (cx, cy), r = centres[k], radii[k]
-        walls = (cx - r <= x0, cy - r <= y0, cx + r >= x1, cy + r >= y1)  # left, bottom, right, top
-        pieces = sum(walls) - sum(
-            walls[a] and walls[b] and math.hypot(px - cx, py - cy) < r for a, b, px, py in corners
+        flags, r = walls[k], radii[k]
+        pieces = int(flags.sum()) - sum(
+            bool(flags[a] and flags[b]) and math.hypot(px - cx[k], py - cy[k]) < r for a, b, px, py in corners
         )
         for _ in range(pieces):
-            if not join(k, n):
+            if not graph.join(k, n):
                 return False
     return True
+
+
+class _UnionFind:
+    """Disjoint sets of ``n`` nodes."""
+
+    def __init__(self, n: int) -> None:
+        self.parent = list(range(n))
+
+    def root(self, a: int) -> int:
+        while self.parent[a] != a:
+            a = self.parent[a]
+        return a
+
+    def join(self, a: int, b: int) -> bool:
+        """Merge the sets of a and b; False if they were one already (the edge closes a cycle)."""
+        a, b = self.root(a), self.root(b)
+        self.parent[a] = b
+        return a != b
 
 
 def segment_clearance(a: np.ndarray, b: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
