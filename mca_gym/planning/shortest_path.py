@@ -106,35 +106,42 @@ def provably_connected(
     cx, cy = centres[:, 0], centres[:, 1]
     walls = np.stack([cx - radii <= x0, cy - radii <= y0, cx + radii >= x1, cy + radii >= y1], axis=1)
     d = np.hypot(cx[:, None] - cx[None, :], cy[:, None] - cy[None, :])
-    pairs = [
-        (int(a), int(b)) for a, b in zip(*np.nonzero(np.triu(d <= radii[:, None] + radii[None, :], k=1)), strict=True)
+    touching = np.triu(d <= radii[:, None] + radii[None, :], k=1)
+    pairs = [(int(a), int(b)) for a, b in zip(*np.nonzero(touching), strict=True)]
+    # pieces of each disc outside the arena: a disc crossing two walls that leaves their corner free counts two
+    corners = ((0, 1, x0, y0), (1, 2, x1, y0), (2, 3, x1, y1), (3, 0, x0, y1))
+    pieces = [
+        int(walls[k].sum())
+        - sum(
+            bool(walls[k, a] and walls[k, b]) and math.hypot(px - cx[k], py - cy[k]) < radii[k]
+            for a, b, px, py in corners
+        )
+        for k in range(n)
     ]
-    cluster = _UnionFind(n)
-    for a, b in pairs:
-        cluster.join(a, b)
-    roots = np.array([cluster.root(k) for k in range(n)])
-    low, high = np.c_[cx - radii, cy - radii], np.c_[cx + radii, cy + radii]
     filled = np.zeros(n, dtype=bool)
-    for root in set(roots.tolist()):
+    if _forest(n, pairs, pieces, filled):
+        return True
+    clusters = _UnionFind(n)
+    for a, b in pairs:
+        clusters.join(a, b)
+    roots = np.array([clusters.root(k) for k in range(n)])
+    low, high = np.c_[cx - radii, cy - radii], np.c_[cx + radii, cy + radii]
+    points = np.array([start, goal], dtype=float)[:, :2]
+    for root in np.unique(roots):
         members = roots == root
-        if np.count_nonzero(walls[members].any(axis=0)) > 1:
-            continue
-        box_low, box_high = low[members].min(axis=0), high[members].max(axis=0)
-        filled[members] = not any(np.all((box_low <= p) & (p <= box_high)) for p in (start, goal))
-    graph = _UnionFind(n + 1)  # node n: outside of the arena
+        if np.count_nonzero(walls[members].any(axis=0)) <= 1:
+            inside = (low[members].min(axis=0) <= points) & (points <= high[members].max(axis=0))
+            filled[members] = not inside.all(axis=1).any()
+    return filled.any() and _forest(n, pairs, pieces, filled)
+
+
+def _forest(n: int, pairs: list[tuple[int, int]], pieces: list[int], filled: np.ndarray) -> bool:
+    """Whether the contact graph of n discs and the outside (node n) is a forest, the filled discs' pairs left out."""
+    graph = _UnionFind(n + 1)
     for a, b in pairs:
         if not filled[a] and not graph.join(a, b):
             return False
-    corners = ((0, 1, x0, y0), (1, 2, x1, y0), (2, 3, x1, y1), (3, 0, x0, y1))
-    for k in range(n):
-        flags, r = walls[k], radii[k]
-        pieces = int(flags.sum()) - sum(
-            bool(flags[a] and flags[b]) and math.hypot(px - cx[k], py - cy[k]) < r for a, b, px, py in corners
-        )
-        for _ in range(pieces):
-            if not graph.join(k, n):
-                return False
-    return True
+    return all(graph.join(k, n) for k in range(n) for _ in range(pieces[k]))
 
 
 class _UnionFind:
