@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import os
 import shutil
 import time
 from dataclasses import asdict, dataclass, field, fields, replace
@@ -271,10 +272,30 @@ def tune_trial(config: dict[str, Any]) -> None:
     tune.report({k: result[k] for k in ("success", "path_ratio", "switches", "seconds")})
 
 
+LEAN_RAY = {
+    "RAY_enable_metrics_collection": "0",
+    "RAY_task_events_report_interval_ms": "0",
+    "RAY_event_stats": "0",
+    "RAY_USAGE_STATS_ENABLED": "0",
+    "TUNE_DISABLE_AUTO_CALLBACK_LOGGERS": "1",
+}
+"""Environment a local Ray and Tune start with, unless already set: no metrics, task events or usage
+statistics, and of Tune's loggers only the JSON one (each trial writes its own result.json and
+TensorBoard logs). These cost CPU that the trials need on a small machine; a cluster given by
+--address keeps its own settings."""
+
+
 def run_tune(args: SweepArgs, trials: list[Trial]) -> None:
-    """Run the trials on Ray Tune (restoring the experiment in ``args.out`` if one is there)."""
+    """Run the trials on Ray Tune (restoring the experiment in ``args.out`` if one is there).
+
+    One actor per concurrent trial is reused by the next trial (``reuse_actors``), so torch and
+    the project are imported once per actor, not once per trial.
+    """
+    for key, value in LEAN_RAY.items():
+        os.environ.setdefault(key, value)
     import ray
     from ray import tune
+    from ray.tune.logger import JsonLoggerCallback
 
     storage = args.out.resolve()
     ray.init(address=args.address, include_dashboard=False, log_to_driver=False)
@@ -291,8 +312,10 @@ def run_tune(args: SweepArgs, trials: list[Trial]) -> None:
             tuner = tune.Tuner(
                 trainable,
                 param_space=space,
-                tune_config=tune.TuneConfig(max_concurrent_trials=args.max_concurrent or None),
-                run_config=tune.RunConfig(name="tune", storage_path=str(storage), verbose=1),
+                tune_config=tune.TuneConfig(max_concurrent_trials=args.max_concurrent or None, reuse_actors=True),
+                run_config=tune.RunConfig(
+                    name="tune", storage_path=str(storage), verbose=1, callbacks=[JsonLoggerCallback()]
+                ),
             )
         results = tuner.fit()
         failed = [r for r in results if r.error is not None]
