@@ -162,6 +162,11 @@ class _UnionFind:
         return a != b
 
 
+def _norm(x: np.ndarray, axis: int) -> np.ndarray:
+    """Euclidean norm along ``axis``: bit for bit ``np.linalg.norm`` of a real array, without its checks."""
+    return np.sqrt(np.add.reduce(x * x, axis=axis))
+
+
 def segment_clearance(a: np.ndarray, b: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
     """Signed distance [m] from segments a->b (S, 2) to circles (N,): (S, N), < 0 means crossing."""
     ab = b - a
@@ -169,7 +174,7 @@ def segment_clearance(a: np.ndarray, b: np.ndarray, centres: np.ndarray, radii: 
     rel = centres[None, :, :] - a[:, None, :]
     t = np.clip(np.einsum("ijk,ik->ij", rel, ab) / denom[:, None], 0.0, 1.0)
     nearest = a[:, None, :] + t[..., None] * ab[:, None, :]
-    return np.linalg.norm(nearest - centres[None], axis=2) - radii[None]
+    return _norm(nearest - centres[None], axis=2) - radii[None]
 
 
 class _TangentGraph:
@@ -184,7 +189,7 @@ class _TangentGraph:
     def points_free(self, pts: np.ndarray) -> np.ndarray:
         free = np.ones(len(pts), dtype=bool)
         if len(self.radii):
-            dist = np.linalg.norm(pts[:, None, :] - self.centres[None], axis=2)
+            dist = _norm(pts[:, None, :] - self.centres[None], axis=2)
             free &= np.all(dist >= self.radii[None] - _TOL, axis=1)
         if self.bounds is not None:
             x0, y0, x1, y1 = self.bounds
@@ -204,7 +209,7 @@ class _TangentGraph:
         """Which ccw arcs of circle i (start angles a0, spans delta [rad]) stay free."""
         c, r = self.centres[i], self.radii[i]
         free = np.ones(len(a0), dtype=bool)
-        d = np.linalg.norm(self.centres - c, axis=1)
+        d = _norm(self.centres - c, axis=1)
         crossing = (d < r + self.radii - _TOL) & (d > np.abs(r - self.radii) - _TOL)
         crossing[i] = False
         if crossing.any():
@@ -227,7 +232,9 @@ class _TangentGraph:
     # -- graph ---------------------------------------------------------------------------------
     def solve(self, start: np.ndarray, goal: np.ndarray, arc_step: float) -> ShortestPath:
         seg_a, seg_b, seg_ca, seg_cb = self._candidate_tangents(start, goal)
-        keep = self.points_free(seg_a) & self.points_free(seg_b) & self.segments_free(seg_a, seg_b)
+        keep = self.points_free(seg_a)  # each test only on the candidates still standing (rows never mix)
+        keep[keep] = self.points_free(seg_b[keep])
+        keep[keep] = self.segments_free(seg_a[keep], seg_b[keep])
         seg_a, seg_b, seg_ca, seg_cb = seg_a[keep], seg_b[keep], seg_ca[keep], seg_cb[keep]
 
         # node 0 = start, 1 = goal, then two per kept segment (its ends)
@@ -235,11 +242,11 @@ class _TangentGraph:
         points = np.concatenate([start[None], goal[None], seg_a, seg_b]) if n_seg else np.stack([start, goal])
         circle_of = np.concatenate([[-1, -1], seg_ca, seg_cb]).astype(int)
         adjacency: list[list[tuple[int, float, tuple]]] = [[] for _ in range(len(points))]
-        lengths = np.linalg.norm(seg_b - seg_a, axis=1)
-        for k in range(n_seg):
-            u, v = _endpoint_node(k, seg_ca[k], 0, n_seg), _endpoint_node(k, seg_cb[k], 1, n_seg)
-            adjacency[u].append((v, float(lengths[k]), ("line",)))
-            adjacency[v].append((u, float(lengths[k]), ("line",)))
+        lengths = _norm(seg_b - seg_a, axis=1)
+        for k, (ca, cb, length) in enumerate(zip(seg_ca.tolist(), seg_cb.tolist(), lengths.tolist(), strict=True)):
+            u, v = _endpoint_node(k, ca, 0, n_seg), _endpoint_node(k, cb, 1, n_seg)
+            adjacency[u].append((v, length, ("line",)))
+            adjacency[v].append((u, length, ("line",)))
         self._add_arcs(points, circle_of, adjacency)
         return _dijkstra(points, adjacency, self.centres, self.radii, arc_step)
 
@@ -262,14 +269,15 @@ class _TangentGraph:
             angles = np.arctan2(rel[:, 1], rel[:, 0]) % TWO_PI
             order = np.argsort(angles)
             nodes, angles = nodes[order], angles[order]
-            nxt = np.roll(np.arange(len(nodes)), -1)
+            nxt = np.append(np.arange(1, len(nodes)), 0)  # each node's successor, cyclically
             delta = (angles[nxt] - angles) % TWO_PI
             free = self.arcs_free(i, angles, delta)
             lengths = self.radii[i] * delta
-            for k in np.flatnonzero(free):
-                u, v, a0, span = int(nodes[k]), int(nodes[nxt[k]]), float(angles[k]), float(delta[k])
-                adjacency[u].append((v, float(lengths[k]), ("arc", i, a0, span)))
-                adjacency[v].append((u, float(lengths[k]), ("arc", i, a0 + span, -span)))
+            ends, starts, spans, arc_lengths = nodes.tolist(), angles.tolist(), delta.tolist(), lengths.tolist()
+            for k in np.flatnonzero(free).tolist():
+                u, v, a0, span = ends[k], ends[(k + 1) % len(ends)], starts[k], spans[k]
+                adjacency[u].append((v, arc_lengths[k], ("arc", i, a0, span)))
+                adjacency[v].append((u, arc_lengths[k], ("arc", i, a0 + span, -span)))
 
 
 def _endpoint_node(k: int, circle: int, end: int, n_seg: int) -> int:
@@ -320,7 +328,7 @@ def _common_tangents(centres: np.ndarray, radii: np.ndarray, i: np.ndarray, j: n
 
 
 def _dijkstra(points, adjacency, centres, radii, arc_step) -> ShortestPath:
-    dist = np.full(len(points), math.inf)
+    dist = [math.inf] * len(points)  # Python floats: the loop below runs once per edge
     prev: list[tuple[int, tuple] | None] = [None] * len(points)
     dist[0] = 0.0
     heap = [(0.0, 0)]
