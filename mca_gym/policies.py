@@ -187,14 +187,22 @@ class ExpertPolicy:
             state = ExpertState([MCAMemory() for _ in range(n)], np.zeros(n, dtype=bool))
         decoded = self.layout.decode(obs)
         commands = np.zeros((n, 2))
+        acting: list[int] = []
         for i in range(n):
             memory = state.episodes[i]
             if state.ended[i] or (starts[i] and memory.started and not self.next_step_autoreset):
-                memory = state.episodes[i] = MCAMemory()
+                state.episodes[i] = MCAMemory()
                 state.ended[i] = False
             elif starts[i] and memory.started:  # next-step autoreset: this is the terminal observation
                 state.ended[i] = True
                 continue
-            commands[i] = self.mca.act(memory, {k: v[i] for k, v in decoded.items()})
+            acting.append(i)
+        # MCA.act in three passes, the lidar's unexplained returns for all worlds at once
+        views = {i: {k: v[i] for k, v in decoded.items()} for i in acting}
+        for i in acting:
+            self.mca.perceive(state.episodes[i], views[i])
+        returns = self.mca.unexplained_returns(decoded["lidar"][acting], [state.episodes[i] for i in acting])
+        for i, points in zip(acting, returns, strict=True):
+            commands[i] = self.mca.decide(state.episodes[i], views[i], points)
         actions = from_command(commands[:, 0], commands[:, 1], self.env_config.robot)
         return (actions if batched else actions[0]), state

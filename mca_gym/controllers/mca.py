@@ -78,19 +78,27 @@ class MCA:
 
     def act(self, memory: MCAMemory, obs: dict[str, Any]) -> tuple[float, float]:
         """One control step from one decoded observation (``layout.decode``); returns (v [m/s], w [rad/s])."""
-        dt, v_max, w_max = self.dt, self.v_max, self.w_max
+        self.perceive(memory, obs)
+        return self.decide(memory, obs, self.unexplained_returns(obs["lidar"][None], [memory])[0])
+
+    def perceive(self, memory: MCAMemory, obs: dict[str, Any]) -> None:
+        """The first part of :meth:`act`: odometry over the last step, then the seen obstacles into memory."""
         if memory.started:  # dead reckoning over the last step with the speeds it applied
-            memory.pose = unicycle_step(memory.pose, float(obs["v"]), float(obs["w"]), dt)
+            memory.pose = unicycle_step(memory.pose, float(obs["v"]), float(obs["w"]), self.dt)
         memory.started = True
-        goal = offset_point(memory.pose, *obs["goal"])  # robot frame -> episode frame
         seen = [
             (*offset_point(memory.pose, ox, oy), r)
             for (ox, oy, r), m in zip(obs["obstacles"].tolist(), obs["obstacle_mask"].tolist(), strict=True)
             if m
         ]
+        remember_obstacles(memory.supervisor, seen, self.config.match_tolerance)
+
+    def decide(self, memory: MCAMemory, obs: dict[str, Any], returns: np.ndarray) -> tuple[float, float]:
+        """The last part of :meth:`act`: the unexplained ``returns`` into memory, then the supervisor's command."""
+        dt, v_max, w_max = self.dt, self.v_max, self.w_max
+        goal = offset_point(memory.pose, *obs["goal"])  # robot frame -> episode frame
         sup = memory.supervisor
-        remember_obstacles(sup, seen, self.config.match_tolerance)
-        remember_blocked_points(sup, self._unexplained_returns(obs["lidar"], memory.pose, sup.obstacle_array))
+        remember_blocked_points(sup, returns)
         attract = None
         if self.attraction == "pid":
 
@@ -102,17 +110,32 @@ class MCA:
 
         return supervise(memory.pose, goal, float(obs["robot_radius"]), sup, dt, v_max, w_max, self.config, attract)
 
-    def _unexplained_returns(self, ranges: np.ndarray, pose: Pose, obstacles: np.ndarray) -> np.ndarray:
-        """Lidar hit points (episode frame) that lie on no known obstacle circle: walls, unseen obstacles."""
+    def unexplained_returns(self, ranges: np.ndarray, memories: list[MCAMemory]) -> list[np.ndarray]:
+        """Per world, the lidar hit points (K, 2) [m] (episode frame) that lie on no remembered obstacle circle.
+
+        Walls and obstacles not (yet) in the slots. ``ranges``: (N, n) [m], one row per memory (at
+        its pose after :meth:`perceive`). Computed for all worlds at once; rows never mix.
+        """
         hit = ranges < self.lidar_range * 0.999
-        if not hit.any():
-            return np.empty((0, 2))
-        x, y, theta = pose
-        angles = theta + self.beam_angles[hit]
-        points = np.stack([x + ranges[hit] * np.cos(angles), y + ranges[hit] * np.sin(angles)], axis=1)
-        if len(obstacles):
-            gap = np.abs(
-                np.hypot(*(points[:, None, :] - obstacles[None, :, :2]).transpose(2, 0, 1)) - obstacles[None, :, 2]
-            )
-            points = points[gap.min(axis=1) > 0.02]
-        return points
+        out = [np.empty((0, 2)) for _ in memories]
+        rows = np.flatnonzero(hit.any(axis=1))
+        if not len(rows):
+            return out
+        poses = np.array([memories[i].pose for i in rows])
+        angles = poses[:, 2:3] + self.beam_angles
+        near = ranges[rows]
+        px, py = poses[:, 0:1] + near * np.cos(angles), poses[:, 1:2] + near * np.sin(angles)
+        keep = hit[rows]
+        known = [memories[i].supervisor.obstacle_array for i in rows]
+        width = max(len(a) for a in known)
+        if width:  # remembered circles, padded (padding is never close)
+            circles = np.zeros((len(rows), width, 3))
+            valid = np.zeros((len(rows), width), dtype=bool)
+            for k, array in enumerate(known):
+                circles[k, : len(array)], valid[k, : len(array)] = array, True
+            centre_x, centre_y = circles[:, None, :, 0], circles[:, None, :, 1]
+            gap = np.abs(np.hypot(px[..., None] - centre_x, py[..., None] - centre_y) - circles[:, None, :, 2])
+            keep &= np.where(valid[:, None, :], gap, np.inf).min(axis=2) > 0.02
+        for k, i in enumerate(rows.tolist()):
+            out[i] = np.stack([px[k][keep[k]], py[k][keep[k]]], axis=1)
+        return out
