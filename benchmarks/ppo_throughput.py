@@ -5,8 +5,8 @@
 
 Each kind trains the shipped recipe's PPO (``train/hyperparams/ppo.yml``) from scratch with
 rollouts of ``--rollout`` env-steps per update: ``batched`` (``mca_gym.make_sb3_vec_env``) with
-``--batched-envs`` worlds, ``dummy`` and ``subproc`` with the recipe's n_envs. torch runs one
-thread (more threads slow it down on these 2 cores). Wall time covers ``learn`` only.
+``--batched-envs`` worlds, ``dummy`` and ``subproc`` with the recipe's n_envs. torch runs ``--torch-threads`` threads
+(train.ppo's default is one: a run is then bit-for-bit reproducible). Wall time covers ``learn`` only.
 """
 
 from __future__ import annotations
@@ -45,10 +45,16 @@ def main() -> None:
     parser.add_argument("--batched-envs", type=int, default=64, help="worlds of the batched core")
     parser.add_argument("--steps", type=int, default=16_384, help="env-steps of training per kind")
     parser.add_argument("--seed", type=int, default=0, help="seed of PPO and the envs")
+    parser.add_argument("--torch-threads", type=int, default=1, help="CPU threads of torch (train.ppo --torch-threads)")
     args = parser.parse_args()
-    torch.set_num_threads(1)
+    if args.torch_threads < 1:
+        raise SystemExit(f"--torch-threads must be >= 1, got {args.torch_threads}")
+    torch.set_num_threads(args.torch_threads)
     recipe_envs = int(load_hyperparams(HYPERPARAMS, args.env_id).get("n_envs", 1))
-    print(f"PPO on {args.env_id}: {args.steps} env-steps per kind, {args.rollout} env-steps per update")
+    print(
+        f"PPO on {args.env_id}: {args.steps} env-steps per kind, {args.rollout} env-steps per update, "
+        f"{args.torch_threads} torch thread(s)"
+    )
     print("| vec env | envs | env-steps/s |")
     print("|---|---|---|")
     for kind in args.kinds:

@@ -108,7 +108,7 @@ class Args:
     torch_threads: int = 1
     """CPU threads of torch in this process. With more than one, the order of floating-point sums
     follows the machine's load, so the same seed gives different weights on a busy machine; one
-    thread keeps a run bit-for-bit reproducible (the envs run in their own processes anyway)."""
+    thread keeps a run bit-for-bit reproducible (the shipped recipes are trained with one)."""
 
 
 def is_recipe(entry: Any) -> bool:
