@@ -11,8 +11,9 @@ Every shape is a circle or a box, so the batched core computes exactly what pymu
 * :func:`swept_arc_contact`: the same disc driven along the exact unicycle arc (the single env
   calls it too, on the obstacles pymunk's inflated chord query finds);
 * :func:`sweep`: the substeps of :meth:`mca_gym.world.World.step` built from those two;
-* :class:`BatchSensors`: the observation of ``Sensors.observe`` for N poses at once;
-* :class:`BatchTracker`: the bookkeeping of :class:`mca_gym.metrics.EpisodeTracker`.
+* :class:`BatchSensors`: the observation of ``Sensors.observe`` for N poses at once.
+
+The bookkeeping of N episodes is :class:`mca_gym.metrics.BatchTracker`.
 
 Obstacles are held padded to the largest count among the worlds (``valid`` masks the padding).
 Only elementwise operations and reductions along the obstacle or beam axes are used, so the
@@ -26,7 +27,6 @@ import math
 import numpy as np
 
 from mca_gym.config import RobotConfig, SensorConfig
-from mca_gym.metrics import STEERING_THRESHOLD
 from mca_gym.robot import SMALL_TURN
 from mca_gym.sensors import ObservationLayout
 
@@ -365,41 +365,3 @@ class BatchSensors:
         )
         slots[~near] = 0.0
         out[:, 6 : 6 + 4 * k] = slots.reshape(out.shape[0], 4 * k)
-
-
-class BatchTracker:
-    """Per-episode physical counts of N worlds (the arrays of ``EpisodeTracker``)."""
-
-    def __init__(self, n: int, dt: float, w_max: float) -> None:
-        self.dt = dt
-        self._w_threshold = STEERING_THRESHOLD * w_max
-        self.steps = np.zeros(n, dtype=np.int64)
-        self.path_length = np.zeros(n)
-        self.min_clearance = np.full(n, math.inf)
-        self.steering_reversals = np.zeros(n, dtype=np.int64)
-        self.last_sign = np.zeros(n, dtype=np.int64)
-        self.success = np.zeros(n, dtype=bool)
-        self.collision = np.zeros(n, dtype=bool)
-        self.out_of_bounds = np.zeros(n, dtype=bool)
-
-    def restart(self, mask: np.ndarray) -> None:
-        """Start new episodes in the worlds of ``mask``."""
-        self.steps[mask] = 0
-        self.path_length[mask] = 0.0
-        self.min_clearance[mask] = math.inf
-        self.steering_reversals[mask] = 0
-        self.last_sign[mask] = 0
-        self.success[mask] = self.collision[mask] = self.out_of_bounds[mask] = False
-
-    def step(self, mask: np.ndarray, travelled: np.ndarray, w: np.ndarray) -> None:
-        """Record one control step in the worlds of ``mask``: distance [m] and applied w [rad/s]."""
-        self.steps += mask
-        self.path_length += np.where(mask, travelled, 0.0)
-        steering = mask & (np.abs(w) > self._w_threshold)
-        sign = np.where(w > 0, 1, -1)
-        self.steering_reversals += steering & (self.last_sign != 0) & (sign != self.last_sign)
-        self.last_sign = np.where(steering, sign, self.last_sign)
-
-    def observe_clearance(self, mask: np.ndarray, surface: np.ndarray, robot_radius: np.ndarray) -> None:
-        """Fold in the nearest obstacle surface distance [m] of the worlds of ``mask``."""
-        self.min_clearance = np.where(mask, np.minimum(self.min_clearance, surface - robot_radius), self.min_clearance)

@@ -28,6 +28,8 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
+import numpy as np
+
 from mca_gym.controllers.mode import Mode
 
 STEERING_THRESHOLD = 0.1
@@ -127,7 +129,7 @@ def time_scores(success: bool, time: float, optimal_length: float, v_max: float,
 class EpisodeTracker:
     """Accumulates one episode's physical counts step by step (owned by the env).
 
-    :class:`mca_gym.vector.BatchTracker` is the same bookkeeping over N worlds in arrays; a test
+    :class:`BatchTracker` is the same bookkeeping over N worlds in arrays; a test
     holds the two together.
     """
 
@@ -258,3 +260,41 @@ def summarize(episodes: list[EpisodeMetrics], wall_times: list[float] | None = N
         "sct_mean": mean([m.sct for m in episodes if math.isfinite(m.sct)]),
         "wall_time_per_episode": mean(wall_times) if wall_times else math.nan,
     }
+
+
+class BatchTracker:
+    """Per-episode physical counts of N worlds (the arrays of ``EpisodeTracker``)."""
+
+    def __init__(self, n: int, dt: float, w_max: float) -> None:
+        self.dt = dt
+        self._w_threshold = STEERING_THRESHOLD * w_max
+        self.steps = np.zeros(n, dtype=np.int64)
+        self.path_length = np.zeros(n)
+        self.min_clearance = np.full(n, math.inf)
+        self.steering_reversals = np.zeros(n, dtype=np.int64)
+        self.last_sign = np.zeros(n, dtype=np.int64)
+        self.success = np.zeros(n, dtype=bool)
+        self.collision = np.zeros(n, dtype=bool)
+        self.out_of_bounds = np.zeros(n, dtype=bool)
+
+    def restart(self, mask: np.ndarray) -> None:
+        """Start new episodes in the worlds of ``mask``."""
+        self.steps[mask] = 0
+        self.path_length[mask] = 0.0
+        self.min_clearance[mask] = math.inf
+        self.steering_reversals[mask] = 0
+        self.last_sign[mask] = 0
+        self.success[mask] = self.collision[mask] = self.out_of_bounds[mask] = False
+
+    def step(self, mask: np.ndarray, travelled: np.ndarray, w: np.ndarray) -> None:
+        """Record one control step in the worlds of ``mask``: distance [m] and applied w [rad/s]."""
+        self.steps += mask
+        self.path_length += np.where(mask, travelled, 0.0)
+        steering = mask & (np.abs(w) > self._w_threshold)
+        sign = np.where(w > 0, 1, -1)
+        self.steering_reversals += steering & (self.last_sign != 0) & (sign != self.last_sign)
+        self.last_sign = np.where(steering, sign, self.last_sign)
+
+    def observe_clearance(self, mask: np.ndarray, surface: np.ndarray, robot_radius: np.ndarray) -> None:
+        """Fold in the nearest obstacle surface distance [m] of the worlds of ``mask``."""
+        self.min_clearance = np.where(mask, np.minimum(self.min_clearance, surface - robot_radius), self.min_clearance)

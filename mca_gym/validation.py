@@ -142,6 +142,29 @@ def seed(value: Any, name: str = "seed") -> int | None:
     return None if value is None else integer(value, name, NON_NEGATIVE)
 
 
+def seeds(value: Any, n: int) -> list[int | None]:
+    """Reset seeds of n sub-envs: None; an int s >= 0 (then s, s + 1, ..., s + n - 1); or n values of :func:`seed`."""
+    if isinstance(value, Sequence) and not isinstance(value, str | bytes):
+        try:
+            if len(value) == n:
+                return [seed(s, f"seed[{i}]") for i, s in enumerate(value)]
+        except ValueError as err:
+            raise ValueError(f"{err}; seed must be None, an int >= 0 or a list of {n} of them (or None)") from None
+        raise ValueError(f"seed must be None, an int >= 0 or a list of {n} ints >= 0 (or None), got {show(value)}")
+    start = seed(value)
+    return [None] * n if start is None else [start + i for i in range(n)]
+
+
+def mask(value: Any, n: int, name: str) -> np.ndarray:
+    """A bool array of shape (n,) (a copy); None means all True."""
+    if value is None:
+        return np.ones(n, dtype=bool)
+    arr = np.asarray(value)
+    if arr.shape != (n,) or arr.dtype != bool:
+        raise ValueError(f"{name} must be a bool array of shape ({n},), got {show(value)}")
+    return arr.copy()
+
+
 def representable(scenario: Any, radius_scale: float) -> Any:
     """``scenario`` if the observation can represent its robot and obstacle radii (at most ``radius_scale`` [m])."""
     largest = max([scenario.robot_radius, *(r for _, _, r in scenario.obstacles)])

@@ -36,9 +36,9 @@ from gymnasium.vector.utils import batch_space
 
 from mca_gym import validation as check
 from mca_gym.actions import to_commands
-from mca_gym.batch import BatchSensors, BatchTracker, limit_commands, sweep
+from mca_gym.batch import BatchSensors, limit_commands, sweep
 from mca_gym.config import MAX_EPISODE_STEPS, EnvConfig, make_env_config
-from mca_gym.metrics import ControllerTracker, EpisodeMetrics, episode_metrics
+from mca_gym.metrics import BatchTracker, ControllerTracker, EpisodeMetrics, episode_metrics
 from mca_gym.randomization import check_generation, draw_scenario
 from mca_gym.scenarios import Scenario, resolve_scenario
 
@@ -161,8 +161,8 @@ class MCAVectorEnv(VectorEnv):
         """Reset every sub-env, or those of ``options["reset_mask"]``; returns (obs (N, D), infos)."""
         n = self.num_envs
         options = check.keys(options, "reset options", _RESET_OPTIONS)
-        mask = self._reset_mask(options.get("reset_mask"))
-        seeds = self._seeds(seed)
+        mask = check.mask(options.get("reset_mask"), self.num_envs, "reset_mask")
+        seeds = check.seeds(seed, self.num_envs)
         given = self._given_scenarios(options.get("scenarios"), mask)
         previous = list(self._rngs)  # everything is checked: now the state changes
         states = {i: self._rngs[i].bit_generator.state for i in np.flatnonzero(mask)}
@@ -230,32 +230,6 @@ class MCAVectorEnv(VectorEnv):
         """Nothing to release: no processes, no windows."""
 
     # -- internals --------------------------------------------------------------------------------
-    def _reset_mask(self, value: Any) -> np.ndarray:
-        if value is None:
-            return np.ones(self.num_envs, dtype=bool)
-        mask = np.asarray(value)
-        if mask.shape != (self.num_envs,) or mask.dtype != bool:
-            raise ValueError(f"reset_mask must be a bool array of shape ({self.num_envs},), got {value!r}")
-        return mask.copy()
-
-    def _seeds(self, seed: Any) -> list[int | None]:
-        n = self.num_envs
-        if seed is None:
-            return [None] * n
-        if isinstance(seed, int | np.integer) and not isinstance(seed, bool):
-            if seed < 0:
-                raise ValueError(f"seed must be >= 0, got {seed}")
-            return [int(seed) + i for i in range(n)]
-        if isinstance(seed, Sequence) and len(seed) == n:
-            bad = [
-                i
-                for i, s in enumerate(seed)
-                if s is not None and (isinstance(s, bool) or not isinstance(s, int | np.integer) or s < 0)
-            ]
-            if not bad:
-                return [None if s is None else int(s) for s in seed]
-        raise ValueError(f"seed must be None, an int >= 0 or a list of {n} ints >= 0 (or None), got {seed!r}")
-
     def _given_scenarios(self, value: Any, mask: np.ndarray) -> list[Scenario | None]:
         n = self.num_envs
         if value is None:

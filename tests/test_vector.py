@@ -8,6 +8,7 @@ from gymnasium.vector import AutoresetMode
 
 import mca_gym  # noqa: F401
 from mca_gym import robot
+from mca_gym import validation as check
 from mca_gym.actions import to_command, to_commands
 from mca_gym.batch import BatchSensors, arc_sagitta, limit_commands, swept_contact, unicycle_chord
 from mca_gym.config import EnvConfig
@@ -191,6 +192,14 @@ def test_a_bad_scenario_list_names_the_index_and_changes_nothing():
     assert env.scenarios == before
     with pytest.raises(ValueError, match="seed"):
         env.reset(seed=[1, 2])
+    for seed, message in ((-1, "seed must be an integer in"), ([1, True, 2], r"seed\[1\]"), (1.0, "integer")):
+        with pytest.raises(ValueError, match=message):
+            env.reset(seed=seed)
+    with pytest.raises(ValueError, match="reset_mask"):
+        env.reset(options={"reset_mask": np.array([1, 0, 1])})
+    assert env.scenarios == before
+    assert check.seeds(5, 3) == [5, 6, 7] and check.seeds(None, 2) == [None, None]
+    assert check.seeds([None, np.int64(4)], 2) == [None, 4]
     supervisor = MCASupervisorVectorEnv(2)
     supervisor.reset(seed=0)
     poses = supervisor.poses
