@@ -83,8 +83,7 @@ class RewardConfig:
     goal: float = 10.0
     """Added once on reaching the goal."""
     switch: float = -0.25
-    """Added whenever the active controller changes (supervisor task only). At -0.05, PPO learned to
-    chatter between controllers (12 switches per episode against the expert's 2.6)."""
+    """Added whenever the active controller changes (supervisor task only)."""
 
     def __post_init__(self) -> None:
         check.fields(self)  # any finite weight, of either sign
