@@ -78,6 +78,23 @@ ppo-broad:
     warm_start: {steps: 150000, epochs: 20, noise: 0.25, critic_warmup_steps: 20000, coef: 1.0}
   hyperparameters: *flat
 
+# ppo-broad with the collision weight tripled (-30 instead of -10); not shipped
+# (docs/experiments/2026-12-15-collision-penalty.md).
+ppo-broad-collision30:
+  options:
+    env_id: MCA-LimitCycle-v0
+    env_kwargs:
+      config:
+        reward: {time: -0.03, collision: -30.0}
+        randomization: *broad
+    seed: 0
+    vec_env: batched
+    eval_freq: 50000
+    eval_episodes: 100
+    checkpoint_freq: 50000
+    warm_start: {steps: 150000, epochs: 20, noise: 0.25, critic_warmup_steps: 20000, coef: 1.0}
+  hyperparameters: *flat
+
 # The shipped supervisor: ppo-supervisor-broad with seed 2, chosen on held-apart seeds by the rule
 # of docs/experiments/2026-12-15-broad-distribution.md.
 ppo-supervisor: &supervisor_broad
