@@ -179,3 +179,12 @@ def test_connectivity_shortcut_sees_a_cut_off_corner():
     corner_cut = np.array([[1.0, 1.0, 1.2]])
     assert not provably_connected((0.1, 0.1), (5.0, 5.0), corner_cut[:, :2], corner_cut[:, 2], (0, 0, 10, 10))
     assert not shortest_path((0.1, 0.1), (5.0, 5.0), corner_cut, 0.0, (0, 0, 10, 10)).feasible
+
+
+def test_disjoint_sets_merge_and_see_cycles():
+    from mca_gym.disjoint_sets import DisjointSets
+
+    sets = DisjointSets(4)
+    assert sets.join(0, 1) and sets.join(1, 2)
+    assert not sets.join(2, 0)  # closes the cycle 0-1-2
+    assert sets.root(0) == sets.root(2) != sets.root(3)

@@ -70,6 +70,7 @@ from mca_gym.controllers.limit_cycle import (
     obstacle_frame,
 )
 from mca_gym.controllers.mode import Mode
+from mca_gym.disjoint_sets import DisjointSets
 from mca_gym.planning.shortest_path import shortest_path
 from mca_gym.robot import Pose, wrap_angle
 
@@ -310,22 +311,16 @@ def _geometry(
 def _clusters(obstacles: list[tuple[float, float, float]], radii: list[tuple[float, float]]) -> list[list[int]]:
     """For each obstacle, the members of its cluster: transitively overlapping R_c circles."""
     n = len(obstacles)
-    label = list(range(n))
-
-    def root(i: int) -> int:
-        while label[i] != i:
-            i = label[i]
-        return i
-
+    sets = DisjointSets(n)
     for i in range(n):
         for j in range(i + 1, n):
             (xi, yi, _), (xj, yj, _) = obstacles[i], obstacles[j]
             if math.hypot(xi - xj, yi - yj) < radii[i][0] + radii[j][0]:
-                label[root(i)] = root(j)
+                sets.join(i, j)
     groups: dict[int, list[int]] = {}
     for i in range(n):
-        groups.setdefault(root(i), []).append(i)
-    return [groups[root(i)] for i in range(n)]
+        groups.setdefault(sets.root(i), []).append(i)
+    return [groups[sets.root(i)] for i in range(n)]
 
 
 def _shortest_side(

@@ -23,6 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mca_gym.disjoint_sets import DisjointSets
+
 _TOL = 1e-7
 """Geometric tolerance [m]: a tangent touches its own circle at distance exactly R."""
 TWO_PI = 2.0 * math.pi
@@ -121,7 +123,7 @@ def provably_connected(
     filled = np.zeros(n, dtype=bool)
     if _forest(n, pairs, pieces, filled):
         return True
-    clusters = _UnionFind(n)
+    clusters = DisjointSets(n)
     for a, b in pairs:
         clusters.join(a, b)
     roots = np.array([clusters.root(k) for k in range(n)])
@@ -137,29 +139,11 @@ def provably_connected(
 
 def _forest(n: int, pairs: list[tuple[int, int]], pieces: list[int], filled: np.ndarray) -> bool:
     """Whether the contact graph of n discs and the outside (node n) is a forest, the filled discs' pairs left out."""
-    graph = _UnionFind(n + 1)
+    graph = DisjointSets(n + 1)
     for a, b in pairs:
         if not filled[a] and not graph.join(a, b):
             return False
     return all(graph.join(k, n) for k in range(n) for _ in range(pieces[k]))
-
-
-class _UnionFind:
-    """Disjoint sets of ``n`` nodes."""
-
-    def __init__(self, n: int) -> None:
-        self.parent = list(range(n))
-
-    def root(self, a: int) -> int:
-        while self.parent[a] != a:
-            a = self.parent[a]
-        return a
-
-    def join(self, a: int, b: int) -> bool:
-        """Merge the sets of a and b; False if they were one already (the edge closes a cycle)."""
-        a, b = self.root(a), self.root(b)
-        self.parent[a] = b
-        return a != b
 
 
 def _norm(x: np.ndarray, axis: int) -> np.ndarray:
