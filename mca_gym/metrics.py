@@ -265,8 +265,7 @@ def summarize(episodes: list[EpisodeMetrics], wall_times: list[float] | None = N
 class BatchTracker:
     """Per-episode physical counts of N worlds (the arrays of ``EpisodeTracker``)."""
 
-    def __init__(self, n: int, dt: float, w_max: float) -> None:
-        self.dt = dt
+    def __init__(self, n: int, w_max: float) -> None:
         self._w_threshold = STEERING_THRESHOLD * w_max
         self.steps = np.zeros(n, dtype=np.int64)
         self.path_length = np.zeros(n)

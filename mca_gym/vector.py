@@ -100,7 +100,7 @@ class MCAVectorEnv(VectorEnv):
         self._goal, self._bounds, self._robot_radius = np.zeros((n, 2)), np.zeros((n, 4)), np.ones(n)
         self._centres, self._radii, self._valid = np.zeros((n, 0, 2)), np.zeros((n, 0)), np.zeros((n, 0), bool)
         self._distance = np.zeros(n)
-        self._tracker = BatchTracker(n, self.config.dt, self.config.robot.w_max)
+        self._tracker = BatchTracker(n, self.config.robot.w_max)
         self._returns, self._started_at = np.zeros(n), np.zeros(n)
         self._ended = np.zeros(n, dtype=bool)
         self._obs = np.zeros((n, self.layout.size), dtype=np.float32)
@@ -161,8 +161,8 @@ class MCAVectorEnv(VectorEnv):
         """Reset every sub-env, or those of ``options["reset_mask"]``; returns (obs (N, D), infos)."""
         n = self.num_envs
         options = check.keys(options, "reset options", _RESET_OPTIONS)
-        mask = check.mask(options.get("reset_mask"), self.num_envs, "reset_mask")
-        seeds = check.seeds(seed, self.num_envs)
+        mask = check.mask(options.get("reset_mask"), n, "reset_mask")
+        seeds = check.seeds(seed, n)
         given = self._given_scenarios(options.get("scenarios"), mask)
         previous = list(self._rngs)  # everything is checked: now the state changes
         states = {i: self._rngs[i].bit_generator.state for i in np.flatnonzero(mask)}

@@ -7,19 +7,31 @@ from collections.abc import Callable
 from typing import Any
 
 
-def parse_env_kwargs(text: str) -> dict[str, Any]:
-    """Extra ``gym.make`` kwargs from a JSON object, e.g. ``'{"config": {"reward": {"collision": -30}}}'``.
+def json_object(text: str, flag: str) -> dict[str, Any]:
+    """The JSON object given to ``flag`` as text.
 
     Raises:
-        SystemExit: the text is not a JSON object; the message shows what was given.
+        ValueError: the text is not a JSON object; the message shows what was given.
     """
     try:
         value = json.loads(text)
     except json.JSONDecodeError as error:
-        raise SystemExit(f"--env-kwargs must be a JSON object, got {text!r}: {error}") from None
+        raise ValueError(f"{flag} must be a JSON object, got {text!r}: {error}") from None
     if not isinstance(value, dict):
-        raise SystemExit(f'--env-kwargs must be a JSON object like \'{{"density": "dense"}}\', got {text!r}')
+        raise ValueError(f"{flag} must be a JSON object, got {text!r}")
     return value
+
+
+def parse_env_kwargs(text: str) -> dict[str, Any]:
+    """Extra ``gym.make`` kwargs from a JSON object, e.g. ``'{"config": {"reward": {"collision": -30}}}'``.
+
+    Raises:
+        SystemExit: the text is not a JSON object (:func:`json_object`'s message).
+    """
+    try:
+        return json_object(text, "--env-kwargs")
+    except ValueError as error:
+        raise SystemExit(str(error)) from None
 
 
 def run(main: Callable[[Any], Any], args_type: type, default: Any = None) -> None:

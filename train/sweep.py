@@ -43,7 +43,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import yaml
-from mca_gym.train.cli import run
+from mca_gym.train.cli import json_object, run
 from mca_gym.train.imitation import WarmStart
 from mca_gym.train.ppo import HYPERPARAMS, Args, check_args, is_recipe, load_hyperparams, recipe_args
 from mca_gym.train.sweep_summary import summarize
@@ -103,16 +103,6 @@ class Trial:
     overrides: dict[str, Any] = field(default_factory=dict)
 
 
-def _json_object(text: str, flag: str) -> dict[str, Any]:
-    try:
-        value = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise ValueError(f"{flag} must be a JSON object, got {text!r}: {err}") from None
-    if not isinstance(value, dict):
-        raise ValueError(f"{flag} must be a JSON object, got {text!r}")
-    return value
-
-
 OPTIONS = {f.name for f in fields(Args)} - {"warm_start"} | {f"warm_start.{f.name}" for f in fields(WarmStart)}
 """train.ppo options a grid or --train-args may set (the warm start's as ``warm_start.<field>``)."""
 
@@ -144,8 +134,8 @@ def plan(args: SweepArgs) -> list[Trial]:
         raise ValueError("--eval-episodes and --total-timesteps must be >= 1")
     if args.cpus_per_trial <= 0 or args.max_concurrent < 0 or args.bootstrap_reps < 1:
         raise ValueError("--cpus-per-trial must be > 0, --max-concurrent >= 0 and --bootstrap-reps >= 1")
-    grid = _json_object(args.grid, "--grid")
-    _json_object(args.eval_env_kwargs, "--eval-env-kwargs")
+    grid = json_object(args.grid, "--grid")
+    json_object(args.eval_env_kwargs, "--eval-env-kwargs")
     hyperparameters = load_hyperparams(args.hyperparams, args.recipe or env_id(args))
     for key, values in grid.items():
         if key not in OPTIONS and key not in hyperparameters:
@@ -155,7 +145,7 @@ def plan(args: SweepArgs) -> list[Trial]:
             )
         if not isinstance(values, list) or not values:
             raise ValueError(f"--grid {key!r} must map to a non-empty list of values, got {values!r}")
-    fixed = _json_object(args.train_args, "--train-args")
+    fixed = json_object(args.train_args, "--train-args")
     unknown = sorted(set(fixed) - OPTIONS)
     if unknown:
         raise ValueError(f"--train-args has unknown train.ppo options {unknown}")
@@ -213,7 +203,7 @@ def run_trial(config: dict[str, Any]) -> dict[str, Any]:
     hyperparams = folder / "hyperparams.yml"
     atomic_write_text(hyperparams, yaml.safe_dump({env_id(sweep): hyperparameters}, sort_keys=False))
     train_args = _train_args(
-        sweep, _json_object(sweep.train_args, "--train-args"), trial.overrides, trial.seed, hyperparams, folder
+        sweep, json_object(sweep.train_args, "--train-args"), trial.overrides, trial.seed, hyperparams, folder
     )
     started = time.time()
     runs = sorted((folder / "runs").glob("*")) if (folder / "runs").is_dir() else []
