@@ -25,7 +25,7 @@ import numpy as np
 from mca_gym import validation as check
 from mca_gym.config import GeneratorConfig
 from mca_gym.io import atomic_write_json
-from mca_gym.planning.shortest_path import provably_connected, shortest_path
+from mca_gym.planning.shortest_path import connected, shortest_path
 
 DEFAULT_BOUNDS = (0.0, 0.0, 10.0, 10.0)
 """Default arena [xmin, ymin, xmax, ymax] [m]."""
@@ -192,10 +192,12 @@ def sample_scenario(rng: np.random.Generator, cfg: GeneratorConfig | None = None
     x0, y0, x1, y1 = cfg.bounds
     m = cfg.edge_margin
     free_radius = cfg.robot_radius + cfg.start_goal_clearance
+    inner, arena = np.array((x0 + m, y0 + m)), np.array((x0, y0))
+    inner_span, arena_span = np.array((x1 - m, y1 - m)) - inner, np.array((x1, y1)) - arena  # as rng.uniform forms them
     for _ in range(cfg.max_tries):
-        start = rng.uniform((x0 + m, y0 + m), (x1 - m, y1 - m))
-        goal = rng.uniform((x0 + m, y0 + m), (x1 - m, y1 - m))
-        theta = float(rng.uniform(-math.pi, math.pi))
+        start = inner + inner_span * rng.random(2)
+        goal = inner + inner_span * rng.random(2)
+        theta = _uniform(rng, -math.pi, math.pi)
         if np.hypot(*(goal - start)) < cfg.min_start_goal_distance:
             continue
         n = int(rng.integers(cfg.n_obstacles[0], cfg.n_obstacles[1] + 1))
@@ -203,17 +205,17 @@ def sample_scenario(rng: np.random.Generator, cfg: GeneratorConfig | None = None
         for k in range(8 * max(n, 1)):
             if len(obstacles) == n:
                 break
-            r = float(rng.uniform(*cfg.radius))
+            r = _uniform(rng, *cfg.radius)
             if k == 0 and cfg.obstruct:
-                t, offset = rng.uniform(0.3, 0.7), rng.uniform(-0.5, 0.5) * r
+                t, offset = _uniform(rng, 0.3, 0.7), _uniform(rng, -0.5, 0.5) * r
                 u = (goal - start) / np.hypot(*(goal - start))
                 centre = start + t * (goal - start) + offset * np.array([-u[1], u[0]])
             elif obstacles and rng.random() < cfg.cluster_probability:
                 anchor = obstacles[int(rng.integers(len(obstacles)))]
-                angle, overlap = rng.uniform(-math.pi, math.pi), rng.uniform(0.6, 1.0)
+                angle, overlap = _uniform(rng, -math.pi, math.pi), _uniform(rng, 0.6, 1.0)
                 centre = anchor[:2] + (anchor[2] + r) * overlap * np.array([math.cos(angle), math.sin(angle)])
             else:
-                centre = rng.uniform((x0, y0), (x1, y1))
+                centre = arena + arena_span * rng.random(2)
             if min(np.hypot(*(centre - start)), np.hypot(*(centre - goal))) < r + free_radius:
                 if k == 0 and cfg.obstruct:
                     break  # the obstructing obstacle cannot be placed: redraw start and goal
@@ -224,7 +226,7 @@ def sample_scenario(rng: np.random.Generator, cfg: GeneratorConfig | None = None
         obs = np.array(obstacles).reshape(-1, 3)
         if _path_exists(start, goal, obs, cfg.robot_radius + cfg.path_clearance, cfg.bounds):
             return Scenario(
-                obstacles=tuple(tuple(float(v) for v in o) for o in obs),  # type: ignore[misc]
+                obstacles=tuple(map(tuple, obs.tolist())),  # type: ignore[arg-type]
                 start=(float(start[0]), float(start[1]), theta),
                 goal=(float(goal[0]), float(goal[1])),
                 robot_radius=cfg.robot_radius,
@@ -234,6 +236,15 @@ def sample_scenario(rng: np.random.Generator, cfg: GeneratorConfig | None = None
         f"sample_scenario found no feasible scenario in {cfg.max_tries} tries; loosen the "
         "generator settings (fewer or smaller obstacles, smaller path_clearance or start-goal distance)"
     )
+
+
+def _uniform(rng: np.random.Generator, low: float, high: float) -> float:
+    """``rng.uniform(low, high)`` as NumPy computes it (low + (high - low) * U[0, 1)), without its call overhead.
+
+    The draws above use the same form for 2-vectors (``low + span * rng.random(2)``): the same
+    numbers as ``rng.uniform`` on arrays, a few times faster on such small ones.
+    """
+    return low + (high - low) * rng.random()
 
 
 @functools.lru_cache(maxsize=64)
@@ -258,13 +269,11 @@ def _path_exists(
 ) -> bool:
     """Exact existence of a path for the centre among obstacles inflated by ``inflation``.
 
-    Start and goal are known to be free. A cheap topological proof of connectivity comes first;
-    when it does not apply, the exact tangent-graph shortest path decides.
+    The contact graph's crossing parities decide (``connected``, no search); the exact
+    tangent-graph shortest path only when a disc is as wide as the arena.
     """
-    radii = obstacles[:, 2] + inflation
-    if provably_connected(start, goal, obstacles[:, :2], radii, bounds):  # type: ignore[arg-type]
-        return True
-    return shortest_path(start, goal, obstacles, inflation, bounds).feasible
+    verdict = connected(start, goal, obstacles[:, :2], obstacles[:, 2] + inflation, bounds)  # type: ignore[arg-type]
+    return shortest_path(start, goal, obstacles, inflation, bounds).feasible if verdict is None else verdict
 
 
 # -- validation ------------------------------------------------------------------------------------

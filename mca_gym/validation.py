@@ -90,6 +90,9 @@ def integer(value: Any, name: str, valid: Interval | None = None) -> int:
 
 def reals(value: Any, n: int, name: str, valid: Interval | None = None) -> tuple[float, ...]:
     """A sequence of exactly ``n`` finite numbers (a list, tuple or 1-d array), each in ``valid``."""
+    if type(value) is tuple and len(value) == n:  # the common case (a scenario's fields, at every reset)
+        if all(type(v) is float and math.isfinite(v) and (valid is None or v in valid) for v in value):
+            return value
     value = _sequence(value, n, name)
     return tuple(real(v, f"{name}[{i}]", valid) for i, v in enumerate(value))
 

@@ -106,79 +106,92 @@ def _ring(centre, radius, count, disc):
     return np.c_[centre[0] + radius * np.cos(angles), centre[1] + radius * np.sin(angles), np.full(count, disc)]
 
 
-def test_connectivity_shortcut_never_contradicts_the_exact_solver():
-    from mca_gym.planning.shortest_path import provably_connected
+def _random_case(rng: np.random.Generator, kind: int):
+    """Obstacles, start, goal: scattered discs (some centred outside the arena), chains, rings, crowds."""
+    centre = rng.uniform(0, 10, 2)
+    if kind == 0:
+        obstacles = np.c_[rng.uniform(-1, 11, (8, 2)), rng.uniform(0.3, 1.8, 8)]
+    elif kind == 1:  # chains of overlapping discs, some closing on themselves or on a wall
+        centres = rng.uniform(0, 10, (12, 2))
+        for k in range(1, 12):
+            if rng.random() < 0.75:
+                angle = rng.uniform(-np.pi, np.pi)
+                centres[k] = centres[k - 1] + rng.uniform(0.6, 1.4) * np.array([np.cos(angle), np.sin(angle)])
+        obstacles = np.c_[centres, rng.uniform(0.3, 1.2, 12)]
+    elif kind == 2:  # rings, closed or with gaps, anywhere (also across walls and corners)
+        ring = _ring(centre, rng.uniform(0.8, 3.0), int(rng.integers(6, 16)), rng.uniform(0.3, 0.9))
+        obstacles = ring[rng.random(len(ring)) < 0.9]
+    else:
+        obstacles = np.c_[rng.uniform(0, 10, (20, 2)), rng.uniform(0.2, 1.0, 20)]
+    start, goal = rng.uniform(0, 10, 2), rng.uniform(0, 10, 2)
+    if kind == 2 and rng.random() < 0.5:
+        start = np.clip(centre + rng.normal(0.0, 0.3, 2), 0.0, 10.0)  # inside the ring
+    return obstacles, start, goal
+
+
+def test_connectivity_test_agrees_with_the_exact_solver():
+    from mca_gym.planning.shortest_path import connected
 
     bounds = (0, 0, 10, 10)
     rng = np.random.default_rng(0)
-    proven = tested = separated = 0
-    for trial in range(1800):
-        kind = trial % 3
-        if kind == 0:  # scattered discs
-            obstacles = np.c_[rng.uniform(0, 10, (6, 2)), rng.uniform(0.3, 1.6, 6)]
-        elif kind == 1:  # chains of overlapping discs, some closing on themselves or on a wall
-            centres = rng.uniform(0, 10, (10, 2))
-            for k in range(1, 10):
-                if rng.random() < 0.7:
-                    angle = rng.uniform(-np.pi, np.pi)
-                    centres[k] = centres[k - 1] + 0.9 * np.array([np.cos(angle), np.sin(angle)])
-            obstacles = np.c_[centres, rng.uniform(0.3, 1.6, 10)]
-        else:  # rings, closed or with gaps, anywhere (also across walls and corners)
-            centre = rng.uniform(0, 10, 2)
-            ring = _ring(centre, rng.uniform(0.8, 2.5), int(rng.integers(6, 14)), rng.uniform(0.3, 0.8))
-            obstacles = ring[rng.random(len(ring)) < 0.9]
-            if not len(obstacles):
-                continue
-        start, goal = rng.uniform(0, 10, 2), rng.uniform(0, 10, 2)
-        if kind == 2 and rng.random() < 0.5:
-            start = np.clip(centre + rng.normal(0.0, 0.3, 2), 0.0, 10.0)  # inside the ring
-        if not (_free(start, obstacles) and _free(goal, obstacles)):
+    tested = separated = 0
+    for trial in range(2400):
+        obstacles, start, goal = _random_case(rng, trial % 4)
+        inflation = float(rng.choice([0.0, 0.5]))
+        if not len(obstacles):
             continue
-        tested += 1
-        feasible = shortest_path(start, goal, obstacles, 0.0, bounds).feasible
-        separated += not feasible
-        if provably_connected(start, goal, obstacles[:, :2], obstacles[:, 2], bounds):
-            proven += 1
-            assert feasible
-    assert tested > 900 and proven > 500 and separated > 50
+        radii = obstacles[:, 2] + inflation
+        feasible = shortest_path(start, goal, obstacles, inflation, bounds).feasible
+        verdict = connected(start, goal, obstacles[:, :2], radii, bounds)
+        assert verdict == feasible, (trial, start, goal, obstacles.tolist(), inflation)
+        inflated = np.c_[obstacles[:, :2], radii]
+        if _free(start, inflated) and _free(goal, inflated):
+            tested += 1
+            separated += not feasible
+    assert tested > 1200 and separated > 100
 
 
-def test_connectivity_shortcut_fills_a_ring_only_when_start_and_goal_are_outside_its_box():
-    from mca_gym.planning.shortest_path import provably_connected
+def test_connectivity_test_sees_rings_pockets_barriers_and_corners():
+    from mca_gym.planning.shortest_path import connected
 
     bounds = (0, 0, 10, 10)
+
+    def check(start, goal, obstacles, expected):
+        assert shortest_path(start, goal, obstacles, 0.0, bounds).feasible is expected
+        assert connected(np.array(start), np.array(goal), obstacles[:, :2], obstacles[:, 2], bounds) is expected
+
     ring = _ring((5.0, 5.0), 1.5, 10, 0.6)  # closed: its neighbours overlap
-    assert not provably_connected((5.0, 5.0), (9.0, 9.0), ring[:, :2], ring[:, 2], bounds)
-    assert not shortest_path((5.0, 5.0), (9.0, 9.0), ring, 0.0, bounds).feasible
-    assert provably_connected((0.5, 0.5), (9.0, 9.0), ring[:, :2], ring[:, 2], bounds)
-    assert shortest_path((0.5, 0.5), (9.0, 9.0), ring, 0.0, bounds).feasible
-    # inside the ring's box but outside the ring: connected, yet not proven (the test is only sufficient)
-    corner = (3.05, 3.05)
-    assert _free(np.array(corner), ring) and shortest_path(corner, (9.0, 9.0), ring, 0.0, bounds).feasible
-    assert not provably_connected(corner, (9.0, 9.0), ring[:, :2], ring[:, 2], bounds)
-
-
-def test_connectivity_shortcut_fills_a_pocket_against_one_wall_but_not_a_barrier():
-    from mca_gym.planning.shortest_path import provably_connected
-
-    bounds = (0, 0, 10, 10)
+    check((5.0, 5.0), (9.0, 9.0), ring, False)
+    check((0.5, 0.5), (9.0, 9.0), ring, True)
+    check((3.05, 3.05), (9.0, 9.0), ring, True)  # inside the ring's bounding box, outside the ring
     pocket = _ring((0.5, 5.0), 1.6, 12, 0.6)  # crosses the left wall only: a pocket against it
-    assert not provably_connected((0.4, 5.0), (9.0, 9.0), pocket[:, :2], pocket[:, 2], bounds)
-    assert not shortest_path((0.4, 5.0), (9.0, 9.0), pocket, 0.0, bounds).feasible
-    assert provably_connected((9.0, 1.0), (9.0, 9.0), pocket[:, :2], pocket[:, 2], bounds)
-    # a chain from the left wall to the right one: start and goal lie outside its box, on either side
-    barrier = np.c_[np.linspace(0.0, 10.0, 12), np.full(12, 5.0), np.full(12, 0.6)]
-    assert not provably_connected((5.0, 1.0), (5.0, 9.0), barrier[:, :2], barrier[:, 2], bounds)
-    assert not shortest_path((5.0, 1.0), (5.0, 9.0), barrier, 0.0, bounds).feasible
-
-
-def test_connectivity_shortcut_sees_a_cut_off_corner():
-    from mca_gym.planning.shortest_path import provably_connected
-
+    check((0.4, 5.0), (9.0, 9.0), pocket, False)
+    check((9.0, 1.0), (9.0, 9.0), pocket, True)
+    barrier = np.c_[np.linspace(0.0, 10.0, 12), np.full(12, 5.0), np.full(12, 0.6)]  # left wall to right wall
+    check((5.0, 1.0), (5.0, 9.0), barrier, False)
+    check((5.0, 1.0), (8.0, 2.0), barrier, True)
     # crosses the left and bottom walls but leaves the corner (0, 0) outside: a pocket is cut off
-    corner_cut = np.array([[1.0, 1.0, 1.2]])
-    assert not provably_connected((0.1, 0.1), (5.0, 5.0), corner_cut[:, :2], corner_cut[:, 2], (0, 0, 10, 10))
-    assert not shortest_path((0.1, 0.1), (5.0, 5.0), corner_cut, 0.0, (0, 0, 10, 10)).feasible
+    check((0.1, 0.1), (5.0, 5.0), np.array([[1.0, 1.0, 1.2]]), False)
+    check((9.0, 0.5), (5.0, 5.0), np.array([[1.0, 1.0, 1.2]]), True)
+    # covering the corner: no pocket; a centre outside the arena meets the outside where it lies
+    check((3.0, 0.3), (5.0, 5.0), np.array([[0.5, 0.5, 1.2], [-0.5, 5.0, 1.0]]), True)
+
+
+def test_connectivity_test_defers_discs_as_wide_as_the_arena():
+    from mca_gym.planning.shortest_path import connected
+
+    wide = np.array([[5.0, 5.0, 5.0]])
+    assert connected(np.array((0.1, 0.1)), np.array((9.9, 9.9)), wide[:, :2], wide[:, 2], (0, 0, 10, 10)) is None
+
+
+def test_disjoint_sets_two_colour_and_see_odd_cycles():
+    from mca_gym.disjoint_sets import DisjointSets
+
+    colours = DisjointSets(4)
+    assert colours.relate(0, 1, True) and colours.relate(1, 2, True)
+    assert colours.relate(0, 2, False)  # 0 and 2 share a colour: consistent
+    assert not colours.relate(2, 0, True)  # an odd cycle
+    assert colours.relate(3, 0, True) and not colours.relate(3, 2, False)
 
 
 def test_disjoint_sets_merge_and_see_cycles():

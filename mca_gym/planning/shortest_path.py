@@ -76,74 +76,69 @@ def shortest_path(
     return graph.solve(start, goal, arc_step)
 
 
-def provably_connected(
+def connected(
     start: np.ndarray,
     goal: np.ndarray,
     centres: np.ndarray,
     radii: np.ndarray,
     bounds: tuple[float, float, float, float],
-) -> bool:
-    """Sufficient test that ``start`` and ``goal`` (both free) lie in one piece of the free space (no search).
+) -> bool | None:
+    """Exact test, without a search, that ``start`` and ``goal`` lie in one piece of the free space.
+
+    The free space is the arena minus the discs (``centres`` (N, 2), ``radii`` (N,) [m]); the test
+    agrees with :func:`shortest_path` being finite. ``None`` when a disc is at least as wide as the
+    arena (it could touch opposite walls): the caller then asks :func:`shortest_path`.
 
     Take the contact graph whose nodes are the discs and the region outside the arena, with an
-    edge per connected piece of each pairwise intersection. If it is a forest, the union of the
-    obstacles with the outside is simply connected piece by piece, so (Alexander duality) its
-    complement, the free space, is connected. A disc crossing two adjacent walls without
-    covering their corner meets the outside in two pieces: two edges, a cycle, and indeed it
-    cuts off the corner. Discs at least as wide as the arena are refused (they could touch
-    opposite walls).
-
-    A cluster of touching discs that crosses at most one wall can only enclose pockets inside its
-    own bounding box (a pocket's boundary is made of the cluster's arcs and that wall's segment
-    between them). When start and goal both lie outside that box, filling the pockets changes
-    nothing between them, and the filled cluster is simply connected: its cycles are left out of
-    the test. ``False`` means "not proven", not "disconnected".
+    edge per connected piece of each pairwise intersection (a disc crossing two adjacent walls
+    without covering their corner meets the outside in two pieces). Draw it inside the obstacles:
+    a disc at its centre, a disc-disc edge as the segment between the centres, a disc-outside
+    edge as the perpendicular from the centre to that wall (nothing when the centre lies outside).
+    Its cycles generate the loops of the obstacles (a nerve argument: discs with a common point
+    cover the hull of their centres). A loop of obstacles separates start from goal exactly when
+    the segment start-goal crosses it an odd number of times, so the two are separated exactly when
+    these crossing parities, edge by edge, admit no two-colouring of the nodes: an odd cycle.
     """
     x0, y0, x1, y1 = bounds
     n = len(radii)
     if n == 0:
         return True
     if np.any(2.0 * radii >= min(x1 - x0, y1 - y0)):
+        return None
+    ends = np.array([start, goal], dtype=float)[:, :2]
+    if not _TangentGraph(centres, radii, bounds).points_free(ends).all():
         return False
     cx, cy = centres[:, 0], centres[:, 1]
     walls = np.stack([cx - radii <= x0, cy - radii <= y0, cx + radii >= x1, cy + radii >= y1], axis=1)
     d = np.hypot(cx[:, None] - cx[None, :], cy[:, None] - cy[None, :])
-    touching = np.triu(d <= radii[:, None] + radii[None, :], k=1)
-    pairs = [(int(a), int(b)) for a, b in zip(*np.nonzero(touching), strict=True)]
-    # pieces of each disc outside the arena: a disc crossing two walls that leaves their corner free counts two
+    a, b = np.nonzero(np.triu(d <= radii[:, None] + radii[None, :], k=1))
+    # disc-outside edges: one per wall crossed, but one for two walls whose corner the disc covers
     corners = ((0, 1, x0, y0), (1, 2, x1, y0), (2, 3, x1, y1), (3, 0, x0, y1))
-    pieces = [
-        int(walls[k].sum())
-        - sum(
-            bool(walls[k, a] and walls[k, b]) and math.hypot(px - cx[k], py - cy[k]) < radii[k]
-            for a, b, px, py in corners
-        )
-        for k in range(n)
-    ]
-    filled = np.zeros(n, dtype=bool)
-    if _forest(n, pairs, pieces, filled):
-        return True
-    clusters = DisjointSets(n)
-    for a, b in pairs:
-        clusters.join(a, b)
-    roots = np.array([clusters.root(k) for k in range(n)])
-    low, high = np.c_[cx - radii, cy - radii], np.c_[cx + radii, cy + radii]
-    points = np.array([start, goal], dtype=float)[:, :2]
-    for root in np.unique(roots):
-        members = roots == root
-        if np.count_nonzero(walls[members].any(axis=0)) <= 1:
-            inside = (low[members].min(axis=0) <= points) & (points <= high[members].max(axis=0))
-            filled[members] = not inside.all(axis=1).any()
-    return filled.any() and _forest(n, pairs, pieces, filled)
+    for first, second, px, py in corners:
+        covered = walls[:, first] & walls[:, second] & (np.hypot(px - cx, py - cy) < radii)
+        walls[covered, second] = False
+    disc, wall = np.nonzero(walls)
+    inside = (x0 < cx) & (cx < x1) & (y0 < cy) & (cy < y1)
+    foot_x = np.where(wall == 0, x0, np.where(wall == 2, x1, cx[disc]))
+    foot_y = np.where(wall == 1, y0, np.where(wall == 3, y1, cy[disc]))
+    p = np.concatenate([centres[a], centres[disc]])
+    q = np.concatenate([centres[b], np.stack([foot_x, foot_y], axis=1)])
+    odd = _crosses(ends[0], ends[1], p, q)
+    odd[len(a) :] &= inside[disc]  # a centre outside the arena meets the outside where it lies
+    colours = DisjointSets(n + 1)  # node n: the outside
+    others = np.concatenate([b, np.full(len(disc), n)])
+    return all(map(colours.relate, np.concatenate([a, disc]).tolist(), others.tolist(), odd.tolist()))
 
 
-def _forest(n: int, pairs: list[tuple[int, int]], pieces: list[int], filled: np.ndarray) -> bool:
-    """Whether the contact graph of n discs and the outside (node n) is a forest, the filled discs' pairs left out."""
-    graph = DisjointSets(n + 1)
-    for a, b in pairs:
-        if not filled[a] and not graph.join(a, b):
-            return False
-    return all(graph.join(k, n) for k in range(n) for _ in range(pieces[k]))
+def _crosses(s: np.ndarray, g: np.ndarray, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Whether the segment s-g (2,) crosses each segment p-q (E, 2); s and g lie off every p-q."""
+
+    def side(o: np.ndarray, u: np.ndarray, pts: np.ndarray) -> np.ndarray:
+        return (u[..., 0] * (pts[..., 1] - o[..., 1]) - u[..., 1] * (pts[..., 0] - o[..., 0])) > 0.0
+
+    u = g - s
+    straddle_sg = side(s, u, p) != side(s, u, q)
+    return straddle_sg & (side(p, q - p, s) != side(p, q - p, g))
 
 
 def _norm(x: np.ndarray, axis: int) -> np.ndarray:
