@@ -269,6 +269,9 @@ class BatchSensors:
         self._inv_w = 1.0 / robot.w_max
         self._beam_cos, self._beam_sin = self.layout.beam_directions.T
         self._lidar = self.layout.slices["lidar"]
+        self._n_beams = sensor.n_beams
+        self._per_beam = sensor.n_beams / (2.0 * math.pi)  # beams per radian
+        self._reach = sensor.lidar_range * (1.0 + 1e-9) + 1e-9  # a circle farther away cannot lower a clipped range
 
     def observe(
         self,
@@ -317,22 +320,52 @@ class BatchSensors:
             rx, ry = centres[..., 0] - xc, centres[..., 1] - yc  # (N, M)
             radii_sq = radii * radii
             offset_sq = rx * rx + ry * ry - radii_sq
-            # (N, M, B) work in place: the same operations, in the same order, as Sensors.observe
-            along = rx[..., None] * dx[:, None, :]
-            along += ry[..., None] * dy[:, None, :]
-            hit = along * along
-            hit -= offset_sq[..., None]
-            np.sqrt(np.maximum(hit, 0.0, out=hit), out=hit)
-            np.subtract(along, hit, out=hit)
-            tangent = np.where(valid, np.sqrt(np.maximum(offset_sq, 0.0)), np.inf)  # padding is never ahead
-            hit[along < tangent[..., None]] = np.inf  # a circle is hit only ahead of the robot
-            np.minimum(lidar, hit.min(axis=1), out=lidar)
             surface = np.where(valid, np.sqrt(offset_sq + radii_sq) - radii, np.inf)
             nearest = surface.min(axis=1)
+            self._cast(lidar, dx, dy, theta, rx, ry, radii, offset_sq, surface)
             self._fill_slots(out, rx, ry, radii, surface, c, s)
         np.minimum(np.maximum(lidar, 0.0, out=lidar), cfg.lidar_range, out=lidar)
         out[:, self._lidar] = lidar * (1.0 / cfg.lidar_range)
         return out, nearest, goal_distance
+
+    def _cast(
+        self,
+        lidar: np.ndarray,
+        dx: np.ndarray,
+        dy: np.ndarray,
+        theta: np.ndarray,
+        rx: np.ndarray,
+        ry: np.ndarray,
+        radii: np.ndarray,
+        offset_sq: np.ndarray,
+        surface: np.ndarray,
+    ) -> None:
+        """Lower ``lidar`` (N, B) [m] to the circle hits, as ``Sensors.observe`` computes them, pair by pair.
+
+        Only the (world, circle) pairs within lidar range, and of those only the beams within the
+        circle's angular half-width asin(r / d) of its bearing (plus 1e-6 of a beam spacing), are
+        computed: every other beam misses, or hits beyond the range the lidar is clipped to. Each
+        hit is the same expression as the single env's, so the ranges are the same bits.
+        """
+        env, obstacle = np.nonzero(surface <= self._reach)  # padding is inf: never in range
+        if not len(env):
+            return
+        px, py, off = rx[env, obstacle], ry[env, obstacle], offset_sq[env, obstacle]
+        distance = np.sqrt(px * px + py * py)
+        half = np.arcsin(np.minimum(radii[env, obstacle] / np.maximum(distance, 1e-300), 1.0))
+        bearing = (np.arctan2(py, px) - theta[env]) * self._per_beam  # [beam spacings]
+        first = np.ceil(bearing - half * self._per_beam - 1e-6).astype(np.int64)
+        count = np.floor(bearing + half * self._per_beam + 1e-6).astype(np.int64) - first + 1
+        count = np.clip(count, 0, self._n_beams)
+        pair = np.repeat(np.arange(len(env)), count)
+        beam = (first[pair] + np.arange(len(pair)) - np.repeat(np.cumsum(count) - count, count)) % self._n_beams
+        cell = env[pair] * self._n_beams + beam
+        along = px[pair] * dx.ravel()[cell]
+        along += py[pair] * dy.ravel()[cell]
+        off = off[pair]
+        hit = along - np.sqrt(np.maximum(along * along - off, 0.0))
+        ahead = along >= np.sqrt(np.maximum(off, 0.0))  # a circle is hit only ahead of the robot
+        np.minimum.at(lidar.reshape(-1), cell[ahead], hit[ahead])
 
     def _fill_slots(
         self,

@@ -191,8 +191,10 @@ class MCAVectorEnv(VectorEnv):
             )
         resetting = self._ended.copy() if mode == AutoresetMode.NEXT_STEP else np.zeros(self.num_envs, bool)
         active = ~resetting
-        v_cmd, w_cmd = self._commands(actions, active)
-        obs, terms, terminated = self._advance(active, v_cmd, w_cmd)
+        v_cmd, w_cmd = self._commands(actions, active)  # validates: nothing has changed before
+        if resetting.any():  # new episodes first, so one pass of the sensors observes them with the others
+            self._start(resetting, [None] * self.num_envs, observe=False)
+        obs, terms, terminated = self._advance(active, v_cmd, w_cmd, observe=active | resetting)
         terms.update(self._controller_terms(active))
         reward = terms[self._reward_names[0]]
         for name in self._reward_names[1:]:  # the single env's sum(terms.values()), in its order
@@ -205,9 +207,7 @@ class MCAVectorEnv(VectorEnv):
         if ended.any():
             self._end_info(infos, ended, truncated & ~terminated)
         if resetting.any():
-            self._start(resetting, [None] * self.num_envs)
-            reset_terms = self._zero_terms()
-            for key, value in self._step_info(reset_terms, resetting).items():
+            for key, value in self._step_info(self._zero_terms(), resetting).items():
                 _merge(infos, key, value, resetting)
         if mode == AutoresetMode.SAME_STEP and ended.any():
             final = np.full(self.num_envs, None, dtype=object)  # Gymnasium's layout: one array per row
@@ -250,8 +250,11 @@ class MCAVectorEnv(VectorEnv):
     def _checked(self, scenario: Scenario) -> Scenario:
         return check.representable(scenario, self.config.sensor.radius_scale)
 
-    def _start(self, mask: np.ndarray, given: list[Scenario | None]) -> None:
-        """New episodes in the sub-envs of ``mask`` (given scenario, else the fixed one, else sampled)."""
+    def _start(self, mask: np.ndarray, given: list[Scenario | None], observe: bool = True) -> None:
+        """New episodes in the sub-envs of ``mask`` (given scenario, else the fixed one, else sampled).
+
+        ``observe=False`` leaves their first observation to the caller's next ``_observe``.
+        """
         index = np.flatnonzero(mask)
         chosen = {}
         for i in index:
@@ -281,7 +284,8 @@ class MCAVectorEnv(VectorEnv):
         self._started_at[mask] = time.perf_counter()
         self._ended[mask] = False
         self._start_controllers(mask)
-        self._observe(mask)
+        if observe:
+            self._observe(mask)
 
     def _start_controllers(self, mask: np.ndarray) -> None:
         """Forget the controller memory of the sub-envs of ``mask`` (the supervisor task has one)."""
@@ -295,9 +299,12 @@ class MCAVectorEnv(VectorEnv):
         return to_commands(actions, self.config.robot, self.num_envs)
 
     def _advance(
-        self, active: np.ndarray, v_cmd: np.ndarray, w_cmd: np.ndarray
+        self, active: np.ndarray, v_cmd: np.ndarray, w_cmd: np.ndarray, observe: np.ndarray
     ) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]:
-        """Limit the commands, sweep the worlds of ``active``; returns (obs, reward terms, terminated)."""
+        """Limit the commands, sweep the worlds of ``active``, observe those of ``observe``.
+
+        Returns (obs, reward terms, terminated).
+        """
         cfg = self.config
         v, w = limit_commands(self._v, self._w, v_cmd, w_cmd, cfg.dt, cfg.robot)
         self._v, self._w = np.where(active, v, self._v), np.where(active, w, self._w)
@@ -307,7 +314,7 @@ class MCAVectorEnv(VectorEnv):
         inside = (x0 <= pose[:, 0]) & (pose[:, 0] <= x1) & (y0 <= pose[:, 1]) & (pose[:, 1] <= y1)
         self._tracker.step(active, travelled, self._w)
         previous = self._distance.copy()
-        self._observe(active)  # rows of resetting worlds keep their terminal values until _start
+        self._observe(observe)
         t, weights = self._tracker, cfg.reward
         t.collision = np.where(active, collided, t.collision)
         t.out_of_bounds = np.where(active, ~collided & ~inside, t.out_of_bounds)

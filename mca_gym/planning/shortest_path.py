@@ -106,15 +106,18 @@ def connected(
     if np.any(2.0 * radii >= min(x1 - x0, y1 - y0)):
         return None
     ends = np.array([start, goal], dtype=float)[:, :2]
-    if not _TangentGraph(centres, radii, bounds).points_free(ends).all():
+    if not _points_free(ends, centres, radii, bounds).all():
         return False
     cx, cy = centres[:, 0], centres[:, 1]
     walls = np.stack([cx - radii <= x0, cy - radii <= y0, cx + radii >= x1, cy + radii >= y1], axis=1)
     d = np.hypot(cx[:, None] - cx[None, :], cy[:, None] - cy[None, :])
     a, b = np.nonzero(np.triu(d <= radii[:, None] + radii[None, :], k=1))
+    corner_discs = np.count_nonzero(walls, axis=1) > 1
+    if not len(a) and not corner_discs.any():
+        return True  # each disc alone, meeting the outside at most once: a forest, no loop at all
     # disc-outside edges: one per wall crossed, but one for two walls whose corner the disc covers
     corners = ((0, 1, x0, y0), (1, 2, x1, y0), (2, 3, x1, y1), (3, 0, x0, y1))
-    for first, second, px, py in corners:
+    for first, second, px, py in corners if corner_discs.any() else ():
         covered = walls[:, first] & walls[:, second] & (np.hypot(px - cx, py - cy) < radii)
         walls[covered, second] = False
     disc, wall = np.nonzero(walls)
@@ -128,6 +131,21 @@ def connected(
     colours = DisjointSets(n + 1)  # node n: the outside
     others = np.concatenate([b, np.full(len(disc), n)])
     return all(map(colours.relate, np.concatenate([a, disc]).tolist(), others.tolist(), odd.tolist()))
+
+
+def _points_free(
+    pts: np.ndarray, centres: np.ndarray, radii: np.ndarray, bounds: tuple[float, ...] | None
+) -> np.ndarray:
+    """Which points (P, 2) lie outside every circle and inside the bounds, within ``_TOL`` [m]."""
+    free = np.ones(len(pts), dtype=bool)
+    if len(radii):
+        dist = _norm(pts[:, None, :] - centres[None], axis=2)
+        free &= np.all(dist >= radii[None] - _TOL, axis=1)
+    if bounds is not None:
+        x0, y0, x1, y1 = bounds
+        free &= (pts[:, 0] >= x0 - _TOL) & (pts[:, 0] <= x1 + _TOL)
+        free &= (pts[:, 1] >= y0 - _TOL) & (pts[:, 1] <= y1 + _TOL)
+    return free
 
 
 def _crosses(s: np.ndarray, g: np.ndarray, p: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -166,15 +184,7 @@ class _TangentGraph:
 
     # -- feasibility -------------------------------------------------------------------------
     def points_free(self, pts: np.ndarray) -> np.ndarray:
-        free = np.ones(len(pts), dtype=bool)
-        if len(self.radii):
-            dist = _norm(pts[:, None, :] - self.centres[None], axis=2)
-            free &= np.all(dist >= self.radii[None] - _TOL, axis=1)
-        if self.bounds is not None:
-            x0, y0, x1, y1 = self.bounds
-            free &= (pts[:, 0] >= x0 - _TOL) & (pts[:, 0] <= x1 + _TOL)
-            free &= (pts[:, 1] >= y0 - _TOL) & (pts[:, 1] <= y1 + _TOL)
-        return free
+        return _points_free(pts, self.centres, self.radii, self.bounds)
 
     def point_free(self, p: np.ndarray) -> bool:
         return bool(self.points_free(p[None])[0])
