@@ -95,6 +95,22 @@ ppo-broad-collision30:
     warm_start: {steps: 150000, epochs: 20, noise: 0.25, critic_warmup_steps: 20000, coef: 1.0}
   hyperparameters: *flat
 
+# ppo-broad trained five times longer (1M PPO steps; the learning rate decays over them)
+# (docs/experiments/2026-12-15-longer-training.md).
+ppo-broad-long:
+  options:
+    env_id: MCA-LimitCycle-v0
+    env_kwargs: *broad_flat
+    seed: 0
+    vec_env: batched
+    eval_freq: 50000
+    eval_episodes: 100
+    checkpoint_freq: 50000
+    warm_start: {steps: 150000, epochs: 20, noise: 0.25, critic_warmup_steps: 20000, coef: 1.0}
+  hyperparameters:
+    <<: *flat
+    n_timesteps: !!float 1e6
+
 # The shipped supervisor: ppo-supervisor-broad with seed 2, chosen on held-apart seeds by the rule
 # of docs/experiments/2026-12-15-broad-distribution.md.
 ppo-supervisor: &supervisor_broad
