@@ -41,6 +41,7 @@ from mca_gym.config import MAX_EPISODE_STEPS, EnvConfig, make_env_config
 from mca_gym.metrics import BatchTracker, ControllerTracker, EpisodeMetrics, episode_metrics
 from mca_gym.randomization import check_generation, draw_scenario
 from mca_gym.scenarios import Scenario, resolve_scenario
+from mca_gym.vector_info import end_info, merge, step_info
 
 _RESET_OPTIONS = ("scenarios", "reset_mask")
 _MODES = {m.value: m for m in AutoresetMode}
@@ -205,10 +206,12 @@ class MCAVectorEnv(VectorEnv):
         self._returns += reward
         infos = self._step_info(terms, active)
         if ended.any():
-            self._end_info(infos, ended, truncated & ~terminated)
+            infos |= end_info(
+                self._tracker, self._returns, self._started_at, ended, truncated & ~terminated, self.config.dt
+            )
         if resetting.any():
             for key, value in self._step_info(self._zero_terms(), resetting).items():
-                _merge(infos, key, value, resetting)
+                merge(infos, key, value, resetting)
         if mode == AutoresetMode.SAME_STEP and ended.any():
             final = np.full(self.num_envs, None, dtype=object)  # Gymnasium's layout: one array per row
             for i in np.flatnonzero(ended):
@@ -220,7 +223,7 @@ class MCAVectorEnv(VectorEnv):
             infos["_final_info"] = ended.copy()
             self._start(ended, [None] * self.num_envs)
             for key, value in self._step_info(self._zero_terms(), ended).items():
-                _merge(infos, key, value, ended)
+                merge(infos, key, value, ended)
             self._ended[:] = False
         else:
             self._ended = ended
@@ -357,61 +360,8 @@ class MCAVectorEnv(VectorEnv):
         return {name: np.zeros(self.num_envs) for name in self._reward_names}
 
     def _step_info(self, terms: dict[str, np.ndarray], mask: np.ndarray) -> dict[str, Any]:
-        t = self._tracker
-        values = {
-            "is_success": t.success.copy(),
-            "collision": t.collision.copy(),
-            "out_of_bounds": t.out_of_bounds.copy(),
-            "distance_to_goal": self._distance.copy(),
-            "path_length": t.path_length.copy(),
-            "min_clearance": t.min_clearance.copy(),
-        }
-        info: dict[str, Any] = {}
-        for key, value in values.items():
-            info[key], info[f"_{key}"] = value, mask.copy()
-        info["reward_terms"] = {k: np.where(mask, v, 0.0) for k, v in terms.items()}
-        info["reward_terms"].update({f"_{k}": mask.copy() for k in terms})
-        info["_reward_terms"] = mask.copy()
-        return info | self._controller_info(mask)
+        return step_info(self._tracker, self._distance, terms, mask) | self._controller_info(mask)
 
     def _controller_info(self, mask: np.ndarray) -> dict[str, Any]:
         """Info of the controllers the action ran (the supervisor task's ``mode``, ``switches``, ...)."""
         return {}
-
-    def _end_info(self, infos: dict[str, Any], ended: np.ndarray, timeout: np.ndarray) -> None:
-        t = self._tracker
-        now = time.perf_counter()
-        infos["episode"] = {
-            "r": np.where(ended, self._returns, 0.0),
-            "l": np.where(ended, t.steps, 0),
-            "t": np.where(ended, np.round(now - self._started_at, 6), 0.0),
-            **{f"_{k}": ended.copy() for k in "rlt"},
-        }
-        infos["_episode"] = ended.copy()
-        metrics = {
-            "success": t.success & ended,
-            "collision": t.collision & ended,
-            "out_of_bounds": t.out_of_bounds & ended,
-            "timeout": timeout & ended,
-            "steps": np.where(ended, t.steps, 0),
-            "path_length": np.where(ended, t.path_length, 0.0),
-            "steering_reversals": np.where(ended, t.steering_reversals, 0),
-            "min_clearance": np.where(ended, t.min_clearance, np.inf),
-            "time_to_goal": np.where(ended & t.success, t.steps * self.config.dt, np.nan),
-        }
-        infos["episode_metrics"] = {**metrics, **{f"_{k}": ended.copy() for k in metrics}}
-        infos["_episode_metrics"] = ended.copy()
-
-
-def _merge(infos: dict[str, Any], key: str, value: Any, mask: np.ndarray) -> None:
-    """Overwrite the rows of ``mask`` of info entry ``key`` (arrays and nested dicts of arrays)."""
-    if key.startswith("_"):
-        infos[key] = infos.get(key, np.zeros_like(value)) | value
-    elif isinstance(value, dict):
-        inner = infos.setdefault(key, {})
-        for k, v in value.items():
-            _merge(inner, k, v, mask)
-    elif key in infos:
-        infos[key] = np.where(mask.reshape(-1, *([1] * (np.ndim(value) - 1))), value, infos[key])
-    else:
-        infos[key] = value

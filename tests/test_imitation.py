@@ -7,7 +7,7 @@ import pytest
 pytest.importorskip("stable_baselines3")
 
 import torch  # noqa: E402
-from mca_gym.train import imitation  # noqa: E402
+from mca_gym.train import cloning, imitation  # noqa: E402
 from stable_baselines3 import PPO  # noqa: E402
 from stable_baselines3.common.logger import Logger  # noqa: E402
 
@@ -32,7 +32,7 @@ def test_behaviour_cloning_moves_the_actor_towards_the_expert(env_id):
             return model.policy.get_distribution(obs).log_prob(labels).mean().item()
 
     untrained = likelihood()
-    imitation._fit(model, data, epochs=50, seed=0, new=len(data))
+    cloning.fit(model, data, epochs=50, seed=0, new=len(data))
     assert likelihood() > untrained + 0.5
     value_net = [k for k in before if k.startswith(("value_net", "mlp_extractor.value_net"))]
     assert value_net and all(torch.equal(before[k], model.policy.state_dict()[k]) for k in value_net)
@@ -65,7 +65,7 @@ def test_cloning_term_moves_only_the_actor_towards_the_labels(env_id):
     imitation._roll_out(
         env, ExpertPolicy.for_env(env), None, isinstance(env.action_space, gym.spaces.Discrete), 300, 0, data
     )
-    regulariser = imitation.CloningRegulariser(data, coef=1.0, start=0, seed=0)
+    regulariser = cloning.CloningRegulariser(data, coef=1.0, start=0, seed=0)
     regulariser.init_callback(model)
     obs = torch.as_tensor(np.array(data.observations, dtype=np.float32))
     labels = torch.as_tensor(np.array(data.labels))
@@ -73,7 +73,7 @@ def test_cloning_term_moves_only_the_actor_towards_the_labels(env_id):
 
     def loss() -> float:
         with torch.no_grad():
-            return imitation.cloning_loss(model.policy, obs, labels).item()
+            return cloning.cloning_loss(model.policy, obs, labels).item()
 
     untrained = loss()
     regulariser._minimise(batches=300)
@@ -87,7 +87,7 @@ def test_cloning_term_follows_every_ppo_update_including_the_last():
     model = PPO("MlpPolicy", env, n_steps=64, batch_size=32, n_epochs=1, seed=0, device="cpu")
     data = imitation.Demonstrations()
     imitation._roll_out(env, ExpertPolicy.for_env(env), None, True, 100, 0, data)
-    regulariser = imitation.CloningRegulariser(data, coef=1.0, start=0, seed=0)
+    regulariser = cloning.CloningRegulariser(data, coef=1.0, start=0, seed=0)
     model.learn(total_timesteps=192, callback=regulariser)
     assert model._n_updates == 3 and regulariser.updates_seen == 3
 
@@ -198,7 +198,7 @@ def test_weighted_cloning_loss_is_the_weighted_mean_negative_log_likelihood():
     with torch.no_grad():
         nll = -model.policy.get_distribution(obs).log_prob(labels)
         weights = torch.as_tensor([0.5, 2.0, 1.0, 0.5])
-        weighted = imitation.cloning_loss(model.policy, obs, labels, weights).item()
-        plain = imitation.cloning_loss(model.policy, obs, labels).item()
+        weighted = cloning.cloning_loss(model.policy, obs, labels, weights).item()
+        plain = cloning.cloning_loss(model.policy, obs, labels).item()
     assert weighted == pytest.approx((weights * nll).mean().item())
     assert plain == pytest.approx(nll.mean().item())

@@ -21,11 +21,9 @@ switches and each episode's first pick (no previous controller in the observatio
 more, as keyframe-focused imitation weighs the frames where the expert's action changes (Wen et
 al., ICML 2021), and the pair right after a random controller ran can be left out.
 
-``CloningRegulariser`` keeps the demonstrations in play during PPO: after each PPO update it
-takes as many gradient steps on the labels' weighted negative log-likelihood as the update took
-on PPO's loss, an alternating form of the demonstration-augmented policy gradient (Rajeswaran et
-al., "Learning Complex Dexterous Manipulation with Deep Reinforcement Learning and
-Demonstrations", RSS 2018).
+``mca_gym.train.cloning.CloningRegulariser`` keeps the demonstrations in play during PPO: after
+each PPO update it takes as many gradient steps on the labels' weighted negative log-likelihood
+as the update took on PPO's loss.
 
 Written by hand on the SB3 policy: the ``imitation`` package pins gymnasium ~0.29 and SB3 ~2.2.
 """
@@ -37,7 +35,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from stable_baselines3.common.callbacks import BaseCallback
+from mca_gym.train.cloning import fit, normalizer_of, scaled
 
 from mca_gym import validation as check
 from mca_gym.policies import ExpertPolicy
@@ -164,7 +162,7 @@ def warm_start(
     VecNormalize's observation statistics, so the clone sees observations scaled as PPO will.
     Episodes use seeds from ``seed + 500_000`` on, apart from training's and evaluation's.
 
-    Returns each round's report and the demonstrations (for ``CloningRegulariser``).
+    Returns each round's report and the demonstrations (for ``cloning.CloningRegulariser``).
 
     Raises:
         ValueError: no steps, or supervisor-only fields on a flat task.
@@ -184,7 +182,7 @@ def warm_start(
         episodes, successes, next_seed = _roll_out(
             env, expert, clone, supervisor, config.steps, next_seed, data, perturbation, config
         )
-        loss = _fit(model, data, config.epochs, seed + round_, new=config.steps)
+        loss = fit(model, data, config.epochs, seed + round_, new=config.steps)
         reports.append(
             RoundReport(
                 round=round_,
@@ -263,7 +261,7 @@ def _roll_out(
     Returns (episodes ended, successes among them, next unused seed).
     """
     config = config or WarmStart()
-    normalizer = _normalizer(clone)
+    normalizer = normalizer_of(clone)
     seed = first_seed
     obs, _ = env.reset(seed=seed)
     state, start = None, np.ones(1, dtype=bool)
@@ -277,7 +275,7 @@ def _roll_out(
         switched = previous is not None and label != previous
         data.append(obs, label, pair_weight(config, ran_before, first_pick, switched))
         if clone is not None:
-            learned, _ = clone.predict(_scaled(normalizer, obs[None])[0], deterministic=True)
+            learned, _ = clone.predict(scaled(normalizer, obs[None])[0], deterministic=True)
             executed, ran_before = (int(learned) if supervisor else learned), CLONE
         elif perturbation is not None:
             executed, ran_before = perturbation(label, previous)
@@ -293,119 +291,3 @@ def _roll_out(
             start[:] = True
             ran_before, previous = None, None
     return episodes, successes, seed + 1
-
-
-def _normalizer(model: Any | None) -> Any | None:
-    from stable_baselines3.common.vec_env import VecNormalize
-
-    venv = None if model is None else model.get_env()
-    return venv if isinstance(venv, VecNormalize) else None
-
-
-def _scaled(normalizer: Any | None, observations: np.ndarray) -> np.ndarray:
-    """Observations as the policy sees them: VecNormalize-scaled (if any), float32."""
-    scaled = observations if normalizer is None else normalizer.normalize_obs(observations)
-    return np.asarray(scaled, dtype=np.float32)
-
-
-def _fit(model: Any, data: Demonstrations, epochs: int, seed: int, new: int) -> float:
-    """Maximise the actor's log-likelihood of the labels (the whole aggregate, ``epochs`` passes).
-
-    The newest ``new`` observations update VecNormalize's running statistics first.
-    """
-    import torch
-
-    normalizer = _normalizer(model)
-    if normalizer is not None:
-        normalizer.obs_rms.update(np.array(data.observations[-new:], dtype=np.float32))
-    obs, labels, weights = data.training_set()
-    obs = _scaled(normalizer, obs)
-    policy = model.policy
-    optimizer = torch.optim.Adam(policy.parameters(), lr=1e-3)
-    obs_t = torch.as_tensor(obs, device=policy.device)
-    labels_t = torch.as_tensor(labels, device=policy.device)
-    weights_t = torch.as_tensor(weights, device=policy.device)
-    generator = torch.Generator().manual_seed(seed)
-    losses = []
-    policy.set_training_mode(True)
-    for _ in range(epochs):
-        order = torch.randperm(len(obs_t), generator=generator)
-        for batch in order.split(256):
-            loss = cloning_loss(policy, obs_t[batch], labels_t[batch], weights_t[batch])
-            optimizer.zero_grad()
-            loss.backward()
-            optimizer.step()
-            losses.append(loss.item())
-    policy.set_training_mode(False)
-    return float(np.mean(losses[-10:]))
-
-
-def cloning_loss(policy: Any, observations: Any, labels: Any, weights: Any | None = None) -> Any:
-    """Mean (``weights``-weighted) negative log-likelihood of the expert's labels under the policy (torch scalar)."""
-    return _weighted_mean(-policy.get_distribution(observations).log_prob(labels), weights)
-
-
-def _weighted_mean(losses: Any, weights: Any | None) -> Any:
-    return (losses if weights is None else weights * losses).mean()
-
-
-class CloningRegulariser(BaseCallback):
-    """After each PPO update (from step ``start`` on), ``coef`` x the cloning loss, minimised.
-
-    It takes as many minibatch steps (of PPO's batch size, drawn with replacement from
-    ``data``) as the update took, through PPO's own optimizer and gradient clipping, so ``coef``
-    weighs the term against PPO's loss. Observations are scaled with the current VecNormalize
-    statistics at each step. ``start``: the end of a critic-only warm-up, when the actor
-    begins to learn. Logs ``train/bc_loss`` (the unweighted loss).
-    """
-
-    def __init__(self, data: Demonstrations, coef: float, start: int, seed: int) -> None:
-        super().__init__()
-        if coef <= 0.0 or not np.isfinite(coef):
-            raise ValueError(f"the cloning term's weight must be a positive number, got {coef}")
-        if not len(data):
-            raise ValueError("the cloning term needs demonstrations; run a warm start first")
-        self.coef, self.start = coef, start
-        self.observations, self.labels, self.weights = data.training_set()
-        self.rng = np.random.default_rng(seed)
-        self.updates_seen = 0
-
-    def _on_step(self) -> bool:
-        return True
-
-    def _on_training_end(self) -> None:
-        # the last PPO update has no rollout after it; without this the saved model would lack
-        # its cloning steps and differ from the policy of the last checkpoint by one PPO update
-        self._on_rollout_start()
-
-    def _on_rollout_start(self) -> None:
-        ppo = self.model
-        if ppo._n_updates == self.updates_seen:  # no PPO update since the last call
-            return
-        self.updates_seen = ppo._n_updates
-        if self.num_timesteps < self.start:
-            return
-        self._minimise(ppo.n_epochs * -(-ppo.n_steps * ppo.n_envs // ppo.batch_size))
-
-    def _minimise(self, batches: int) -> None:
-        import torch
-
-        ppo, policy = self.model, self.model.policy
-        normalizer = _normalizer(ppo)
-        losses = []
-        policy.set_training_mode(True)
-        for _ in range(batches):
-            index = self.rng.integers(len(self.observations), size=ppo.batch_size)
-            loss = cloning_loss(
-                policy,
-                torch.as_tensor(_scaled(normalizer, self.observations[index]), device=policy.device),
-                torch.as_tensor(self.labels[index], device=policy.device),
-                torch.as_tensor(self.weights[index], device=policy.device),
-            )
-            policy.optimizer.zero_grad()
-            (self.coef * loss).backward()
-            torch.nn.utils.clip_grad_norm_(policy.parameters(), ppo.max_grad_norm)
-            policy.optimizer.step()
-            losses.append(loss.item())
-        policy.set_training_mode(False)
-        self.logger.record("train/bc_loss", float(np.mean(losses)))

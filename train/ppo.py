@@ -36,7 +36,8 @@ import yaml
 from mca_gym.baselines.ppo import read_manifest
 from mca_gym.train.callbacks import Checkpoint, Evaluation, FrozenActor, Milestone, RolloutOutcomes, read_history
 from mca_gym.train.cli import parse_env_kwargs, run
-from mca_gym.train.imitation import CloningRegulariser, WarmStart, warm_start
+from mca_gym.train.cloning import CloningRegulariser
+from mca_gym.train.imitation import WarmStart, warm_start
 from mca_gym.train.runs import load_demonstrations, open_run, save_demonstrations, save_run
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import CallbackList
