@@ -139,7 +139,7 @@ def _points_free(
     """Which points (P, 2) lie outside every circle and inside the bounds, within ``_TOL`` [m]."""
     free = np.ones(len(pts), dtype=bool)
     if len(radii):
-        dist = _norm(pts[:, None, :] - centres[None], axis=2)
+        dist = _hypot(pts[:, 0, None] - centres[None, :, 0], pts[:, 1, None] - centres[None, :, 1])
         free &= np.all(dist >= radii[None] - _TOL, axis=1)
     if bounds is not None:
         x0, y0, x1, y1 = bounds
@@ -159,19 +159,18 @@ def _crosses(s: np.ndarray, g: np.ndarray, p: np.ndarray, q: np.ndarray) -> np.n
     return straddle_sg & (side(p, q - p, s) != side(p, q - p, g))
 
 
-def _norm(x: np.ndarray, axis: int) -> np.ndarray:
-    """Euclidean norm along ``axis``: bit for bit ``np.linalg.norm`` of a real array, without its checks."""
-    return np.sqrt(np.add.reduce(x * x, axis=axis))
+def _hypot(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
+    """sqrt(dx^2 + dy^2) elementwise [m]: the bits of ``np.linalg.norm`` over a stacked (dx, dy) axis, faster."""
+    return np.sqrt(dx * dx + dy * dy)
 
 
 def segment_clearance(a: np.ndarray, b: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
     """Signed distance [m] from segments a->b (S, 2) to circles (N,): (S, N), < 0 means crossing."""
-    ab = b - a
-    denom = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
-    rel = centres[None, :, :] - a[:, None, :]
-    t = np.clip(np.einsum("ijk,ik->ij", rel, ab) / denom[:, None], 0.0, 1.0)
-    nearest = a[:, None, :] + t[..., None] * ab[:, None, :]
-    return _norm(nearest - centres[None], axis=2) - radii[None]
+    ax, ay, cx, cy = a[:, 0, None], a[:, 1, None], centres[None, :, 0], centres[None, :, 1]
+    abx, aby = b[:, 0, None] - ax, b[:, 1, None] - ay
+    denom = np.maximum(abx * abx + aby * aby, 1e-300)
+    t = np.clip(((cx - ax) * abx + (cy - ay) * aby) / denom, 0.0, 1.0)
+    return _hypot(ax + t * abx - cx, ay + t * aby - cy) - radii[None]
 
 
 class _TangentGraph:
@@ -194,28 +193,34 @@ class _TangentGraph:
             return np.ones(len(a), dtype=bool)
         return np.all(segment_clearance(a, b, self.centres, self.radii) >= -_TOL, axis=1)
 
-    def arcs_free(self, i: int, a0: np.ndarray, delta: np.ndarray) -> np.ndarray:
-        """Which ccw arcs of circle i (start angles a0, spans delta [rad]) stay free."""
-        c, r = self.centres[i], self.radii[i]
+    def arcs_free(self, circle: np.ndarray, a0: np.ndarray, delta: np.ndarray) -> np.ndarray:
+        """Which ccw arcs (on circles ``circle``, start angles a0, spans delta [rad]) stay free.
+
+        An arc is blocked where it enters a crossing circle (each blocks the angular interval
+        gamma +- half of the arc's circle) or passes an extreme point (angle 0, pi/2, pi, 3pi/2) of
+        its circle that lies outside the bounds. All arcs of all circles in one pass.
+        """
+        c, r = self.centres, self.radii
         free = np.ones(len(a0), dtype=bool)
-        d = _norm(self.centres - c, axis=1)
-        crossing = (d < r + self.radii - _TOL) & (d > np.abs(r - self.radii) - _TOL)
-        crossing[i] = False
-        if crossing.any():
-            # Each crossing circle blocks the angular interval gamma +- half of circle i.
-            dj, rj = d[crossing], self.radii[crossing]
-            half = np.arccos(np.clip((r * r + dj * dj - rj * rj) / (2.0 * r * dj), -1.0, 1.0))
-            gamma = np.arctan2(*(self.centres[crossing] - c).T[::-1])
-            gap = (gamma[None, :] - a0[:, None]) % TWO_PI
-            blocked = (gap - half < delta[:, None] - _TOL) | (gap + half > TWO_PI + _TOL)
-            free &= ~blocked.any(axis=1)
+        d = _hypot(c[None, :, 0] - c[:, None, 0], c[None, :, 1] - c[:, None, 1])  # (i, j): |c_j - c_i|
+        crossing = (d < r[:, None] + r[None, :] - _TOL) & (d > np.abs(r[:, None] - r[None, :]) - _TOL)
+        np.fill_diagonal(crossing, False)
+        ci, cj = np.nonzero(crossing)  # sorted by ci: each circle's crossings are one run
+        if len(ci):
+            ri, dj, rj = r[ci], d[ci, cj], r[cj]
+            half = np.arccos(np.clip((ri * ri + dj * dj - rj * rj) / (2.0 * ri * dj), -1.0, 1.0))
+            gamma = np.arctan2(*(c[cj] - c[ci]).T[::-1])
+            arc, pair = _expand(np.searchsorted(ci, circle), np.bincount(ci, minlength=len(r))[circle])
+            gap = (gamma[pair] - a0[arc]) % TWO_PI
+            blocked = (gap - half[pair] < delta[arc] - _TOL) | (gap + half[pair] > TWO_PI + _TOL)
+            free[arc[blocked]] = False
         if self.bounds is not None:
             x0, y0, x1, y1 = self.bounds
-            # Extreme points of the circle (angles 0, pi/2, pi, 3pi/2) that lie outside the bounds.
-            outside = np.array([c[0] + r > x1 + _TOL, c[1] + r > y1 + _TOL, c[0] - r < x0 - _TOL, c[1] - r < y0 - _TOL])
-            if outside.any():
-                extremes = np.array([0.0, 0.5 * math.pi, math.pi, 1.5 * math.pi])[outside]
-                free &= ~np.any((extremes[None, :] - a0[:, None]) % TWO_PI < delta[:, None], axis=1)
+            cx, cy = c[:, 0], c[:, 1]
+            outside = np.stack([cx + r > x1 + _TOL, cy + r > y1 + _TOL, cx - r < x0 - _TOL, cy - r < y0 - _TOL], axis=1)
+            extremes = np.array([0.0, 0.5 * math.pi, math.pi, 1.5 * math.pi])
+            passes = (extremes[None, :] - a0[:, None]) % TWO_PI < delta[:, None]
+            free &= ~np.any(passes & outside[circle], axis=1)
         return free
 
     # -- graph ---------------------------------------------------------------------------------
@@ -231,7 +236,7 @@ class _TangentGraph:
         points = np.concatenate([start[None], goal[None], seg_a, seg_b]) if n_seg else np.stack([start, goal])
         circle_of = np.concatenate([[-1, -1], seg_ca, seg_cb]).astype(int)
         adjacency: list[list[tuple[int, float, tuple]]] = [[] for _ in range(len(points))]
-        lengths = _norm(seg_b - seg_a, axis=1)
+        lengths = _hypot(seg_b[:, 0] - seg_a[:, 0], seg_b[:, 1] - seg_a[:, 1])
         for k, (ca, cb, length) in enumerate(zip(seg_ca.tolist(), seg_cb.tolist(), lengths.tolist(), strict=True)):
             u, v = _endpoint_node(k, ca, 0, n_seg), _endpoint_node(k, cb, 1, n_seg)
             adjacency[u].append((v, length, ("line",)))
@@ -249,24 +254,37 @@ class _TangentGraph:
         return tuple(np.concatenate(column) for column in zip(*parts, strict=True))
 
     def _add_arcs(self, points: np.ndarray, circle_of: np.ndarray, adjacency: list) -> None:
-        """Arcs between angularly consecutive nodes of each circle, when free."""
-        for i in range(len(self.radii)):
-            nodes = np.flatnonzero(circle_of == i)
-            if len(nodes) < 2:
-                continue
-            rel = points[nodes] - self.centres[i]
-            angles = np.arctan2(rel[:, 1], rel[:, 0]) % TWO_PI
-            order = np.argsort(angles)
-            nodes, angles = nodes[order], angles[order]
-            nxt = np.append(np.arange(1, len(nodes)), 0)  # each node's successor, cyclically
-            delta = (angles[nxt] - angles) % TWO_PI
-            free = self.arcs_free(i, angles, delta)
-            lengths = self.radii[i] * delta
-            ends, starts, spans, arc_lengths = nodes.tolist(), angles.tolist(), delta.tolist(), lengths.tolist()
-            for k in np.flatnonzero(free).tolist():
-                u, v, a0, span = ends[k], ends[(k + 1) % len(ends)], starts[k], spans[k]
-                adjacency[u].append((v, arc_lengths[k], ("arc", i, a0, span)))
-                adjacency[v].append((u, arc_lengths[k], ("arc", i, a0 + span, -span)))
+        """Arcs between angularly consecutive nodes of each circle, when free (circle by circle, ccw)."""
+        on = np.flatnonzero(circle_of >= 0)
+        circle = circle_of[on]
+        rel = points[on] - self.centres[circle]
+        angles = np.arctan2(rel[:, 1], rel[:, 0]) % TWO_PI
+        order = np.argsort(circle, kind="stable")  # by circle, nodes in index order
+        on, circle, angles = on[order], circle[order], angles[order]
+        first = np.flatnonzero(np.r_[True, circle[1:] != circle[:-1]])  # each circle's run of nodes
+        size = np.diff(np.r_[first, len(circle)])
+        for lo, hi in zip(first.tolist(), (first + size).tolist(), strict=True):
+            # then by angle, with NumPy's default sort per circle: ties (coincident tangent
+            # points of collinear equal circles) keep the order the search has always seen
+            by_angle = lo + np.argsort(angles[lo:hi])
+            on[lo:hi], angles[lo:hi] = on[by_angle], angles[by_angle]
+        run, count = np.repeat(first, size), np.repeat(size, size)
+        nxt = run + (np.arange(len(circle)) - run + 1) % np.maximum(count, 1)  # successor, cyclically
+        delta = (angles[nxt] - angles) % TWO_PI
+        free = (count >= 2) & self.arcs_free(circle, angles, delta)
+        lengths = self.radii[circle] * delta
+        ends, succ, circles = on.tolist(), nxt.tolist(), circle.tolist()
+        starts, spans, arc_lengths = angles.tolist(), delta.tolist(), lengths.tolist()
+        for k in np.flatnonzero(free).tolist():
+            u, v, i, a0, span = ends[k], ends[succ[k]], circles[k], starts[k], spans[k]
+            adjacency[u].append((v, arc_lengths[k], ("arc", i, a0, span)))
+            adjacency[v].append((u, arc_lengths[k], ("arc", i, a0 + span, -span)))
+
+
+def _expand(start: np.ndarray, count: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(row, index) pairs: row k paired with start[k], start[k] + 1, ..., start[k] + count[k] - 1."""
+    row = np.repeat(np.arange(len(count)), count)
+    return row, start[row] + np.arange(len(row)) - np.repeat(np.cumsum(count) - count, count)
 
 
 def _endpoint_node(k: int, circle: int, end: int, n_seg: int) -> int:
