@@ -13,7 +13,7 @@ and ``.active``.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -21,6 +21,7 @@ from mca_gym.controllers.attraction import PIDState, pid_attraction_command
 from mca_gym.controllers.supervisor import (
     SupervisorConfig,
     SupervisorMemory,
+    cell_keys,
     remember_blocked_points,
     remember_obstacles,
     supervise,
@@ -29,6 +30,15 @@ from mca_gym.robot import Pose, offset_point, unicycle_step
 
 ATTRACTIONS = ("lyapunov", "pid")
 """Attraction controllers: u = -K M^-1 e, or the report's PID variant."""
+
+
+class Returns(NamedTuple):
+    """One world's lidar returns that no remembered obstacle explains (:meth:`MCA.unexplained_returns`)."""
+
+    points: np.ndarray
+    """(K, 2) hit points [m], episode frame."""
+    cells: list[int]
+    """Their grid cells (``supervisor.cell_keys``), the supervisor's memory keys."""
 
 
 @dataclass
@@ -93,12 +103,12 @@ class MCA:
         ]
         remember_obstacles(memory.supervisor, seen, self.config.match_tolerance)
 
-    def decide(self, memory: MCAMemory, obs: dict[str, Any], returns: np.ndarray) -> tuple[float, float]:
+    def decide(self, memory: MCAMemory, obs: dict[str, Any], returns: Returns) -> tuple[float, float]:
         """The last part of :meth:`act`: the unexplained ``returns`` into memory, then the supervisor's command."""
         dt, v_max, w_max = self.dt, self.v_max, self.w_max
         goal = offset_point(memory.pose, *obs["goal"])  # robot frame -> episode frame
         sup = memory.supervisor
-        remember_blocked_points(sup, returns)
+        remember_blocked_points(sup, returns.points, returns.cells)
         attract = None
         if self.attraction == "pid":
 
@@ -110,14 +120,14 @@ class MCA:
 
         return supervise(memory.pose, goal, float(obs["robot_radius"]), sup, dt, v_max, w_max, self.config, attract)
 
-    def unexplained_returns(self, ranges: np.ndarray, memories: list[MCAMemory]) -> list[np.ndarray]:
+    def unexplained_returns(self, ranges: np.ndarray, memories: list[MCAMemory]) -> list[Returns]:
         """Per world, the lidar hit points (K, 2) [m] (episode frame) that lie on no remembered obstacle circle.
 
         Walls and obstacles not (yet) in the slots. ``ranges``: (N, n) [m], one row per memory (at
         its pose after :meth:`perceive`). Computed for all worlds at once; rows never mix.
         """
         hit = ranges < self.lidar_range * 0.999
-        out = [np.empty((0, 2)) for _ in memories]
+        out = [Returns(np.empty((0, 2)), []) for _ in memories]
         rows = np.flatnonzero(hit.any(axis=1))
         if not len(rows):
             return out
@@ -136,6 +146,8 @@ class MCA:
             centre_x, centre_y = circles[:, None, :, 0], circles[:, None, :, 1]
             gap = np.abs(np.hypot(px[..., None] - centre_x, py[..., None] - centre_y) - circles[:, None, :, 2])
             keep &= np.where(valid[:, None, :], gap, np.inf).min(axis=2) > 0.02
+        points = np.stack([px, py], axis=-1)
+        keys = cell_keys(points)  # the supervisor's dedup cells, for all worlds at once
         for k, i in enumerate(rows.tolist()):
-            out[i] = np.stack([px[k][keep[k]], py[k][keep[k]]], axis=1)
+            out[i] = Returns(points[k][keep[k]], keys[k][keep[k]].tolist())
         return out

@@ -154,14 +154,22 @@ def remember_obstacles(memory: SupervisorMemory, seen: list[tuple[float, float, 
                 memory.blocked_points = pts[np.abs(np.hypot(pts[:, 0] - x, pts[:, 1] - y) - r) > 0.02]
 
 
-def remember_blocked_points(memory: SupervisorMemory, points: np.ndarray, cell: float = 0.1) -> None:
-    """Add unexplained range returns (N, 2) [m], deduplicated on a grid of ``cell`` [m] (rule 7)."""
+BLOCKED_CELL = 0.1
+"""Grid cell [m] on which the unexplained range returns are deduplicated (rule 7)."""
+
+
+def cell_keys(points: np.ndarray) -> np.ndarray:
+    """One integer per ``BLOCKED_CELL`` grid cell of each point (..., 2) [m]: cheap set lookups."""
+    cells = np.floor(points / BLOCKED_CELL).astype(np.int64)
+    return cells[..., 0] * 1_000_003 + cells[..., 1]
+
+
+def remember_blocked_points(memory: SupervisorMemory, points: np.ndarray, keys: list[int] | None = None) -> None:
+    """Add unexplained range returns (N, 2) [m], one per grid cell (rule 7); ``keys``: their ``cell_keys``."""
     if not len(points):
         return
-    cells = np.floor(points / cell).astype(np.int64)
-    keys = (cells[:, 0] * 1_000_003 + cells[:, 1]).tolist()  # one int per cell: cheap set lookups
     seen, fresh = memory._blocked_cells, []
-    for index, key in enumerate(keys):
+    for index, key in enumerate(cell_keys(points).tolist() if keys is None else keys):
         if key not in seen:
             seen.add(key)
             fresh.append(index)
