@@ -180,7 +180,8 @@ def sample_scenario(rng: np.random.Generator, cfg: GeneratorConfig | None = None
       offset is below r + R_R);
     * a collision-free path exists that keeps ``path_clearance`` from every obstacle surface
       beyond the robot radius: the exact tangent-graph shortest path among the obstacles
-      inflated by ``robot_radius + path_clearance`` is finite. This is a proof, not a heuristic.
+      inflated by ``robot_radius + path_clearance`` is finite (decided without the search by
+      ``connected``). This is a proof, not a heuristic.
 
     With ``cluster_probability`` > 0, obstacles are placed touching or overlapping earlier ones,
     forming the clusters where reactive methods struggle.
@@ -241,7 +242,7 @@ def sample_scenario(rng: np.random.Generator, cfg: GeneratorConfig | None = None
 def _uniform(rng: np.random.Generator, low: float, high: float) -> float:
     """``rng.uniform(low, high)`` as NumPy computes it (low + (high - low) * U[0, 1)), without its call overhead.
 
-    The draws above use the same form for 2-vectors (``low + span * rng.random(2)``): the same
+    ``sample_scenario`` draws 2-vectors in the same form (``low + span * rng.random(2)``): the same
     numbers as ``rng.uniform`` on arrays, a few times faster on such small ones.
     """
     return low + (high - low) * rng.random()

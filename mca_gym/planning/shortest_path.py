@@ -121,6 +121,9 @@ def connected(
         covered = walls[:, first] & walls[:, second] & (np.hypot(px - cx, py - cy) < radii)
         walls[covered, second] = False
     disc, wall = np.nonzero(walls)
+    ends_a, ends_b = a.tolist() + disc.tolist(), b.tolist() + [n] * len(disc)  # node n: the outside
+    if all(map(DisjointSets(n + 1).join, ends_a, ends_b)):
+        return True  # a forest: no loop of obstacles at all
     inside = (x0 < cx) & (cx < x1) & (y0 < cy) & (cy < y1)
     foot_x = np.where(wall == 0, x0, np.where(wall == 2, x1, cx[disc]))
     foot_y = np.where(wall == 1, y0, np.where(wall == 3, y1, cy[disc]))
@@ -128,9 +131,7 @@ def connected(
     q = np.concatenate([centres[b], np.stack([foot_x, foot_y], axis=1)])
     odd = _crosses(ends[0], ends[1], p, q)
     odd[len(a) :] &= inside[disc]  # a centre outside the arena meets the outside where it lies
-    colours = DisjointSets(n + 1)  # node n: the outside
-    others = np.concatenate([b, np.full(len(disc), n)])
-    return all(map(colours.relate, np.concatenate([a, disc]).tolist(), others.tolist(), odd.tolist()))
+    return all(map(DisjointSets(n + 1).relate, ends_a, ends_b, odd.tolist()))
 
 
 def _points_free(
