@@ -382,19 +382,16 @@ class BatchSensors:
         k = min(cfg.n_obstacles, surface.shape[1])
         if k == 0:
             return
+        n, m = surface.shape
         order = np.argsort(surface, axis=1, kind="stable")[:, :k]
-        pick = np.take_along_axis
-        near = pick(surface, order, axis=1) <= cfg.lidar_range  # padding is inf: never near
-        sx, sy = pick(rx, order, axis=1), pick(ry, order, axis=1)
+        flat = (order + m * np.arange(n)[:, None]).ravel()  # rows never mix: each row's own k columns
+        near = surface.ravel()[flat] <= cfg.lidar_range  # padding is inf: never near
+        sx, sy = rx.ravel()[flat].reshape(n, k), ry.ravel()[flat].reshape(n, k)
         cc, ss = c[:, None], s[:, None]
-        slots = np.stack(
-            [
-                (sx * cc + sy * ss) / cfg.position_scale,
-                (sy * cc - sx * ss) / cfg.position_scale,
-                pick(radii, order, axis=1) / cfg.radius_scale,
-                np.ones_like(sx),
-            ],
-            axis=-1,
-        )
-        slots[~near] = 0.0
+        slots = np.empty((n, k, 4))
+        slots[..., 0] = (sx * cc + sy * ss) / cfg.position_scale
+        slots[..., 1] = (sy * cc - sx * ss) / cfg.position_scale
+        slots[..., 2] = radii.ravel()[flat].reshape(n, k) / cfg.radius_scale
+        slots[..., 3] = 1.0
+        slots[~near.reshape(n, k)] = 0.0
         out[:, 6 : 6 + 4 * k] = slots.reshape(out.shape[0], 4 * k)
