@@ -124,7 +124,9 @@ class Sensors:
         self.cfg = sensor
         self._inv_v = 1.0 / robot.v_max
         self._inv_w = 1.0 / robot.w_max
-        self._beam_dirs = self.layout.beam_directions.T  # (2, n) robot frame
+        self._beam_dirs = np.ascontiguousarray(self.layout.beam_directions.T)  # (2, n) robot frame
+        self._rot = np.empty((2, 2))
+        self._world_dirs = np.empty_like(self._beam_dirs)
         self._obstacle_start = 6
         self._lidar_start = 6 + 4 * sensor.n_obstacles
 
@@ -164,15 +166,16 @@ class Sensors:
         out[4] = w * self._inv_w
         out[5] = self._radius_feature
 
-        rot = np.array(((c, -s), (s, c)))  # robot -> world rotation
+        rot = self._rot  # robot -> world rotation, filled in place (no array built per step)
+        rot[0, 0], rot[0, 1], rot[1, 0], rot[1, 1] = c, -s, s, c
         # Beam directions in the world frame; the 1e-300 shift keeps an exactly axis-aligned
         # beam from dividing by zero without changing any other value.
-        world_dirs = rot @ self._beam_dirs
+        world_dirs = np.matmul(rot, self._beam_dirs, out=self._world_dirs)
         inv_dirs = 1.0 / (world_dirs + 1e-300)
         x0, y0, x1, y1 = self._bounds
         # Range to the lower and upper wall of each axis along each beam; inside the arena the
         # positive one is ahead, and the nearer axis is hit first.
-        inv_x, inv_y = inv_dirs
+        inv_x, inv_y = inv_dirs[0], inv_dirs[1]
         lidar = np.minimum(
             np.maximum((x0 - x) * inv_x, (x1 - x) * inv_x), np.maximum((y0 - y) * inv_y, (y1 - y) * inv_y)
         )
@@ -181,7 +184,8 @@ class Sensors:
         if self._n:
             rel = self._centres - (x, y)
             along = rel @ world_dirs  # (N, n): projection of each centre on each beam
-            offset_sq = np.add.reduce(rel * rel, axis=1) - self._radii_sq  # |p|^2 - r^2
+            rx, ry = rel[:, 0], rel[:, 1]
+            offset_sq = (rx * rx + ry * ry) - self._radii_sq  # |p|^2 - r^2
             # A beam hits a circle ahead iff its projection exceeds the tangent length; the hit is
             # the nearer root of |t d - p| = r.
             ahead = along >= np.sqrt(np.maximum(offset_sq, 0.0))[:, None]
