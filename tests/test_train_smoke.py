@@ -151,35 +151,24 @@ def _shipped_record(name):
     return yaml.safe_load((Path(ppo.__file__).parents[1] / "baselines/models" / f"{name}_config.yaml").read_text())
 
 
-def test_the_flat_recipe_holds_the_options_the_shipped_flat_model_was_trained_with():
-    """Its run predates the WarmStart config: the recorded flags map onto the recipe's fields."""
-    args, record = ppo.recipe_args(ppo.HYPERPARAMS, "ppo"), _shipped_record("ppo_flat")
-    saved = record["args"]
-    assert args.env_id == record["env_id"] and args.seed == int(saved["seed"])
-    assert json.loads(args.env_kwargs) == json.loads(saved["env_kwargs"])
-    assert (args.vec_env == "subproc") == (saved["subproc"] == "True")
-    for option in ("eval_freq", "eval_episodes", "checkpoint_freq"):
-        assert getattr(args, option) == int(saved[option])
-    ws = args.warm_start
-    assert (ws.steps, ws.epochs, ws.noise, ws.coef) == (
-        int(saved["bc_steps"]), int(saved["bc_epochs"]), float(saved["bc_noise"]), float(saved["bc_coef"])
-    )  # fmt: skip
-    assert ws.critic_warmup_steps == int(saved["critic_warmup_steps"]) and ws.dagger_rounds == int(
-        saved["dagger_rounds"]
-    )
-    assert ppo.load_hyperparams(ppo.HYPERPARAMS, "ppo") == record["hyperparams"]
-    assert ppo.load_hyperparams(ppo.HYPERPARAMS, args.env_id) == record["hyperparams"]  # rl-zoo3's entry, by env id
-
-
-def test_the_supervisor_recipe_is_the_shipped_supervisor_run():
-    args, record = ppo.recipe_args(ppo.HYPERPARAMS, "ppo-supervisor"), _shipped_record("ppo_supervisor")
+def _same_run(name, model):
+    """Recipe ``name`` holds every option and hyperparameter the shipped ``model`` was trained with."""
+    args, record = ppo.recipe_args(ppo.HYPERPARAMS, name), _shipped_record(model)
     saved = dict(record["args"])
     ignored = {"hyperparams", "runs_dir", "recipe", "progress", "resume"}  # where it ran, not what it trained
     expected = {k: v for k, v in saved.items() if k not in ignored}
     got = {k: v for k, v in dataclasses.asdict(args).items() if k not in ignored}
     got["env_kwargs"], expected["env_kwargs"] = json.loads(got["env_kwargs"]), json.loads(expected["env_kwargs"])
     assert got == expected
-    assert ppo.load_hyperparams(ppo.HYPERPARAMS, "ppo-supervisor") == record["hyperparams"]
+    assert ppo.load_hyperparams(ppo.HYPERPARAMS, name) == record["hyperparams"]
+
+
+def test_the_flat_recipe_is_the_shipped_flat_run():
+    _same_run("ppo", "ppo_flat")
+
+
+def test_the_supervisor_recipe_is_the_shipped_supervisor_run():
+    _same_run("ppo-supervisor", "ppo_supervisor")
 
 
 def test_flags_override_single_fields_of_a_recipe():
@@ -188,11 +177,11 @@ def test_flags_override_single_fields_of_a_recipe():
     default = ppo._recipe_default(["--recipe", "ppo", "--seed", "3"])
     args = tyro.cli(ppo.Args, default=default, args=["--recipe", "ppo", "--seed", "3", "--warm-start.noise", "0.1"])
     assert args.seed == 3 and args.warm_start.noise == 0.1
-    assert args.warm_start.steps == 150_000 and args.recipe == "ppo" and args.vec_env == "subproc"
+    assert args.warm_start.steps == 150_000 and args.recipe == "ppo" and args.vec_env == "batched"
     assert ppo._recipe_default(["--seed", "3"]) is None
 
 
 def test_unknown_recipe_is_named_with_the_recipes_there_are():
-    recipes = r"\['ppo', 'ppo-broad', 'ppo-broad-collision30', 'ppo-broad-long', 'ppo-supervisor', "
+    recipes = r"\['ppo', 'ppo-broad', 'ppo-broad-collision30', 'ppo-broad-long', 'ppo-default', 'ppo-supervisor', "
     with pytest.raises(ValueError, match=r"no recipe 'nope'; recipes: " + recipes):
         ppo.recipe_args(ppo.HYPERPARAMS, "nope")

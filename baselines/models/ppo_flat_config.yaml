@@ -1,7 +1,7 @@
 env_id: MCA-LimitCycle-v0
 hyperparams:
   n_envs: 2
-  n_timesteps: 200000.0
+  n_timesteps: 1000000.0
   policy: MlpPolicy
   normalize: true
   n_steps: 2048
@@ -19,34 +19,41 @@ hyperparams:
     log_std_init: -0.5
 args:
   env_id: MCA-LimitCycle-v0
-  total_timesteps: None
-  seed: '0'
-  n_envs: None
-  subproc: 'True'
-  env_kwargs: '{"config": {"reward": {"time": -0.03}}}'
-  hyperparams: /work/main/train/hyperparams/ppo.yml
-  runs_dir: /work/train_runs/flat_bc1.0
-  eval_freq: '50000'
-  eval_episodes: '100'
-  checkpoint_freq: '50000'
-  resume: None
-  bc_steps: '150000'
-  bc_epochs: '20'
-  bc_noise: '0.25'
-  bc_coef: '1.0'
-  dagger_rounds: '0'
-  critic_warmup_steps: '20000'
-  progress: 'False'
+  total_timesteps: null
+  seed: 0
+  n_envs: null
+  vec_env: batched
+  env_kwargs: '{"config": {"reward": {"time": -0.03}, "randomization": {"dense_probability":
+    0.5, "robot_radius": [0.1, 0.35], "radius_factor": [0.7, 1.3], "arena": [8.0,
+    11.0], "start_goal_distance": [4.0, 7.0]}}}'
+  hyperparams: /tmp/pkgexp/mca_gym/train/hyperparams/ppo.yml
+  runs_dir: /work/sweeps/ppo-broad-long/runs
+  eval_freq: 50000
+  eval_episodes: 100
+  checkpoint_freq: 50000
+  resume: null
+  warm_start:
+    steps: 150000
+    epochs: 20
+    noise: 0.25
+    dagger_rounds: 0
+    critic_warmup_steps: 20000
+    coef: 1.0
+    fit_after_random: true
+    switch_weight: 1.0
+    lag: 0.0
+  recipe: ppo-broad-long
+  progress: false
   device: cpu
-  torch_threads: '1'
+  torch_threads: 1
 n_envs: 2
-total_timesteps: 200000
+total_timesteps: 1000000
 mca_gym: 0.1.0
 warm_start:
 - round: 0
   driver: expert
   transitions: 150000
-  episodes: 818
-  success_rate: 0.9975550122249389
-  fit_loss: -1.757172656059265
-warm_start_seconds: 105.71034073829651
+  episodes: 791
+  success_rate: 0.9785082174462706
+  fit_loss: -1.2149835348129272
+warm_start_seconds: 75.68274974822998

@@ -43,7 +43,9 @@ MCA-LimitCycle-Supervisor-Dense-v0:
 
 # Recipes: each shipped model's whole training run, `python -m train.ppo --recipe NAME` (flags
 # override single options). `options` are train.ppo's; `hyperparameters` the env id's entry above.
-ppo:
+
+# The flat recipe shipped before 2026-12-15 (default generator only), trained with an older env.
+ppo-default:
   options:
     env_id: MCA-LimitCycle-v0
     env_kwargs: {config: {reward: {time: -0.03}}}
@@ -97,7 +99,7 @@ ppo-broad-collision30:
 
 # ppo-broad trained five times longer (1M PPO steps; the learning rate decays over them)
 # (docs/experiments/2026-12-15-longer-training.md).
-ppo-broad-long:
+ppo-broad-long: &broad_long
   options:
     env_id: MCA-LimitCycle-v0
     env_kwargs: *broad_flat
@@ -110,6 +112,11 @@ ppo-broad-long:
   hyperparameters:
     <<: *flat
     n_timesteps: !!float 1e6
+
+# The shipped flat model: ppo-broad-long with seed 0, chosen on held-apart seeds by the rule of
+# docs/experiments/2026-12-15-longer-training.md.
+ppo:
+  <<: *broad_long
 
 # The shipped supervisor: ppo-supervisor-broad with seed 2, chosen on held-apart seeds by the rule
 # of docs/experiments/2026-12-15-broad-distribution.md.
