@@ -121,7 +121,7 @@ ppo:
 # The shipped supervisor: ppo-supervisor-broad with seed 2, chosen on held-apart seeds by the rule
 # of docs/experiments/2026-12-15-broad-distribution.md.
 ppo-supervisor: &supervisor_broad
-  options:
+  options: &supervisor_broad_options
     env_id: MCA-LimitCycle-Supervisor-v0
     env_kwargs:
       config:
@@ -146,6 +146,14 @@ ppo-supervisor: &supervisor_broad
 # The experiment's name for the same recipe (train.sweep sets the seeds).
 ppo-supervisor-broad:
   <<: *supervisor_broad
+
+# ppo-supervisor-broad trained five times longer (1M PPO steps); --seed sets the seed
+# (docs/experiments/2026-12-15-longer-training.md).
+ppo-supervisor-broad-long:
+  options: *supervisor_broad_options
+  hyperparameters:
+    <<: *supervisor
+    n_timesteps: !!float 1e6
 
 # The supervisor recipe shipped before 2026-12-15 (default generator only), trained with an older env.
 ppo-supervisor-default:
