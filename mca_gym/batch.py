@@ -27,6 +27,7 @@ import math
 import numpy as np
 
 from mca_gym.config import RobotConfig, SensorConfig
+from mca_gym.ragged import expand
 from mca_gym.robot import SMALL_TURN
 from mca_gym.sensors import ObservationLayout
 
@@ -357,8 +358,8 @@ class BatchSensors:
         first = np.ceil(bearing - half * self._per_beam - 1e-6).astype(np.int64)
         count = np.floor(bearing + half * self._per_beam + 1e-6).astype(np.int64) - first + 1
         count = np.clip(count, 0, self._n_beams)
-        pair = np.repeat(np.arange(len(env)), count)
-        beam = (first[pair] + np.arange(len(pair)) - np.repeat(np.cumsum(count) - count, count)) % self._n_beams
+        pair, beam = expand(first, count)
+        beam %= self._n_beams
         cell = env[pair] * self._n_beams + beam
         along = px[pair] * dx.ravel()[cell]
         along += py[pair] * dy.ravel()[cell]

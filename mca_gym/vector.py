@@ -210,8 +210,7 @@ class MCAVectorEnv(VectorEnv):
                 self._tracker, self._returns, self._started_at, ended, truncated & ~terminated, self.config.dt
             )
         if resetting.any():
-            for key, value in self._step_info(self._zero_terms(), resetting).items():
-                merge(infos, key, value, resetting)
+            self._merge_start_info(infos, resetting)
         if mode == AutoresetMode.SAME_STEP and ended.any():
             final = np.full(self.num_envs, None, dtype=object)  # Gymnasium's layout: one array per row
             for i in np.flatnonzero(ended):
@@ -222,8 +221,7 @@ class MCAVectorEnv(VectorEnv):
             infos["final_info"] = {k: dict(v) if isinstance(v, dict) else v for k, v in infos.items()}
             infos["_final_info"] = ended.copy()
             self._start(ended, [None] * self.num_envs)
-            for key, value in self._step_info(self._zero_terms(), ended).items():
-                merge(infos, key, value, ended)
+            self._merge_start_info(infos, ended)
             self._ended[:] = False
         else:
             self._ended = ended
@@ -361,6 +359,11 @@ class MCAVectorEnv(VectorEnv):
 
     def _step_info(self, terms: dict[str, np.ndarray], mask: np.ndarray) -> dict[str, Any]:
         return step_info(self._tracker, self._distance, terms, mask) | self._controller_info(mask)
+
+    def _merge_start_info(self, infos: dict[str, Any], mask: np.ndarray) -> None:
+        """Overwrite the rows of ``mask`` with the first info of their new episodes (reward terms 0)."""
+        for key, value in self._step_info(self._zero_terms(), mask).items():
+            merge(infos, key, value, mask)
 
     def _controller_info(self, mask: np.ndarray) -> dict[str, Any]:
         """Info of the controllers the action ran (the supervisor task's ``mode``, ``switches``, ...)."""

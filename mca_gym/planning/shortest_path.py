@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mca_gym.disjoint_sets import DisjointSets
+from mca_gym.ragged import expand
 
 _TOL = 1e-7
 """Geometric tolerance [m]: a tangent touches its own circle at distance exactly R."""
@@ -112,12 +113,9 @@ def connected(
     walls = np.stack([cx - radii <= x0, cy - radii <= y0, cx + radii >= x1, cy + radii >= y1], axis=1)
     d = np.hypot(cx[:, None] - cx[None, :], cy[:, None] - cy[None, :])
     a, b = np.nonzero(np.triu(d <= radii[:, None] + radii[None, :], k=1))
-    corner_discs = np.count_nonzero(walls, axis=1) > 1
-    if not len(a) and not corner_discs.any():
-        return True  # each disc alone, meeting the outside at most once: a forest, no loop at all
     # disc-outside edges: one per wall crossed, but one for two walls whose corner the disc covers
     corners = ((0, 1, x0, y0), (1, 2, x1, y0), (2, 3, x1, y1), (3, 0, x0, y1))
-    for first, second, px, py in corners if corner_discs.any() else ():
+    for first, second, px, py in corners:
         covered = walls[:, first] & walls[:, second] & (np.hypot(px - cx, py - cy) < radii)
         walls[covered, second] = False
     disc, wall = np.nonzero(walls)
@@ -211,7 +209,7 @@ class _TangentGraph:
             ri, dj, rj = r[ci], d[ci, cj], r[cj]
             half = np.arccos(np.clip((ri * ri + dj * dj - rj * rj) / (2.0 * ri * dj), -1.0, 1.0))
             gamma = np.arctan2(*(c[cj] - c[ci]).T[::-1])
-            arc, pair = _expand(np.searchsorted(ci, circle), np.bincount(ci, minlength=len(r))[circle])
+            arc, pair = expand(np.searchsorted(ci, circle), np.bincount(ci, minlength=len(r))[circle])
             gap = (gamma[pair] - a0[arc]) % TWO_PI
             blocked = (gap - half[pair] < delta[arc] - _TOL) | (gap + half[pair] > TWO_PI + _TOL)
             free[arc[blocked]] = False
@@ -280,12 +278,6 @@ class _TangentGraph:
             u, v, i, a0, span = ends[k], ends[succ[k]], circles[k], starts[k], spans[k]
             adjacency[u].append((v, arc_lengths[k], ("arc", i, a0, span)))
             adjacency[v].append((u, arc_lengths[k], ("arc", i, a0 + span, -span)))
-
-
-def _expand(start: np.ndarray, count: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(row, index) pairs: row k paired with start[k], start[k] + 1, ..., start[k] + count[k] - 1."""
-    row = np.repeat(np.arange(len(count)), count)
-    return row, start[row] + np.arange(len(row)) - np.repeat(np.cumsum(count) - count, count)
 
 
 def _endpoint_node(k: int, circle: int, end: int, n_seg: int) -> int:
