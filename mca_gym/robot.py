@@ -52,7 +52,7 @@ def arc_sagitta(v: float, w: float, h: float) -> float:
 
     Beyond a half turn it is the arc's diameter.
 
-    The batched form is :func:`mca_gym.batch.arc_sagitta`.
+    The batched core's compiled copy is ``mca_gym.batch._sagitta`` (a test holds them together).
     """
     rho = abs(v / w)
     turn = abs(w * h)

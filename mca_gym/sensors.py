@@ -31,6 +31,7 @@ from functools import cached_property
 
 import numpy as np
 
+from mca_gym import perception
 from mca_gym.config import RobotConfig, SensorConfig
 
 
@@ -115,99 +116,73 @@ class Sensors:
     """Builds observations from the robot state and the (static) scene geometry.
 
     Call :meth:`set_scene` once per episode, then :meth:`observe` every step. Everything is
-    exact geometry: ray-circle and ray-box intersections, no ray marching.
+    exact geometry (ray-circle and ray-box intersections, no ray marching), computed by
+    :func:`mca_gym.perception.observe_world`, the same function :class:`BatchSensors` runs per row.
     """
 
     def __init__(self, sensor: SensorConfig, robot: RobotConfig, previous_mode: bool = False) -> None:
         """``previous_mode``: leave the layout's three previous-controller entries (zero) for the env."""
         self.layout = ObservationLayout(sensor, robot, previous_mode)
         self.cfg = sensor
-        self._inv_v = 1.0 / robot.v_max
-        self._inv_w = 1.0 / robot.w_max
-        self._beam_dirs = np.ascontiguousarray(self.layout.beam_directions.T)  # (2, n) robot frame
-        self._rot = np.empty((2, 2))
-        self._world_dirs = np.empty_like(self._beam_dirs)
-        self._obstacle_start = 6
-        self._lidar_start = 6 + 4 * sensor.n_obstacles
+        self._beams = np.ascontiguousarray(self.layout.beam_directions.T)  # (2, n) robot frame
+        self._constants = perception.scales(sensor, robot)
+        self._order = np.empty(max(sensor.n_obstacles, 1), dtype=np.int64)
+        self.set_scene(np.zeros((0, 3)), (0.0, 0.0), (0.0, 0.0, 1.0, 1.0), 0.0)
 
     def set_scene(
         self, obstacles: np.ndarray, goal: tuple[float, float], bounds: tuple[float, ...], robot_radius: float
     ) -> None:
         """Cache the episode's geometry: obstacles (N, 3) [m], goal [m], bounds [m], robot radius [m]."""
-        cfg = self.cfg  # the radii were checked against radius_scale (validation.representable)
+        # the radii were checked against radius_scale (validation.representable)
         self._centres = np.ascontiguousarray(obstacles[:, :2], dtype=float)
         self._radii = np.ascontiguousarray(obstacles[:, 2], dtype=float)
-        self._radii_sq = self._radii**2
-        self._slot_values = np.empty((len(obstacles), 4))
-        self._slot_values[:, 2] = self._radii / cfg.radius_scale
-        self._slot_values[:, 3] = 1.0
-        self._goal = goal
-        self._bounds = bounds
-        self._radius_feature = robot_radius / cfg.radius_scale
-        self._n = len(obstacles)
+        self._valid = np.ones(len(obstacles), dtype=bool)
+        self._surface = np.empty(len(obstacles))
+        self._goal = float(goal[0]), float(goal[1])
+        self._bounds = np.array(bounds, dtype=float)
+        self._robot_radius = float(robot_radius)
 
     def observe(self, x: float, y: float, theta: float, v: float, w: float) -> tuple[np.ndarray, float, float]:
-        """Observation (float32, in [-1, 1]), distance [m] to the nearest obstacle surface, goal distance [m].
-
-        Written as a handful of whole-array numpy operations: this runs every env step.
-        """
-        cfg = self.cfg
-        c, s = math.cos(theta), math.sin(theta)
+        """Observation (float32, in [-1, 1]), distance [m] to the nearest obstacle surface, goal distance [m]."""
         out = np.zeros(self.layout.size, dtype=np.float32)
-        gx, gy = self._goal[0] - x, self._goal[1] - y
-        goal_distance = math.hypot(gx, gy)
-        out[0] = min(goal_distance / cfg.goal_range, 1.0)
-        if goal_distance > 0.0:
-            out[1] = (c * gx + s * gy) / goal_distance
-            out[2] = (c * gy - s * gx) / goal_distance
-        else:
-            out[1] = 1.0
-        out[3] = v * self._inv_v
-        out[4] = w * self._inv_w
-        out[5] = self._radius_feature
+        nearest, goal_distance = perception.observe_world(
+            out, x, y, theta, v, w, *self._goal, self._bounds, self._robot_radius, self._centres, self._radii,
+            self._valid, self._beams, self._constants, self.cfg.n_obstacles, self._surface, self._order,
+        )  # fmt: skip
+        return out, nearest, goal_distance
 
-        rot = self._rot  # robot -> world rotation, filled in place (no array built per step)
-        rot[0, 0], rot[0, 1], rot[1, 0], rot[1, 1] = c, -s, s, c
-        # Beam directions in the world frame; the 1e-300 shift keeps an exactly axis-aligned
-        # beam from dividing by zero without changing any other value.
-        world_dirs = np.matmul(rot, self._beam_dirs, out=self._world_dirs)
-        inv_dirs = 1.0 / (world_dirs + 1e-300)
-        x0, y0, x1, y1 = self._bounds
-        # Range to the lower and upper wall of each axis along each beam; inside the arena the
-        # positive one is ahead, and the nearer axis is hit first.
-        inv_x, inv_y = inv_dirs[0], inv_dirs[1]
-        lidar = np.minimum(
-            np.maximum((x0 - x) * inv_x, (x1 - x) * inv_x), np.maximum((y0 - y) * inv_y, (y1 - y) * inv_y)
-        )
 
-        nearest_surface = math.inf
-        if self._n:
-            rel = self._centres - (x, y)
-            along = rel @ world_dirs  # (N, n): projection of each centre on each beam
-            rx, ry = rel[:, 0], rel[:, 1]
-            offset_sq = (rx * rx + ry * ry) - self._radii_sq  # |p|^2 - r^2
-            # A beam hits a circle ahead iff its projection exceeds the tangent length; the hit is
-            # the nearer root of |t d - p| = r.
-            ahead = along >= np.sqrt(np.maximum(offset_sq, 0.0))[:, None]
-            hit = along - np.sqrt(np.maximum(along * along - offset_sq[:, None], 0.0))
-            np.minimum(lidar, np.minimum.reduce(hit, axis=0, where=ahead, initial=np.inf), out=lidar)
-            surface = np.sqrt(offset_sq + self._radii_sq) - self._radii
-            order = surface.argsort(kind="stable")
-            nearest_surface = float(surface[order[0]])
-            self._fill_slots(out, rel, surface, order, rot)
-        np.minimum(np.maximum(lidar, 0.0, out=lidar), cfg.lidar_range, out=lidar)
-        out[self._lidar_start : self._lidar_start + cfg.n_beams] = lidar * (1.0 / cfg.lidar_range)
-        return out, nearest_surface, goal_distance
+class BatchSensors:
+    """``Sensors.observe`` for N worlds, written in place: goal, ego, k nearest obstacles and lidar."""
 
-    def _fill_slots(
-        self, out: np.ndarray, rel: np.ndarray, surface: np.ndarray, order: np.ndarray, rot: np.ndarray
+    def __init__(self, sensor: SensorConfig, robot: RobotConfig, previous_mode: bool = False) -> None:
+        self.layout = ObservationLayout(sensor, robot, previous_mode)
+        self.cfg = sensor
+        self._beams = np.ascontiguousarray(self.layout.beam_directions.T)
+        self._constants = perception.scales(sensor, robot)
+
+    def observe(
+        self,
+        obs: np.ndarray,
+        nearest: np.ndarray,
+        goal_distance: np.ndarray,
+        mask: np.ndarray,
+        pose: np.ndarray,
+        v: np.ndarray,
+        w: np.ndarray,
+        goal: np.ndarray,
+        bounds: np.ndarray,
+        robot_radius: np.ndarray,
+        centres: np.ndarray,
+        radii: np.ndarray,
+        valid: np.ndarray,
     ) -> None:
-        """Write the k nearest obstacles within lidar range (robot frame) into their slots."""
-        order = order[: self.cfg.n_obstacles]
-        if not len(order):
-            return
-        if surface[order[-1]] > self.cfg.lidar_range:
-            order = order[surface[order] <= self.cfg.lidar_range]
-        table = self._slot_values  # columns 2-3 (radius, mask) are fixed per scene
-        table[:, :2] = rel @ (rot * (1.0 / self.cfg.position_scale))
-        out[self._obstacle_start : self._obstacle_start + 4 * len(order)] = table[order].ravel()
+        """Observe the worlds of ``mask`` (N,): their rows of obs (N, D) float32, nearest and goal_distance (N,) [m].
+
+        The other rows are left alone. pose (N, 3); v, w (N,); goal (N, 2); bounds (N, 4);
+        robot_radius (N,); centres (N, M, 2), radii (N, M), valid (N, M), all float64 but valid.
+        """
+        perception.observe_worlds(
+            obs, nearest, goal_distance, np.flatnonzero(mask), pose, v, w, goal, bounds, robot_radius,
+            centres, radii, valid, self._beams, self._constants, self.cfg.n_obstacles,
+        )  # fmt: skip

@@ -36,11 +36,12 @@ from gymnasium.vector.utils import batch_space
 
 from mca_gym import validation as check
 from mca_gym.actions import to_commands
-from mca_gym.batch import BatchSensors, limit_commands, sweep
+from mca_gym.batch import limit_commands, sweep
 from mca_gym.config import MAX_EPISODE_STEPS, EnvConfig, make_env_config
 from mca_gym.metrics import BatchTracker, ControllerTracker, EpisodeMetrics, episode_metrics
 from mca_gym.randomization import check_generation, draw_scenario
 from mca_gym.scenarios import Scenario, resolve_scenario
+from mca_gym.sensors import BatchSensors
 from mca_gym.vector_info import end_info, merge, step_info
 
 _RESET_OPTIONS = ("scenarios", "reset_mask")
@@ -337,22 +338,12 @@ class MCAVectorEnv(VectorEnv):
 
     def _observe(self, mask: np.ndarray) -> None:
         """Observe the worlds of ``mask``; the others keep their rows."""
-        # a few rows (resets) are gathered; most rows are cheaper computed whole than gathered
-        rows = np.flatnonzero(mask) if 2 * np.count_nonzero(mask) < self.num_envs else slice(None)
-        obs, surface, distance = self._sensors.observe(
-            self._pose[rows], self._v[rows], self._w[rows], self._goal[rows], self._bounds[rows],
-            self._robot_radius[rows], self._centres[rows], self._radii[rows], self._valid[rows],
+        surface = np.full(self.num_envs, np.inf)
+        self._sensors.observe(
+            self._obs, surface, self._distance, mask, self._pose, self._v, self._w, self._goal, self._bounds,
+            self._robot_radius, self._centres, self._radii, self._valid,
         )  # fmt: skip
-        if isinstance(rows, slice):
-            self._obs[mask] = obs[mask]
-            self._distance = np.where(mask, distance, self._distance)
-            self._tracker.observe_clearance(mask, surface, self._robot_radius)
-            return
-        self._obs[rows] = obs
-        self._distance[rows] = distance
-        full = np.full(self.num_envs, np.inf)
-        full[rows] = surface
-        self._tracker.observe_clearance(mask, full, self._robot_radius)
+        self._tracker.observe_clearance(mask, surface, self._robot_radius)
 
     def _zero_terms(self) -> dict[str, np.ndarray]:
         return {name: np.zeros(self.num_envs) for name in self._reward_names}

@@ -10,11 +10,11 @@ import mca_gym  # noqa: F401
 from mca_gym import robot
 from mca_gym import validation as check
 from mca_gym.actions import to_command, to_commands
-from mca_gym.batch import BatchSensors, arc_sagitta, limit_commands, swept_contact, unicycle_chord
+from mca_gym.batch import _sagitta, limit_commands, swept_contact, unicycle_chord
 from mca_gym.config import EnvConfig
 from mca_gym.policies import ExpertPolicy
 from mca_gym.robot import limit_command, unicycle_displacement
-from mca_gym.sensors import Sensors
+from mca_gym.sensors import BatchSensors, Sensors
 from mca_gym.vector import MCAVectorEnv
 from mca_gym.vector_supervisor import MCASupervisorVectorEnv
 
@@ -251,11 +251,10 @@ def test_chord_and_sensors_match_the_scalar_forms():
     v_lim, w_lim = limit_commands(v, w, v_cmd, w_cmd, 0.1, EnvConfig().robot)
     r = EnvConfig().robot
     h = rng.uniform(0.01, 4.0, 200)  # beyond a half turn too
-    sagitta = arc_sagitta(v, w, h)
     for k in range(200):
-        np.testing.assert_allclose((dx[k], dy[k]), unicycle_displacement(theta[k], v[k], w[k], 0.1), atol=1e-15)
+        assert (dx[k], dy[k]) == unicycle_displacement(theta[k], v[k], w[k], 0.1)  # bit for bit
         if w[k] != 0.0:
-            assert sagitta[k] == pytest.approx(robot.arc_sagitta(v[k], w[k], h[k]), rel=1e-14, abs=1e-15)
+            assert _sagitta(v[k], w[k], h[k]) == robot.arc_sagitta(v[k], w[k], h[k])  # bit for bit
         expected = limit_command(v[k], w[k], v_cmd[k], w_cmd[k], 0.1, r.v_max, r.w_max, r.a_max, r.alpha_max)
         assert (v_lim[k], w_lim[k]) == expected  # bit for bit
     actions = rng.uniform(-1.5, 1.5, (200, 2))
@@ -274,13 +273,14 @@ def test_chord_and_sensors_match_the_scalar_forms():
         pad[0, : len(obstacles)] = obstacles
         valid = np.zeros((1, len(obstacles) + 2), bool)
         valid[0, : len(obstacles)] = True
-        obs_b, surface_b, dist_b = batch.observe(
-            pose, np.array([0.3]), np.array([-1.0]), np.array([s.goal]), np.array([s.bounds]),
-            np.array([s.robot_radius]), pad[..., :2], pad[..., 2], valid,
+        obs_b, surface_b, dist_b = np.full((1, batch.layout.size), np.nan, np.float32), np.zeros(1), np.zeros(1)
+        batch.observe(
+            obs_b, surface_b, dist_b, np.ones(1, bool), pose, np.array([0.3]), np.array([-1.0]), np.array([s.goal]),
+            np.array([s.bounds]), np.array([s.robot_radius]), pad[..., :2], pad[..., 2], valid,
         )  # fmt: skip
         obs_s, surface_s, dist_s = scalar.observe(*pose[0], 0.3, -1.0)
-        np.testing.assert_allclose(obs_b[0], obs_s, atol=1e-6)
-        assert surface_b[0] == pytest.approx(surface_s, abs=1e-12) and dist_b[0] == pytest.approx(dist_s, abs=1e-12)
+        assert np.array_equal(obs_b[0], obs_s)  # one function: the same bits, padding or not
+        assert (surface_b[0], dist_b[0]) == (surface_s, dist_s)
 
 
 def test_evaluation_records_do_not_depend_on_the_batch_size():
