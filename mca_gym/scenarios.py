@@ -25,7 +25,8 @@ import numpy as np
 from mca_gym import validation as check
 from mca_gym.config import GeneratorConfig
 from mca_gym.io import atomic_write_json
-from mca_gym.planning.shortest_path import connected, shortest_path
+from mca_gym.planning.connectivity import connected
+from mca_gym.planning.shortest_path import shortest_path
 
 DEFAULT_BOUNDS = (0.0, 0.0, 10.0, 10.0)
 """Default arena [xmin, ymin, xmax, ymax] [m]."""

@@ -23,7 +23,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mca_gym.disjoint_sets import DisjointSets
 from mca_gym.ragged import expand
 
 _TOL = 1e-7
@@ -77,61 +76,6 @@ def shortest_path(
     return graph.solve(start, goal, arc_step)
 
 
-def connected(
-    start: np.ndarray,
-    goal: np.ndarray,
-    centres: np.ndarray,
-    radii: np.ndarray,
-    bounds: tuple[float, float, float, float],
-) -> bool | None:
-    """Exact test, without a search, that ``start`` and ``goal`` lie in one piece of the free space.
-
-    The free space is the arena minus the discs (``centres`` (N, 2), ``radii`` (N,) [m]); the test
-    agrees with :func:`shortest_path` being finite. ``None`` when a disc is at least as wide as the
-    arena (it could touch opposite walls): the caller then asks :func:`shortest_path`.
-
-    Take the contact graph whose nodes are the discs and the region outside the arena, with an
-    edge per connected piece of each pairwise intersection (a disc crossing two adjacent walls
-    without covering their corner meets the outside in two pieces). Draw it inside the obstacles:
-    a disc at its centre, a disc-disc edge as the segment between the centres, a disc-outside
-    edge as the perpendicular from the centre to that wall (nothing when the centre lies outside).
-    Its cycles generate the loops of the obstacles (a nerve argument: discs with a common point
-    cover the hull of their centres). A loop of obstacles separates start from goal exactly when
-    the segment start-goal crosses it an odd number of times, so the two are separated exactly when
-    these crossing parities, edge by edge, admit no two-colouring of the nodes: an odd cycle.
-    """
-    x0, y0, x1, y1 = bounds
-    n = len(radii)
-    if n == 0:
-        return True
-    if np.any(2.0 * radii >= min(x1 - x0, y1 - y0)):
-        return None
-    ends = np.array([start, goal], dtype=float)[:, :2]
-    if not _points_free(ends, centres, radii, bounds).all():
-        return False
-    cx, cy = centres[:, 0], centres[:, 1]
-    walls = np.stack([cx - radii <= x0, cy - radii <= y0, cx + radii >= x1, cy + radii >= y1], axis=1)
-    d = np.hypot(cx[:, None] - cx[None, :], cy[:, None] - cy[None, :])
-    a, b = np.nonzero(np.triu(d <= radii[:, None] + radii[None, :], k=1))
-    # disc-outside edges: one per wall crossed, but one for two walls whose corner the disc covers
-    corners = ((0, 1, x0, y0), (1, 2, x1, y0), (2, 3, x1, y1), (3, 0, x0, y1))
-    for first, second, px, py in corners:
-        covered = walls[:, first] & walls[:, second] & (np.hypot(px - cx, py - cy) < radii)
-        walls[covered, second] = False
-    disc, wall = np.nonzero(walls)
-    ends_a, ends_b = a.tolist() + disc.tolist(), b.tolist() + [n] * len(disc)  # node n: the outside
-    if all(map(DisjointSets(n + 1).join, ends_a, ends_b)):
-        return True  # a forest: no loop of obstacles at all
-    inside = (x0 < cx) & (cx < x1) & (y0 < cy) & (cy < y1)
-    foot_x = np.where(wall == 0, x0, np.where(wall == 2, x1, cx[disc]))
-    foot_y = np.where(wall == 1, y0, np.where(wall == 3, y1, cy[disc]))
-    p = np.concatenate([centres[a], centres[disc]])
-    q = np.concatenate([centres[b], np.stack([foot_x, foot_y], axis=1)])
-    odd = _crosses(ends[0], ends[1], p, q)
-    odd[len(a) :] &= inside[disc]  # a centre outside the arena meets the outside where it lies
-    return all(map(DisjointSets(n + 1).relate, ends_a, ends_b, odd.tolist()))
-
-
 def _points_free(
     pts: np.ndarray, centres: np.ndarray, radii: np.ndarray, bounds: tuple[float, ...] | None
 ) -> np.ndarray:
@@ -145,17 +89,6 @@ def _points_free(
         free &= (pts[:, 0] >= x0 - _TOL) & (pts[:, 0] <= x1 + _TOL)
         free &= (pts[:, 1] >= y0 - _TOL) & (pts[:, 1] <= y1 + _TOL)
     return free
-
-
-def _crosses(s: np.ndarray, g: np.ndarray, p: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """Whether the segment s-g (2,) crosses each segment p-q (E, 2); s and g lie off every p-q."""
-
-    def side(o: np.ndarray, u: np.ndarray, pts: np.ndarray) -> np.ndarray:
-        return (u[..., 0] * (pts[..., 1] - o[..., 1]) - u[..., 1] * (pts[..., 0] - o[..., 0])) > 0.0
-
-    u = g - s
-    straddle_sg = side(s, u, p) != side(s, u, q)
-    return straddle_sg & (side(p, q - p, s) != side(p, q - p, g))
 
 
 def _hypot(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
