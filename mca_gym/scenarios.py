@@ -22,10 +22,10 @@ from typing import Any
 
 import numpy as np
 
+from mca_gym import scenario_draw
 from mca_gym import validation as check
 from mca_gym.config import GeneratorConfig
 from mca_gym.io import atomic_write_json
-from mca_gym.planning.connectivity import connected
 from mca_gym.planning.shortest_path import shortest_path
 
 DEFAULT_BOUNDS = (0.0, 0.0, 10.0, 10.0)
@@ -182,7 +182,7 @@ def sample_scenario(rng: np.random.Generator, cfg: GeneratorConfig | None = None
     * a collision-free path exists that keeps ``path_clearance`` from every obstacle surface
       beyond the robot radius: the exact tangent-graph shortest path among the obstacles
       inflated by ``robot_radius + path_clearance`` is finite (decided without the search by
-      ``connected``). This is a proof, not a heuristic.
+      ``mca_gym.planning.connectivity.connected``). This is a proof, not a heuristic.
 
     With ``cluster_probability`` > 0, obstacles are placed touching or overlapping earlier ones,
     forming the clusters where reactive methods struggle.
@@ -191,45 +191,18 @@ def sample_scenario(rng: np.random.Generator, cfg: GeneratorConfig | None = None
         RuntimeError: no feasible scenario within ``max_tries`` (the settings are too tight).
     """
     cfg = cfg or GeneratorConfig()
-    x0, y0, x1, y1 = cfg.bounds
-    m = cfg.edge_margin
-    free_radius = cfg.robot_radius + cfg.start_goal_clearance
-    inner, arena = np.array((x0 + m, y0 + m)), np.array((x0, y0))
-    inner_span, arena_span = np.array((x1 - m, y1 - m)) - inner, np.array((x1, y1)) - arena  # as rng.uniform forms them
-    for _ in range(cfg.max_tries):
-        start = inner + inner_span * rng.random(2)
-        goal = inner + inner_span * rng.random(2)
-        theta = _uniform(rng, -math.pi, math.pi)
-        if np.hypot(*(goal - start)) < cfg.min_start_goal_distance:
-            continue
-        n = int(rng.integers(cfg.n_obstacles[0], cfg.n_obstacles[1] + 1))
-        obstacles: list[np.ndarray] = []
-        for k in range(8 * max(n, 1)):
-            if len(obstacles) == n:
-                break
-            r = _uniform(rng, *cfg.radius)
-            if k == 0 and cfg.obstruct:
-                t, offset = _uniform(rng, 0.3, 0.7), _uniform(rng, -0.5, 0.5) * r
-                u = (goal - start) / np.hypot(*(goal - start))
-                centre = start + t * (goal - start) + offset * np.array([-u[1], u[0]])
-            elif obstacles and rng.random() < cfg.cluster_probability:
-                anchor = obstacles[int(rng.integers(len(obstacles)))]
-                angle, overlap = _uniform(rng, -math.pi, math.pi), _uniform(rng, 0.6, 1.0)
-                centre = anchor[:2] + (anchor[2] + r) * overlap * np.array([math.cos(angle), math.sin(angle)])
-            else:
-                centre = arena + arena_span * rng.random(2)
-            if min(np.hypot(*(centre - start)), np.hypot(*(centre - goal))) < r + free_radius:
-                if k == 0 and cfg.obstruct:
-                    break  # the obstructing obstacle cannot be placed: redraw start and goal
-                continue
-            obstacles.append(np.array([centre[0], centre[1], r]))
-        if len(obstacles) < n:
-            continue
-        obs = np.array(obstacles).reshape(-1, 3)
-        if _path_exists(start, goal, obs, cfg.robot_radius + cfg.path_clearance, cfg.bounds):
+    inflation = cfg.robot_radius + cfg.path_clearance
+    tries = cfg.max_tries
+    while tries > 0:  # the loop itself is compiled (mca_gym.scenario_draw), drawing from rng
+        outcome, used, ends, obstacles = scenario_draw.draw(rng, cfg, tries)
+        tries -= used
+        if outcome == scenario_draw.EXHAUSTED:
+            break
+        start, goal = ends[:2], ends[3:]
+        if outcome == scenario_draw.FOUND or shortest_path(start, goal, obstacles, inflation, cfg.bounds).feasible:
             return Scenario(
-                obstacles=tuple(map(tuple, obs.tolist())),  # type: ignore[arg-type]
-                start=(float(start[0]), float(start[1]), theta),
+                obstacles=tuple(map(tuple, obstacles.tolist())),  # type: ignore[arg-type]
+                start=(float(start[0]), float(start[1]), float(ends[2])),
                 goal=(float(goal[0]), float(goal[1])),
                 robot_radius=cfg.robot_radius,
                 bounds=tuple(float(b) for b in cfg.bounds),  # type: ignore[arg-type]
@@ -238,15 +211,6 @@ def sample_scenario(rng: np.random.Generator, cfg: GeneratorConfig | None = None
         f"sample_scenario found no feasible scenario in {cfg.max_tries} tries; loosen the "
         "generator settings (fewer or smaller obstacles, smaller path_clearance or start-goal distance)"
     )
-
-
-def _uniform(rng: np.random.Generator, low: float, high: float) -> float:
-    """``rng.uniform(low, high)`` as NumPy computes it (low + (high - low) * U[0, 1)), without its call overhead.
-
-    ``sample_scenario`` draws 2-vectors in the same form (``low + span * rng.random(2)``): the same
-    numbers as ``rng.uniform`` on arrays, a few times faster on such small ones.
-    """
-    return low + (high - low) * rng.random()
 
 
 @functools.lru_cache(maxsize=64)
@@ -264,18 +228,6 @@ def check_generator(cfg: GeneratorConfig) -> GeneratorConfig:
             "(fewer or smaller obstacles, smaller path_clearance, start_goal_clearance or start-goal distance)"
         ) from None
     return cfg
-
-
-def _path_exists(
-    start: np.ndarray, goal: np.ndarray, obstacles: np.ndarray, inflation: float, bounds: tuple[float, ...]
-) -> bool:
-    """Exact existence of a path for the centre among obstacles inflated by ``inflation``.
-
-    The contact graph's crossing parities decide (``connected``, no search); the exact
-    tangent-graph shortest path only when a disc is as wide as the arena.
-    """
-    verdict = connected(start, goal, obstacles[:, :2], obstacles[:, 2] + inflation, bounds)  # type: ignore[arg-type]
-    return shortest_path(start, goal, obstacles, inflation, bounds).feasible if verdict is None else verdict
 
 
 # -- validation ------------------------------------------------------------------------------------

@@ -1,0 +1,112 @@
+"""The rejection loop of :func:`mca_gym.scenarios.sample_scenario`, compiled (numba).
+
+It draws from the caller's ``numpy.random.Generator`` itself (numba reads and advances the same
+bit generator, with NumPy's own formulas for ``random`` and ``integers``), so a seed gives the
+same scenarios as the loop written in Python would, and the generator's state afterwards is the
+same too. The rules are documented on ``sample_scenario``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from mca_gym.config import GeneratorConfig
+from mca_gym.planning.connectivity import _connected
+
+FOUND, UNDECIDED, EXHAUSTED = 1, -1, 0
+"""Outcomes of :func:`draw`: a feasible map, a candidate the caller must decide (a disc as wide as
+the arena), no feasible map within the tries given."""
+
+
+def draw(rng: np.random.Generator, cfg: GeneratorConfig, tries: int) -> tuple[int, int, np.ndarray, np.ndarray]:
+    """Draw candidates until one is feasible or undecided, for at most ``tries`` candidates.
+
+    Returns (outcome, tries used, start and goal (x, y, theta, gx, gy), obstacles (n, 3)).
+    """
+    x0, y0, x1, y1 = (float(b) for b in cfg.bounds)
+    return _draw(
+        rng, x0, y0, x1, y1, float(cfg.edge_margin), float(cfg.robot_radius + cfg.start_goal_clearance),
+        float(cfg.min_start_goal_distance), int(cfg.n_obstacles[0]), int(cfg.n_obstacles[1]),
+        float(cfg.radius[0]), float(cfg.radius[1]), bool(cfg.obstruct), float(cfg.cluster_probability),
+        float(cfg.robot_radius + cfg.path_clearance), int(tries),
+    )  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy")
+def _uniform(rng: np.random.Generator, low: float, high: float) -> float:
+    """``rng.uniform(low, high)`` as NumPy computes it: low + (high - low) U[0, 1)."""
+    return low + (high - low) * rng.random()
+
+
+@njit(cache=True, error_model="numpy")
+def _draw(
+    rng: np.random.Generator,
+    x0: float,
+    y0: float,
+    x1: float,
+    y1: float,
+    margin: float,
+    free_radius: float,
+    min_distance: float,
+    n_low: int,
+    n_high: int,
+    r_low: float,
+    r_high: float,
+    obstruct: bool,
+    cluster_probability: float,
+    inflation: float,
+    tries: int,
+) -> tuple[int, int, np.ndarray, np.ndarray]:
+    """The loop of ``sample_scenario``; see :func:`draw`."""
+    ix, iy = x0 + margin, y0 + margin
+    span_ix, span_iy = (x1 - margin) - ix, (y1 - margin) - iy  # as rng.uniform forms them
+    span_ax, span_ay = x1 - x0, y1 - y0
+    ends = np.empty(5)
+    obstacles = np.empty((max(n_high, 1), 3))
+    for attempt in range(tries):
+        u = rng.random(2)
+        sx, sy = ix + span_ix * u[0], iy + span_iy * u[1]
+        u = rng.random(2)
+        gx, gy = ix + span_ix * u[0], iy + span_iy * u[1]
+        theta = _uniform(rng, -math.pi, math.pi)
+        length = math.hypot(gx - sx, gy - sy)
+        if length < min_distance:
+            continue
+        n = rng.integers(n_low, n_high + 1)
+        placed = 0
+        for k in range(8 * max(n, 1)):
+            if placed == n:
+                break
+            r = _uniform(rng, r_low, r_high)
+            if k == 0 and obstruct:  # centred on the middle of the start-goal segment, at most r/2 off it
+                t = _uniform(rng, 0.3, 0.7)
+                offset = _uniform(rng, -0.5, 0.5) * r
+                ux, uy = (gx - sx) / length, (gy - sy) / length
+                cx, cy = sx + t * (gx - sx) + offset * -uy, sy + t * (gy - sy) + offset * ux
+            elif placed and rng.random() < cluster_probability:  # touching or overlapping an earlier one
+                anchor = rng.integers(0, placed)  # NumPy's integers(placed)
+                angle, overlap = _uniform(rng, -math.pi, math.pi), _uniform(rng, 0.6, 1.0)
+                reach = (obstacles[anchor, 2] + r) * overlap
+                cx, cy = obstacles[anchor, 0] + reach * math.cos(angle), obstacles[anchor, 1] + reach * math.sin(angle)
+            else:
+                u = rng.random(2)
+                cx, cy = x0 + span_ax * u[0], y0 + span_ay * u[1]
+            if min(math.hypot(cx - sx, cy - sy), math.hypot(cx - gx, cy - gy)) < r + free_radius:
+                if k == 0 and obstruct:
+                    break  # the obstructing obstacle cannot be placed: redraw start and goal
+                continue
+            obstacles[placed, 0], obstacles[placed, 1], obstacles[placed, 2] = cx, cy, r
+            placed += 1
+        if placed < n:
+            continue
+        ends[0], ends[1], ends[2], ends[3], ends[4] = sx, sy, theta, gx, gy
+        found = obstacles[:placed].copy()
+        verdict = _connected(sx, sy, gx, gy, found[:, :2].copy(), found[:, 2] + inflation, x0, y0, x1, y1)
+        if verdict == 1:
+            return FOUND, attempt + 1, ends, found
+        if verdict == -1:
+            return UNDECIDED, attempt + 1, ends, found
+    return EXHAUSTED, tries, ends, obstacles[:0].copy()
