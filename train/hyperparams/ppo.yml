@@ -100,7 +100,7 @@ ppo-broad-collision30:
 # ppo-broad trained five times longer (1M PPO steps; the learning rate decays over them)
 # (docs/experiments/2026-12-15-longer-training.md).
 ppo-broad-long: &broad_long
-  options:
+  options: &broad_long_options
     env_id: MCA-LimitCycle-v0
     env_kwargs: *broad_flat
     seed: 0
@@ -112,6 +112,14 @@ ppo-broad-long: &broad_long
   hyperparameters:
     <<: *flat
     n_timesteps: !!float 1e6
+
+# ppo-broad trained fifteen times longer (3M PPO steps; the learning rate decays over them)
+# (docs/experiments/2026-12-17-three-million-steps.md).
+ppo-broad-3m:
+  options: *broad_long_options
+  hyperparameters:
+    <<: *flat
+    n_timesteps: !!float 3e6
 
 # The shipped flat model: ppo-broad-long with seed 0, chosen on held-apart seeds by the rule of
 # docs/experiments/2026-12-15-longer-training.md.
