@@ -99,23 +99,37 @@ def observe_world(
             surface[i] = math.inf
 
     x0, y0, x1, y1 = bounds[0], bounds[1], bounds[2], bounds[3]
-    lidar_start = 6 + 4 * n_slots
-    for j in range(beams.shape[1]):
+    n_beams = beams.shape[1]
+    ranges, dir_x, dir_y = np.empty(n_beams), np.empty(n_beams), np.empty(n_beams)
+    for j in range(n_beams):
         dx = c * beams[0, j] - s * beams[1, j]  # beam direction in the world frame
         dy = s * beams[0, j] + c * beams[1, j]
+        dir_x[j], dir_y[j] = dx, dy
         # the 1e-300 shift keeps an axis-aligned beam from dividing by zero, changing nothing else;
         # inside the arena the positive wall range is ahead, and the nearer axis is hit first
         inv_x, inv_y = 1.0 / (dx + 1e-300), 1.0 / (dy + 1e-300)
-        hit = min(max((x0 - x) * inv_x, (x1 - x) * inv_x), max((y0 - y) * inv_y, (y1 - y) * inv_y))
-        for i in range(len(radii)):
-            if surface[i] <= reach:  # a farther circle cannot lower a clipped range
-                rx, ry, r = centres[i, 0] - x, centres[i, 1] - y, radii[i]
-                offset_sq = rx * rx + ry * ry - r * r  # |p|^2 - r^2
-                along = rx * dx + ry * dy  # projection of the centre on the beam
-                # ahead iff the projection exceeds the tangent length; the nearer root of |t d - p| = r
-                if along >= math.sqrt(max(offset_sq, 0.0)):
-                    hit = min(hit, along - math.sqrt(max(along * along - offset_sq, 0.0)))
-        out[lidar_start + j] = min(max(hit, 0.0), lidar_range) * (1.0 / lidar_range)
+        ranges[j] = min(max((x0 - x) * inv_x, (x1 - x) * inv_x), max((y0 - y) * inv_y, (y1 - y) * inv_y))
+    per_beam = n_beams / (2.0 * math.pi)  # beams per radian
+    for i in range(len(radii)):
+        if not surface[i] <= reach:  # a farther circle cannot lower a clipped range
+            continue
+        rx, ry, r = centres[i, 0] - x, centres[i, 1] - y, radii[i]
+        offset_sq = rx * rx + ry * ry - r * r  # |p|^2 - r^2
+        # only the beams within the circle's angular half-width asin(r / d) of its bearing can hit
+        # it (1e-6 of a beam spacing of slack for rounding); the others are not computed
+        half = math.asin(min(r / max(math.sqrt(rx * rx + ry * ry), 1e-300), 1.0)) * per_beam
+        bearing = (math.atan2(ry, rx) - theta) * per_beam  # [beam spacings]
+        first = math.ceil(bearing - half - 1e-6)
+        count = min(max(math.floor(bearing + half + 1e-6) - first + 1, 0), n_beams)
+        for q in range(count):
+            j = (first + q) % n_beams
+            along = rx * dir_x[j] + ry * dir_y[j]  # projection of the centre on the beam
+            # ahead iff the projection exceeds the tangent length; the nearer root of |t d - p| = r
+            if along >= math.sqrt(max(offset_sq, 0.0)):
+                ranges[j] = min(ranges[j], along - math.sqrt(max(along * along - offset_sq, 0.0)))
+    lidar_start = 6 + 4 * n_slots
+    for j in range(n_beams):
+        out[lidar_start + j] = min(max(ranges[j], 0.0), lidar_range) * (1.0 / lidar_range)
 
     filled = 0  # the k nearest circles within lidar range, ties in index order (a stable sort)
     for i in range(len(radii)):
