@@ -196,22 +196,22 @@ class MCAVectorEnv(VectorEnv):
         v_cmd, w_cmd = self._commands(actions, active)  # validates: nothing has changed before
         if resetting.any():  # new episodes first, so one pass of the sensors observes them with the others
             self._start(resetting, [None] * self.num_envs, observe=False)
-        obs, terms, terminated = self._advance(active, v_cmd, w_cmd, observe=active | resetting)
+        observed = active | resetting
+        obs, terms, terminated = self._advance(active, v_cmd, w_cmd, observe=observed)
         terms.update(self._controller_terms(active))
+        terms = {name: np.where(active, value, 0.0) for name, value in terms.items()}  # a reset earns nothing
         reward = terms[self._reward_names[0]]
         for name in self._reward_names[1:]:  # the single env's sum(terms.values()), in its order
             reward = reward + terms[name]
-        reward = np.where(active, reward, 0.0)
         truncated = active & (self._tracker.steps >= self.max_episode_steps)
         ended = terminated | truncated
         self._returns += reward
-        infos = self._step_info(terms, active)
+        # the worlds reset before this step report their new episode's first info (reward terms 0)
+        infos = self._step_info(terms, observed)
         if ended.any():
             infos |= end_info(
                 self._tracker, self._returns, self._started_at, ended, truncated & ~terminated, self.config.dt
             )
-        if resetting.any():
-            self._merge_start_info(infos, resetting)
         if mode == AutoresetMode.SAME_STEP and ended.any():
             final = np.full(self.num_envs, None, dtype=object)  # Gymnasium's layout: one array per row
             for i in np.flatnonzero(ended):
