@@ -98,3 +98,54 @@ def test_density_kwarg_and_config_agree():
     env = gym.make("MCA-LimitCycle-Dense-v0")
     env.reset(seed=0)
     assert 8 <= len(env.unwrapped.scenario.obstacles) <= 12
+
+
+def _every_beam(x, y, theta, obstacles, bounds, lidar_range, beam_directions):
+    """Lidar ranges [m] with every beam tested against every circle (the nearer root of |t d - p| = r, ahead)."""
+    c, s = math.cos(theta), math.sin(theta)
+    ranges = []
+    for bc, bs in beam_directions.tolist():
+        dx, dy = c * bc - s * bs, s * bc + c * bs  # the beam in the world frame
+        ix, iy = 1.0 / (dx + 1e-300), 1.0 / (dy + 1e-300)
+        x0, y0, x1, y1 = bounds
+        best = min(max((x0 - x) * ix, (x1 - x) * ix), max((y0 - y) * iy, (y1 - y) * iy))
+        for ox, oy, r in obstacles:
+            rx, ry = ox - x, oy - y
+            off = rx * rx + ry * ry - r * r
+            along = rx * dx + ry * dy
+            if along >= math.sqrt(max(off, 0.0)):
+                best = min(best, along - math.sqrt(max(along * along - off, 0.0)))
+        ranges.append(min(max(best, 0.0), lidar_range))
+    return np.array(ranges)
+
+
+def test_lidar_tests_only_the_beams_that_can_hit_and_misses_none():
+    """The kernel computes, per circle, only the beams within its angular half-width: the same ranges as every beam.
+
+    Adversarial poses: beams tangent to a circle, the robot inside a circle, headings on beam
+    angles and far from zero.
+    """
+    cfg = SensorConfig()
+    sensors = Sensors(cfg, RobotConfig())
+    spacing = 2.0 * math.pi / cfg.n_beams
+    rng = np.random.default_rng(11)
+    for _ in range(1500):
+        x, y = rng.uniform(0.5, 9.5, 2)
+        theta = [rng.uniform(-7, 7), int(rng.integers(-40, 40)) * spacing, rng.uniform(-1e4, 1e4)][rng.integers(3)]
+        obstacles = []
+        for _ in range(rng.integers(0, 9)):
+            kind = rng.integers(3)
+            if kind == 0:  # tangent to beam k (up to rounding)
+                d, k, off = rng.uniform(0.3, 6.0), rng.integers(cfg.n_beams), rng.uniform(0.05, 0.6)
+                angle = theta + k * spacing + off
+                obstacles.append((x + d * math.cos(angle), y + d * math.sin(angle), d * math.sin(off)))
+            elif kind == 1:  # around the robot
+                obstacles.append((x + rng.uniform(-0.3, 0.3), y + rng.uniform(-0.3, 0.3), rng.uniform(0.4, 1.0)))
+            else:
+                obstacles.append((*rng.uniform(-1.0, 11.0, 2), rng.uniform(0.05, 1.5)))
+        sensors.set_scene(np.array(obstacles).reshape(-1, 3), (5.0, 5.0), (0.0, 0.0, 10.0, 10.0), 0.2)
+        obs, _, _ = sensors.observe(x, y, theta, 0.0, 0.0)
+        bounds = (0.0, 0.0, 10.0, 10.0)
+        expected = _every_beam(x, y, theta, obstacles, bounds, cfg.lidar_range, sensors.layout.beam_directions)
+        lidar = obs[sensors.layout.slices["lidar"]]
+        assert np.array_equal(lidar, (expected * (1.0 / cfg.lidar_range)).astype(np.float32))
