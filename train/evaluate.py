@@ -91,9 +91,7 @@ class Args:
     num_envs: int = 16
     """Worlds stepped at once (``mca_gym.vector``); the per-episode records are the same for any value."""
     torch_threads: int = 1
-    """CPU threads of torch for the PPO policies. Their networks see one observation at a time, too
-    little work to split: with 2 threads on 2 busy cores, the idle thread's spinning made the
-    supervisor's evaluation several times slower."""
+    """CPU threads of torch for the PPO policies (``benchmarks.policy_threads`` times 1 against 2)."""
 
 
 def evaluate(args: Args) -> dict[str, Any]:
