@@ -1,5 +1,9 @@
+import hashlib
+import json
+
 import gymnasium as gym
 import numpy as np
+import pytest
 from gymnasium.utils.env_checker import data_equivalence
 
 import mca_gym
@@ -49,3 +53,21 @@ def test_generator_uses_only_the_given_rng():
     g2 = mca_gym.sample_scenario(np.random.default_rng(5))
     np.random.set_state(rng_state)
     assert g1 == g2
+
+
+SUITE_DIGESTS = {"MCA-LimitCycle-v0": "ed6d4f2da2f3918e", "MCA-LimitCycle-Dense-v0": "403142d84ba7057a"}
+"""The benchmark suites' scenarios (seeds 0-199), rounded to 1e-9 m / rad: the maps every published
+number was measured on. A change to the generator that moves them fails here, so it is a decision
+(re-run the benchmark), not an accident; on another platform a failure says its suite differs."""
+
+
+@pytest.mark.parametrize("env_id", sorted(SUITE_DIGESTS))
+def test_suite_scenarios_are_the_published_ones(env_id):
+    env = gym.make(env_id)
+    digest = hashlib.sha256()
+    for seed in range(200):
+        env.reset(seed=seed)
+        s = env.unwrapped.scenario
+        rows = [*s.obstacles, s.start, s.goal]
+        digest.update(json.dumps([[round(v, 9) for v in row] for row in rows]).encode())
+    assert digest.hexdigest()[:16] == SUITE_DIGESTS[env_id]
