@@ -93,6 +93,7 @@ def observe_world(
     for i in range(len(radii)):
         if valid[i]:
             rx, ry, r = centres[i, 0] - x, centres[i, 1] - y, radii[i]
+            # (|p|^2 - r^2) + r^2, not |p|^2: the rounding every published observation was made with
             surface[i] = math.sqrt((rx * rx + ry * ry - r * r) + r * r) - r
             nearest = min(nearest, surface[i])
         else:

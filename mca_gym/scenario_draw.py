@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit
 
 from mca_gym.config import GeneratorConfig
-from mca_gym.planning.connectivity import _connected
+from mca_gym.connectivity import connected_verdict
 
 FOUND, UNDECIDED, EXHAUSTED = 1, -1, 0
 """Outcomes of :func:`draw`: a feasible map, a candidate the caller must decide (a disc as wide as
@@ -104,7 +104,7 @@ def _draw(
             continue
         ends[0], ends[1], ends[2], ends[3], ends[4] = sx, sy, theta, gx, gy
         found = obstacles[:placed].copy()
-        verdict = _connected(sx, sy, gx, gy, found[:, :2].copy(), found[:, 2] + inflation, x0, y0, x1, y1)
+        verdict = connected_verdict(sx, sy, gx, gy, found[:, :2].copy(), found[:, 2] + inflation, x0, y0, x1, y1)
         if verdict == 1:
             return FOUND, attempt + 1, ends, found
         if verdict == -1:

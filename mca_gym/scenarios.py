@@ -182,7 +182,7 @@ def sample_scenario(rng: np.random.Generator, cfg: GeneratorConfig | None = None
     * a collision-free path exists that keeps ``path_clearance`` from every obstacle surface
       beyond the robot radius: the exact tangent-graph shortest path among the obstacles
       inflated by ``robot_radius + path_clearance`` is finite (decided without the search by
-      ``mca_gym.planning.connectivity.connected``). This is a proof, not a heuristic.
+      ``mca_gym.connectivity.connected``). This is a proof, not a heuristic.
 
     With ``cluster_probability`` > 0, obstacles are placed touching or overlapping earlier ones,
     forming the clusters where reactive methods struggle.

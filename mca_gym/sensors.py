@@ -112,6 +112,14 @@ class ObservationLayout:
         return fields
 
 
+def _kernel_inputs(
+    sensor: SensorConfig, robot: RobotConfig, previous_mode: bool
+) -> tuple[ObservationLayout, SensorConfig, np.ndarray, np.ndarray]:
+    """(layout, sensor config, (2, n) beam unit vectors in the robot frame, the kernel's constants)."""
+    layout = ObservationLayout(sensor, robot, previous_mode)
+    return layout, sensor, np.ascontiguousarray(layout.beam_directions.T), perception.scales(sensor, robot)
+
+
 class Sensors:
     """Builds observations from the robot state and the (static) scene geometry.
 
@@ -122,10 +130,7 @@ class Sensors:
 
     def __init__(self, sensor: SensorConfig, robot: RobotConfig, previous_mode: bool = False) -> None:
         """``previous_mode``: leave the layout's three previous-controller entries (zero) for the env."""
-        self.layout = ObservationLayout(sensor, robot, previous_mode)
-        self.cfg = sensor
-        self._beams = np.ascontiguousarray(self.layout.beam_directions.T)  # (2, n) robot frame
-        self._constants = perception.scales(sensor, robot)
+        self.layout, self.cfg, self._beams, self._constants = _kernel_inputs(sensor, robot, previous_mode)
         self._order = np.empty(max(sensor.n_obstacles, 1), dtype=np.int64)
         self.set_scene(np.zeros((0, 3)), (0.0, 0.0), (0.0, 0.0, 1.0, 1.0), 0.0)
 
@@ -156,10 +161,7 @@ class BatchSensors:
     """``Sensors.observe`` for N worlds, written in place: goal, ego, k nearest obstacles and lidar."""
 
     def __init__(self, sensor: SensorConfig, robot: RobotConfig, previous_mode: bool = False) -> None:
-        self.layout = ObservationLayout(sensor, robot, previous_mode)
-        self.cfg = sensor
-        self._beams = np.ascontiguousarray(self.layout.beam_directions.T)
-        self._constants = perception.scales(sensor, robot)
+        self.layout, self.cfg, self._beams, self._constants = _kernel_inputs(sensor, robot, previous_mode)
 
     def observe(
         self,

@@ -130,7 +130,7 @@ def _random_case(rng: np.random.Generator, kind: int):
 
 
 def test_connectivity_test_agrees_with_the_exact_solver():
-    from mca_gym.planning.connectivity import connected
+    from mca_gym.connectivity import connected
 
     bounds = (0, 0, 10, 10)
     rng = np.random.default_rng(0)
@@ -152,7 +152,7 @@ def test_connectivity_test_agrees_with_the_exact_solver():
 
 
 def test_connectivity_test_sees_rings_pockets_barriers_and_corners():
-    from mca_gym.planning.connectivity import connected
+    from mca_gym.connectivity import connected
 
     bounds = (0, 0, 10, 10)
 
@@ -178,7 +178,7 @@ def test_connectivity_test_sees_rings_pockets_barriers_and_corners():
 
 
 def test_connectivity_test_defers_discs_as_wide_as_the_arena():
-    from mca_gym.planning.connectivity import connected
+    from mca_gym.connectivity import connected
 
     wide = np.array([[5.0, 5.0, 5.0]])
     assert connected(np.array((0.1, 0.1)), np.array((9.9, 9.9)), wide[:, :2], wide[:, 2], (0, 0, 10, 10)) is None

@@ -23,10 +23,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mca_gym.connectivity import TOL
 from mca_gym.ragged import expand
 
-_TOL = 1e-7
-"""Geometric tolerance [m]: a tangent touches its own circle at distance exactly R."""
 TWO_PI = 2.0 * math.pi
 
 
@@ -79,15 +78,15 @@ def shortest_path(
 def _points_free(
     pts: np.ndarray, centres: np.ndarray, radii: np.ndarray, bounds: tuple[float, ...] | None
 ) -> np.ndarray:
-    """Which points (P, 2) lie outside every circle and inside the bounds, within ``_TOL`` [m]."""
+    """Which points (P, 2) lie outside every circle and inside the bounds, within ``TOL`` [m]."""
     free = np.ones(len(pts), dtype=bool)
     if len(radii):
         dist = _hypot(pts[:, 0, None] - centres[None, :, 0], pts[:, 1, None] - centres[None, :, 1])
-        free &= np.all(dist >= radii[None] - _TOL, axis=1)
+        free &= np.all(dist >= radii[None] - TOL, axis=1)
     if bounds is not None:
         x0, y0, x1, y1 = bounds
-        free &= (pts[:, 0] >= x0 - _TOL) & (pts[:, 0] <= x1 + _TOL)
-        free &= (pts[:, 1] >= y0 - _TOL) & (pts[:, 1] <= y1 + _TOL)
+        free &= (pts[:, 0] >= x0 - TOL) & (pts[:, 0] <= x1 + TOL)
+        free &= (pts[:, 1] >= y0 - TOL) & (pts[:, 1] <= y1 + TOL)
     return free
 
 
@@ -123,7 +122,7 @@ class _TangentGraph:
     def segments_free(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         if not len(self.radii):
             return np.ones(len(a), dtype=bool)
-        return np.all(segment_clearance(a, b, self.centres, self.radii) >= -_TOL, axis=1)
+        return np.all(segment_clearance(a, b, self.centres, self.radii) >= -TOL, axis=1)
 
     def arcs_free(self, circle: np.ndarray, a0: np.ndarray, delta: np.ndarray) -> np.ndarray:
         """Which ccw arcs (on circles ``circle``, start angles a0, spans delta [rad]) stay free.
@@ -135,7 +134,7 @@ class _TangentGraph:
         c, r = self.centres, self.radii
         free = np.ones(len(a0), dtype=bool)
         d = _hypot(c[None, :, 0] - c[:, None, 0], c[None, :, 1] - c[:, None, 1])  # (i, j): |c_j - c_i|
-        crossing = (d < r[:, None] + r[None, :] - _TOL) & (d > np.abs(r[:, None] - r[None, :]) - _TOL)
+        crossing = (d < r[:, None] + r[None, :] - TOL) & (d > np.abs(r[:, None] - r[None, :]) - TOL)
         np.fill_diagonal(crossing, False)
         ci, cj = np.nonzero(crossing)  # sorted by ci: each circle's crossings are one run
         if len(ci):
@@ -144,12 +143,12 @@ class _TangentGraph:
             gamma = np.arctan2(*(c[cj] - c[ci]).T[::-1])
             arc, pair = expand(np.searchsorted(ci, circle), np.bincount(ci, minlength=len(r))[circle])
             gap = (gamma[pair] - a0[arc]) % TWO_PI
-            blocked = (gap - half[pair] < delta[arc] - _TOL) | (gap + half[pair] > TWO_PI + _TOL)
+            blocked = (gap - half[pair] < delta[arc] - TOL) | (gap + half[pair] > TWO_PI + TOL)
             free[arc[blocked]] = False
         if self.bounds is not None:
             x0, y0, x1, y1 = self.bounds
             cx, cy = c[:, 0], c[:, 1]
-            outside = np.stack([cx + r > x1 + _TOL, cy + r > y1 + _TOL, cx - r < x0 - _TOL, cy - r < y0 - _TOL], axis=1)
+            outside = np.stack([cx + r > x1 + TOL, cy + r > y1 + TOL, cx - r < x0 - TOL, cy - r < y0 - TOL], axis=1)
             extremes = np.array([0.0, 0.5 * math.pi, math.pi, 1.5 * math.pi])
             passes = (extremes[None, :] - a0[:, None]) % TWO_PI < delta[:, None]
             free &= ~np.any(passes & outside[circle], axis=1)

@@ -12,7 +12,9 @@ import math
 import numpy as np
 from numba import njit
 
-from mca_gym.planning.shortest_path import _TOL
+TOL = 1e-7
+"""Geometric tolerance [m] of the exact planners: a point this close to a disc still counts as free, so a
+tangent touches its own circle at distance exactly R (``mca_gym.planning.shortest_path`` uses it too)."""
 
 
 def connected(
@@ -25,8 +27,9 @@ def connected(
     """Exact test, without a search, that ``start`` and ``goal`` lie in one piece of the free space.
 
     The free space is the arena minus the discs (``centres`` (N, 2), ``radii`` (N,) [m]); the test
-    agrees with :func:`shortest_path` being finite. ``None`` when a disc is at least as wide as the
-    arena (it could touch opposite walls): the caller then asks :func:`shortest_path`.
+    agrees with :func:`mca_gym.planning.shortest_path.shortest_path` being finite. ``None`` when a
+    disc is at least as wide as the arena (it could touch opposite walls): the caller then asks
+    that exact solver.
 
     Take the contact graph whose nodes are the discs and the region outside the arena, with an
     edge per connected piece of each pairwise intersection (a disc crossing two adjacent walls
@@ -39,7 +42,7 @@ def connected(
     these crossing parities, edge by edge, admit no two-colouring of the nodes: an odd cycle.
     """
     x0, y0, x1, y1 = (float(b) for b in bounds)
-    verdict = _connected(
+    verdict = connected_verdict(
         float(start[0]), float(start[1]), float(goal[0]), float(goal[1]),
         np.ascontiguousarray(centres, dtype=float).reshape(-1, 2), np.ascontiguousarray(radii, dtype=float),
         x0, y0, x1, y1,
@@ -91,16 +94,16 @@ def _crosses(sx: float, sy: float, gx: float, gy: float, px: float, py: float, q
 def _free(
     px: float, py: float, centres: np.ndarray, radii: np.ndarray, x0: float, y0: float, x1: float, y1: float
 ) -> bool:
-    """Whether p lies outside every disc and inside the bounds, within ``_TOL`` [m]."""
+    """Whether p lies outside every disc and inside the bounds, within ``TOL`` [m]."""
     for i in range(len(radii)):
         dx, dy = px - centres[i, 0], py - centres[i, 1]
-        if not (math.sqrt(dx * dx + dy * dy) >= radii[i] - _TOL):
+        if not (math.sqrt(dx * dx + dy * dy) >= radii[i] - TOL):
             return False
-    return px >= x0 - _TOL and px <= x1 + _TOL and py >= y0 - _TOL and py <= y1 + _TOL
+    return px >= x0 - TOL and px <= x1 + TOL and py >= y0 - TOL and py <= y1 + TOL
 
 
 @_jit
-def _connected(
+def connected_verdict(
     sx: float,
     sy: float,
     gx: float,
