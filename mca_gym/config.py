@@ -84,9 +84,14 @@ class RewardConfig:
     """Added once on reaching the goal."""
     switch: float = -0.25
     """Added whenever the active controller changes (supervisor task only)."""
+    proximity: float = 0.0
+    """Per step, times max(0, 1 - clearance / ``proximity_distance``): clearance [m] is the gap from the
+    robot's disc to the nearest obstacle surface (0 by default: the shipped tasks have no such term)."""
+    proximity_distance: float = 0.2
+    """Clearance [m] from which ``proximity`` applies (the limit cycles' default safety margin)."""
 
     def __post_init__(self) -> None:
-        check.fields(self)  # any finite weight, of either sign
+        check.fields(self, {"proximity_distance": check.SCALE})  # weights: any finite value, of either sign
 
 
 @dataclass(frozen=True)

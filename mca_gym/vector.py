@@ -40,6 +40,7 @@ from mca_gym.batch import limit_commands, sweep
 from mca_gym.config import MAX_EPISODE_STEPS, EnvConfig, make_env_config
 from mca_gym.metrics import BatchTracker, ControllerTracker, EpisodeMetrics, episode_metrics
 from mca_gym.randomization import check_generation, draw_scenario
+from mca_gym.rewards import TERMS, task_terms
 from mca_gym.scenarios import Scenario, resolve_scenario
 from mca_gym.sensors import BatchSensors
 from mca_gym.vector_info import end_info, merge, step_info
@@ -102,13 +103,15 @@ class MCAVectorEnv(VectorEnv):
         self._goal, self._bounds, self._robot_radius = np.zeros((n, 2)), np.zeros((n, 4)), np.ones(n)
         self._centres, self._radii, self._valid = np.zeros((n, 0, 2)), np.zeros((n, 0)), np.zeros((n, 0), bool)
         self._distance = np.zeros(n)
+        self._clearance = np.full(n, np.inf)
+        """Gap [m] from each robot's disc to its nearest obstacle surface, at the last observation."""
         self._tracker = BatchTracker(n, self.config.robot.w_max)
         self._returns, self._started_at = np.zeros(n), np.zeros(n)
         self._ended = np.zeros(n, dtype=bool)
         self._obs = np.zeros((n, self.layout.size), dtype=np.float32)
         self._was_reset = False
 
-    _reward_names: tuple[str, ...] = ("progress", "time", "collision", "goal")
+    _reward_names: tuple[str, ...] = TERMS
 
     def _define_action_space(self) -> None:
         self.single_action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
@@ -317,17 +320,12 @@ class MCAVectorEnv(VectorEnv):
         self._tracker.step(active, travelled, self._w)
         previous = self._distance.copy()
         self._observe(observe)
-        t, weights = self._tracker, cfg.reward
+        t = self._tracker
         t.collision = np.where(active, collided, t.collision)
         t.out_of_bounds = np.where(active, ~collided & ~inside, t.out_of_bounds)
         failed = t.collision | t.out_of_bounds
         t.success = np.where(active, ~failed & (self._distance <= cfg.goal_radius), t.success)
-        terms = {
-            "progress": weights.progress * (previous - self._distance),
-            "time": np.full(self.num_envs, weights.time),
-            "collision": np.where(failed, weights.collision, 0.0),
-            "goal": np.where(t.success, weights.goal, 0.0),
-        }
+        terms = task_terms(cfg.reward, previous, self._distance, failed, t.success, self._clearance)
         return self._obs, terms, active & (t.success | failed)
 
     def _sweep(self, active: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -344,6 +342,7 @@ class MCAVectorEnv(VectorEnv):
             self._robot_radius, self._centres, self._radii, self._valid,
         )  # fmt: skip
         self._tracker.observe_clearance(mask, surface, self._robot_radius)
+        self._clearance = np.where(mask, surface - self._robot_radius, self._clearance)
 
     def _zero_terms(self) -> dict[str, np.ndarray]:
         return {name: np.zeros(self.num_envs) for name in self._reward_names}

@@ -15,6 +15,7 @@ from mca_gym.config import EnvConfig, make_env_config
 from mca_gym.controllers.mode import Mode
 from mca_gym.metrics import ControllerTracker, EpisodeMetrics, EpisodeTracker
 from mca_gym.randomization import check_generation, draw_scenario
+from mca_gym.rewards import TERMS, task_terms
 from mca_gym.robot import limit_command
 from mca_gym.scenarios import Scenario, resolve_scenario
 from mca_gym.sensors import ObservationLayout, Sensors
@@ -58,7 +59,9 @@ class MCALimitCycleEnv(gym.Env):
     ## Rewards
     Sum of the named terms in ``info["reward_terms"]`` (weights in ``RewardConfig``):
     ``progress`` = 1.0 x (previous - current goal distance [m]); ``time`` = -0.01 per step;
-    ``collision`` = -10 on touching an obstacle or leaving the arena; ``goal`` = +10 on success.
+    ``collision`` = -10 on touching an obstacle or leaving the arena; ``goal`` = +10 on success;
+    ``proximity`` = 0 x max(0, 1 - clearance / 0.2 m) per step (``mca_gym.rewards``; a weight for
+    reward shaping, 0 in every registered id).
     The reward depends on the state and the action only, never on who drives.
 
     ## Starting State
@@ -218,7 +221,7 @@ class MCALimitCycleEnv(gym.Env):
             self._renderer = None
 
     # -- internals (shared with the supervisor task) ----------------------------------------------
-    _reward_names: tuple[str, ...] = ("progress", "time", "collision", "goal")
+    _reward_names: tuple[str, ...] = TERMS
 
     def _render_mode_id(self) -> int:
         """The controller drawn in a frame: none here (the supervisor task shows its action)."""
@@ -252,19 +255,14 @@ class MCALimitCycleEnv(gym.Env):
         tracker.collision = collided
         tracker.out_of_bounds = not collided and not self._world.inside_bounds(pose[0], pose[1])
         tracker.success = not (collided or tracker.out_of_bounds) and self._distance <= cfg.goal_radius
-        weights = cfg.reward
-        terms = {
-            "progress": weights.progress * (previous - self._distance),
-            "time": weights.time,
-            "collision": weights.collision if (collided or tracker.out_of_bounds) else 0.0,
-            "goal": weights.goal if tracker.success else 0.0,
-        }
-        return obs, terms, tracker.success or collided or tracker.out_of_bounds
+        failed = collided or tracker.out_of_bounds
+        terms = task_terms(cfg.reward, previous, self._distance, failed, tracker.success, self._clearance)
+        return obs, terms, tracker.success or failed
 
     def _observe(self, pose: tuple[float, float, float]) -> np.ndarray:
         x, y, theta = pose
         obs, surface, self._distance = self._sensors.observe(x, y, theta, self._v, self._w)
-        self._tracker.observe_clearance(surface)
+        self._clearance = self._tracker.observe_clearance(surface)
         self._obs = obs  # the frame draws its lidar
         return obs
 

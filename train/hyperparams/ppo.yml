@@ -121,6 +121,20 @@ ppo-broad-3m:
     <<: *flat
     n_timesteps: !!float 3e6
 
+# ppo-broad-long with a per-step proximity penalty: -0.1 x max(0, 1 - clearance / 0.2 m), the
+# clearance being the gap from the robot's disc to the nearest obstacle surface
+# (docs/experiments/2026-12-17-proximity-penalty.md).
+ppo-broad-proximity:
+  options:
+    <<: *broad_long_options
+    env_kwargs:
+      config:
+        reward: {time: -0.03, proximity: -0.1, proximity_distance: 0.2}
+        randomization: *broad
+  hyperparameters:
+    <<: *flat
+    n_timesteps: !!float 1e6
+
 # The shipped flat model: ppo-broad-long with seed 0, chosen on held-apart seeds by the rule of
 # docs/experiments/2026-12-15-longer-training.md.
 ppo:
