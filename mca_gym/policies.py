@@ -25,7 +25,8 @@ import numpy as np
 
 from mca_gym.actions import from_command
 from mca_gym.config import EnvConfig, make_env_config
-from mca_gym.controllers.mca import MCA, MCAMemory
+from mca_gym.controllers.mca import MCA
+from mca_gym.controllers.memory import MCAMemory
 from mca_gym.controllers.mode import Mode
 from mca_gym.controllers.supervisor import SupervisorConfig
 from mca_gym.sensors import ObservationLayout
@@ -80,18 +81,24 @@ class ControllerState:
 class ExpertState(ControllerState):
     """Per-env memory of the expert, returned and taken back by ``predict``."""
 
-    episodes: list[MCAMemory]
+    memory: MCAMemory
     ended: np.ndarray
     """Next-step autoreset only: env i returned its terminal observation; it starts anew at the next call."""
 
     def __len__(self) -> int:
-        return len(self.episodes)
+        return len(self.memory)
 
-    def _controller(self, i: int) -> tuple[int, float, int]:
-        sup = self.episodes[i].supervisor
-        if self.ended[i]:
-            return Mode.UNKNOWN, 0.0, -1
-        return int(sup.mode), sup.lyapunov, -1 if sup.active is None else sup.active
+    @property
+    def modes(self) -> np.ndarray:
+        return np.where(self.ended, int(Mode.UNKNOWN), self.memory.mode)
+
+    @property
+    def lyapunov(self) -> np.ndarray:
+        return np.where(self.ended, 0.0, self.memory.lyapunov)
+
+    @property
+    def avoided(self) -> np.ndarray:
+        return np.where(self.ended, -1, self.memory.active)
 
 
 def env_facts(env: Any) -> tuple[EnvConfig, ObservationLayout, bool]:
@@ -183,26 +190,17 @@ class ExpertPolicy:
         """Actions for one observation (D,) or a batch (B, D); SB3's ``predict`` contract."""
         obs, batched, starts = policy_inputs(self.layout, observation, episode_start)
         n = obs.shape[0]
-        if state is None or len(state.episodes) != n:
-            state = ExpertState([MCAMemory() for _ in range(n)], np.zeros(n, dtype=bool))
-        decoded = self.layout.decode(obs)
+        if state is None or len(state) != n:
+            state = ExpertState(MCAMemory(n), np.zeros(n, dtype=bool))
+        started = state.memory.started
+        if self.next_step_autoreset:  # the observation with done is the terminal one: stop, start anew next call
+            fresh, terminal = state.ended.copy(), ~state.ended & starts & started
+        else:
+            fresh, terminal = starts & started, np.zeros(n, dtype=bool)
+        state.memory.clear(fresh)
+        state.ended = terminal
+        acting = np.flatnonzero(~terminal)
         commands = np.zeros((n, 2))
-        acting: list[int] = []
-        for i in range(n):
-            memory = state.episodes[i]
-            if state.ended[i] or (starts[i] and memory.started and not self.next_step_autoreset):
-                state.episodes[i] = MCAMemory()
-                state.ended[i] = False
-            elif starts[i] and memory.started:  # next-step autoreset: this is the terminal observation
-                state.ended[i] = True
-                continue
-            acting.append(i)
-        # MCA.act in three passes, the lidar's unexplained returns for all worlds at once
-        views = {i: {k: v[i] for k, v in decoded.items()} for i in acting}
-        for i in acting:
-            self.mca.perceive(state.episodes[i], views[i])
-        returns = self.mca.unexplained_returns(decoded["lidar"][acting], [state.episodes[i] for i in acting])
-        for i, points in zip(acting, returns, strict=True):
-            commands[i] = self.mca.decide(state.episodes[i], views[i], points)
+        commands[acting] = self.mca.act(state.memory, acting, self.layout.decode(obs))
         actions = from_command(commands[:, 0], commands[:, 1], self.env_config.robot)
         return (actions if batched else actions[0]), state

@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 Pose = tuple[float, float, float]
 
@@ -24,6 +25,7 @@ SMALL_TURN = 1e-9
 """Below this |w dt| [rad] the arc is integrated as a straight segment (avoids 0/0)."""
 
 
+@njit(cache=True)
 def wrap_angle(angle: float) -> float:
     """Map an angle [rad] to (-pi, pi]."""
     wrapped = math.atan2(math.sin(angle), math.cos(angle))

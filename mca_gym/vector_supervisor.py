@@ -1,10 +1,10 @@
 """``MCASupervisorVectorEnv``: N worlds of ``MCA-LimitCycle-Supervisor-v0`` (discrete controller choice).
 
-The worlds step in numpy as in :class:`mca_gym.vector.MCAVectorEnv`; the chosen controller of
-each world runs through :func:`mca_gym.envs.supervisor_env.mode_command`, the single env's own
-code, on one :class:`mca_gym.controllers.mca.MCA` memory per world. That part is a Python loop
-over the worlds (the MCA's rules are sequential per world), so this task steps at the MCA's cost
-per world, not at the batched core's.
+The worlds step as in :class:`mca_gym.vector.MCAVectorEnv`; the MCA supervisor runs on every
+world's observation at once (:class:`mca_gym.controllers.mca.MCA`), and the chosen controller of
+each world through :func:`mca_gym.envs.supervisor_env.mode_command`, the single env's own code.
+That part is a Python loop over the worlds, so this task steps at a few microseconds per world
+more than the batched core.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector.utils import batch_space
 
-from mca_gym.controllers.mca import MCAMemory
+from mca_gym.controllers.memory import MCAMemory
 from mca_gym.controllers.mode import Mode
 from mca_gym.envs.supervisor_env import mode_command
 from mca_gym.metrics import ControllerTracker
@@ -31,7 +31,7 @@ class MCASupervisorVectorEnv(MCAVectorEnv):
 
     def __init__(self, num_envs: int, **kwargs: Any) -> None:
         super().__init__(num_envs, **kwargs)
-        self._memories = [MCAMemory() for _ in range(self.num_envs)]
+        self._memory = MCAMemory(self.num_envs)
         self._controllers = [ControllerTracker() for _ in range(self.num_envs)]
         self._mca = mca_for(self.config, self.layout)
         self._previous = self.layout.slices["previous_mode"].start
@@ -49,13 +49,13 @@ class MCASupervisorVectorEnv(MCAVectorEnv):
         modes = self._modes(actions)
         n = self.num_envs
         v, w = np.zeros(n), np.zeros(n)
-        decoded = self.layout.decode(self._obs)
+        rows = np.flatnonzero(active)
+        self._mca.act(self._memory, rows, self.layout.decode(self._obs))
         self._switched[:] = False
-        for i in np.flatnonzero(active):
-            obs = {k: value[i] for k, value in decoded.items()}
+        for i in rows.tolist():
             mode = Mode(int(modes[i]))
             v[i], w[i], self._lyapunov[i], self._avoided[i] = mode_command(
-                self._mca, self._memories[i], mode, tuple(self._pose[i]), self._scenarios[i], obs
+                self._mca, self._memory, i, mode, tuple(self._pose[i]), self._scenarios[i]
             )
             self._switched[i] = self._controllers[i].step(mode, int(self._avoided[i]))
             self._mode[i] = mode
@@ -77,8 +77,8 @@ class MCASupervisorVectorEnv(MCAVectorEnv):
         return {"switch": np.where(active & self._switched, self.config.reward.switch, 0.0)}
 
     def _start_controllers(self, mask: np.ndarray) -> None:
+        self._memory.clear(mask)
         for i in np.flatnonzero(mask):
-            self._memories[i] = MCAMemory()
             self._controllers[i] = ControllerTracker()
         self._mode[mask] = int(Mode.UNKNOWN)
         self._lyapunov[mask], self._avoided[mask] = 0.0, -1

@@ -29,9 +29,9 @@ def test_episode_start_resets_memory(env):
     _, state = policy.predict(obs)
     for _ in range(20):
         obs, *_ = env.step(policy.predict(obs, state, np.zeros(1, bool))[0])
-    assert state.episodes[0].pose != (0.0, 0.0, 0.0)
+    assert state.memory.pose[0].any() and state.memory.count[0] > 0
     _, state = policy.predict(obs, state, np.ones(1, bool))
-    assert state.episodes[0].pose == (0.0, 0.0, 0.0)
+    assert not state.memory.pose[0].any() and state.memory.count[0] > 0  # remembers the start's obstacles only
 
 
 def test_expert_is_deterministic(env):

@@ -20,6 +20,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+from numba import njit
+
 from mca_gym import validation as check
 from mca_gym.robot import Pose, offset_point
 
@@ -62,32 +65,85 @@ def lyapunov_attraction(pose: Pose, target: tuple[float, float], cfg: Attraction
     return 0.5 * ((px - target[0]) ** 2 + (py - target[1]) ** 2)
 
 
-def point_velocity_command(
-    theta: float, ux: float, uy: float, v_max: float, w_max: float, cfg: AttractionConfig
+@njit(cache=True, error_model="numpy")
+def point_velocity(
+    theta: float, ux: float, uy: float, v_max: float, w_max: float, l1: float, l2: float
 ) -> tuple[float, float]:
-    """(v, w) that give P_t the velocity (ux, uy) [m/s], saturated without changing its direction.
+    """(v, w) that give P_t (l1 ahead, l2 left [m]) the velocity (ux, uy) [m/s], saturated without changing its direction.
 
     Implements M(theta)^-1, the uniform saturation, and the in-place turn when v would be < 0.
     """
     c, s = math.cos(theta), math.sin(theta)
     lateral = -s * ux + c * uy  # component along n = (-sin, cos)
-    v = c * ux + s * uy + (cfg.l2 / cfg.l1) * lateral
-    w = lateral / cfg.l1
+    v = c * ux + s * uy + (l2 / l1) * lateral
+    w = lateral / l1
     if v < 0.0:
         return 0.0, math.copysign(w_max, w) if w != 0.0 else w_max
     sigma = min(1.0, v_max / v if v > 0 else 1.0, w_max / abs(w) if w != 0 else 1.0)
     return sigma * v, sigma * w
 
 
+def point_velocity_command(
+    theta: float, ux: float, uy: float, v_max: float, w_max: float, cfg: AttractionConfig
+) -> tuple[float, float]:
+    """:func:`point_velocity` with the offsets of ``cfg``."""
+    return point_velocity(theta, ux, uy, v_max, w_max, cfg.l1, cfg.l2)
+
+
+@njit(cache=True, error_model="numpy")
+def lyapunov_attraction_law(
+    x: float, y: float, theta: float, tx: float, ty: float, v_max: float, w_max: float, l1: float, l2: float, eps: float
+) -> tuple[float, float, float]:
+    """Lyapunov attraction of the pose (x, y, theta) to (tx, ty): u = -K(d) M^-1 e, saturated. Returns (v, w, V1)."""
+    c, s = math.cos(theta), math.sin(theta)
+    ex, ey = x + l1 * c - l2 * s - tx, y + l1 * s + l2 * c - ty  # P_t (robot.offset_point) - T
+    gain = v_max / math.sqrt(ex * ex + ey * ey + eps * eps)
+    v, w = point_velocity(theta, -gain * ex, -gain * ey, v_max, w_max, l1, l2)
+    return v, w, 0.5 * (ex * ex + ey * ey)
+
+
 def lyapunov_attraction_command(
     pose: Pose, target: tuple[float, float], v_max: float, w_max: float, cfg: AttractionConfig
 ) -> tuple[float, float, float]:
     """Lyapunov attraction u = -K(d) M^-1 e, saturated. Returns (v, w, V1)."""
-    px, py = offset_point(pose, cfg.l1, cfg.l2)
-    ex, ey = px - target[0], py - target[1]
-    gain = v_max / math.sqrt(ex * ex + ey * ey + cfg.eps * cfg.eps)
-    v, w = point_velocity_command(pose[2], -gain * ex, -gain * ey, v_max, w_max, cfg)
+    x, y, theta = pose
+    return lyapunov_attraction_law(x, y, theta, target[0], target[1], v_max, w_max, cfg.l1, cfg.l2, cfg.eps)
+
+
+@njit(cache=True, error_model="numpy")
+def pid_attraction_law(
+    x: float,
+    y: float,
+    theta: float,
+    tx: float,
+    ty: float,
+    memory: np.ndarray,
+    dt: float,
+    v_max: float,
+    w_max: float,
+    gains: tuple[float, float, float, float, float, float],
+) -> tuple[float, float, float]:
+    """PID attraction of the pose to (tx, ty), updating ``memory`` in place. Returns (v, w, V1).
+
+    ``memory``: (5,) error integral x, y [m s], previous error x, y [m], and 1.0 once there is a
+    previous error (0.0 at the start). ``gains``: (l1, l2, kp, ki, kd, integral limit).
+    """
+    l1, l2, kp, ki, kd, lim = gains
+    c, s = math.cos(theta), math.sin(theta)
+    ex, ey = x + l1 * c - l2 * s - tx, y + l1 * s + l2 * c - ty  # P_t (robot.offset_point) - T
+    ix = min(max(memory[0] + ex * dt, -lim), lim)
+    iy = min(max(memory[1] + ey * dt, -lim), lim)
+    dx, dy = (0.0, 0.0) if memory[4] == 0.0 else ((ex - memory[2]) / dt, (ey - memory[3]) / dt)
+    ux = -(kp * ex + ki * ix + kd * dx)
+    uy = -(kp * ey + ki * iy + kd * dy)
+    v, w = point_velocity(theta, ux, uy, v_max, w_max, l1, l2)
+    memory[0], memory[1], memory[2], memory[3], memory[4] = ix, iy, ex, ey, 1.0
     return v, w, 0.5 * (ex * ex + ey * ey)
+
+
+def pid_gains(cfg: AttractionConfig) -> tuple[float, float, float, float, float, float]:
+    """The ``gains`` argument of :func:`pid_attraction_law`."""
+    return cfg.l1, cfg.l2, cfg.kp, cfg.ki, cfg.kd, cfg.integral_limit
 
 
 def pid_attraction_command(
@@ -104,13 +160,9 @@ def pid_attraction_command(
     Same saturation and interface as the Lyapunov law; no Lyapunov guarantee (the integral and
     derivative terms can point P_t away from the target). Returns (v, w, V1, new state).
     """
-    px, py = offset_point(pose, cfg.l1, cfg.l2)
-    ex, ey = px - target[0], py - target[1]
-    lim = cfg.integral_limit
-    ix = min(max(state.integral[0] + ex * dt, -lim), lim)
-    iy = min(max(state.integral[1] + ey * dt, -lim), lim)
-    dx, dy = (0.0, 0.0) if state.previous is None else ((ex - state.previous[0]) / dt, (ey - state.previous[1]) / dt)
-    ux = -(cfg.kp * ex + cfg.ki * ix + cfg.kd * dx)
-    uy = -(cfg.kp * ey + cfg.ki * iy + cfg.kd * dy)
-    v, w = point_velocity_command(pose[2], ux, uy, v_max, w_max, cfg)
-    return v, w, 0.5 * (ex * ex + ey * ey), PIDState((ix, iy), (ex, ey))
+    previous = (0.0, 0.0, 0.0) if state.previous is None else (*state.previous, 1.0)
+    memory = np.array([*state.integral, *previous])
+    x, y, theta = pose
+    v, w, lyapunov = pid_attraction_law(x, y, theta, target[0], target[1], memory, dt, v_max, w_max, pid_gains(cfg))
+    ix, iy, ex, ey, _ = memory.tolist()
+    return v, w, lyapunov, PIDState((ix, iy), (ex, ey))

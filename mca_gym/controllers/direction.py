@@ -12,8 +12,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
-from mca_gym.controllers.limit_cycle import CLOCKWISE, COUNTER_CLOCKWISE, avoidance_direction
+from mca_gym.controllers.limit_cycle import CLOCKWISE, COUNTER_CLOCKWISE, avoidance_sign
 from mca_gym.planning.shortest_path import shortest_path
 from mca_gym.robot import wrap_angle
 
@@ -64,14 +65,30 @@ def extent_side(
 
     ``members``: the cluster's obstacles (x, y, r) [m]; ``r_cs``: their limit-cycle radii R_c [m].
     """
-    if len(members) == 1:
-        ox, oy, _ = members[0]
-        return avoidance_direction(robot, (ox, oy), goal)
-    base = math.atan2(goal[1] - robot[1], goal[0] - robot[0])
+    circles = np.array(members, dtype=float).reshape(-1, 3)
+    take = np.ones(len(circles), dtype=bool)
+    return extent_direction(robot[0], robot[1], goal[0], goal[1], circles, np.array(r_cs, dtype=float), take)
+
+
+@njit(cache=True, error_model="numpy")
+def extent_direction(
+    x: float, y: float, gx: float, gy: float, circles: np.ndarray, r_cs: np.ndarray, take: np.ndarray
+) -> int:
+    """:func:`extent_side` of the robot at (x, y) and the goal (gx, gy) for the ``take`` rows of ``circles``.
+
+    ``circles``: (n, 3) x, y, r [m]; ``r_cs``: (n,) R_c [m]; ``take``: (n,) bool, the cluster's members.
+    """
+    if take.sum() == 1:
+        j = np.flatnonzero(take)[0]
+        return avoidance_sign(x, y, circles[j, 0], circles[j, 1], gx, gy)
+    base = math.atan2(gy - y, gx - x)
     left = right = -math.inf
-    for (ox, oy, _), r_c in zip(members, r_cs, strict=True):
-        d = math.hypot(ox - robot[0], oy - robot[1])
-        bearing = wrap_angle(math.atan2(oy - robot[1], ox - robot[0]) - base)
+    for j in range(len(circles)):
+        if not take[j]:
+            continue
+        ox, oy, r_c = circles[j, 0], circles[j, 1], r_cs[j]
+        d = math.hypot(ox - x, oy - y)
+        bearing = wrap_angle(math.atan2(oy - y, ox - x) - base)
         half = math.pi / 2 if d <= r_c else math.asin(r_c / d)
         left, right = max(left, bearing + half), max(right, half - bearing)
     # passing left of the cluster means turning around it clockwise

@@ -20,6 +20,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from numba import njit
+
 from mca_gym import validation as check
 from mca_gym.robot import Pose, wrap_angle
 
@@ -27,6 +29,8 @@ CLOCKWISE = 1
 """Direction s of a clockwise limit cycle."""
 COUNTER_CLOCKWISE = -1
 """Direction s of a counter-clockwise limit cycle."""
+
+_jit = njit(cache=True, error_model="numpy")
 
 
 @dataclass(frozen=True)
@@ -59,24 +63,28 @@ def circle_radii(obstacle_radius: float, robot_radius: float, cfg: LimitCycleCon
     return r_c, r_c + cfg.influence_margin
 
 
+@_jit
 def field(xs: float, ys: float, r_c: float, mu: float, s: int) -> tuple[float, float]:
     """Limit-cycle vector field at (xs, ys) relative to the centre [m -> m/s]."""
     q = r_c * r_c - xs * xs - ys * ys
     return s * ys + mu * xs * q, -s * xs + mu * ys * q
 
 
+@_jit
 def field_jacobian(xs: float, ys: float, r_c: float, mu: float, s: int) -> tuple[float, float, float, float]:
     """Jacobian (J11, J12, J21, J22) of :func:`field` with respect to (xs, ys)."""
     q = r_c * r_c - xs * xs - ys * ys
     return mu * (q - 2 * xs * xs), s - 2 * mu * xs * ys, -s - 2 * mu * xs * ys, mu * (q - 2 * ys * ys)
 
 
+@_jit
 def desired_heading(xs: float, ys: float, r_c: float, mu: float, s: int) -> float:
     """theta_d = atan2(y_s_dot, x_s_dot) [rad]: only the field's direction is used (spec 3.2)."""
     fx, fy = field(xs, ys, r_c, mu, s)
     return math.atan2(fy, fx)
 
 
+@_jit
 def heading_rate(xs: float, ys: float, theta: float, v: float, r_c: float, mu: float, s: int) -> float:
     """Exact theta_d_dot [rad/s] = (f1 f2_dot - f2 f1_dot) / |f|^2 with f_dot = J_f [v cos, v sin]."""
     fx, fy = field(xs, ys, r_c, mu, s)
@@ -87,6 +95,37 @@ def heading_rate(xs: float, ys: float, theta: float, v: float, r_c: float, mu: f
     if norm_sq < 1e-12:  # the field vanishes only at the unstable focus r = 0
         return 0.0
     return (fx * fy_dot - fy * fx_dot) / norm_sq
+
+
+@_jit
+def limit_cycle_law(
+    x: float,
+    y: float,
+    theta: float,
+    cx: float,
+    cy: float,
+    r_c: float,
+    s: int,
+    v_max: float,
+    w_max: float,
+    gains: tuple[float, float, float],
+) -> tuple[float, float, float]:
+    """Follow the limit cycle of radius r_c [m] around (cx, cy) in direction s from the pose (x, y, theta).
+
+    ``gains``: (mu_rc2, k_p, min_speed_ratio) of :class:`LimitCycleConfig`. Returns (v, w, V2).
+    """
+    mu_rc2, k_p, min_speed_ratio = gains
+    xs, ys = x - cx, y - cy
+    mu = mu_rc2 / (r_c * r_c)
+    theta_e = wrap_angle(desired_heading(xs, ys, r_c, mu, s) - theta)
+    v = v_max * max(math.cos(theta_e), min_speed_ratio)
+    w = heading_rate(xs, ys, theta, v, r_c, mu, s) + k_p * theta_e
+    return v, min(max(w, -w_max), w_max), 0.5 * theta_e * theta_e
+
+
+def cycle_gains(cfg: LimitCycleConfig) -> tuple[float, float, float]:
+    """The ``gains`` argument of :func:`limit_cycle_law`."""
+    return cfg.mu_rc2, cfg.k_p, cfg.min_speed_ratio
 
 
 def limit_cycle_command(
@@ -100,22 +139,23 @@ def limit_cycle_command(
 ) -> tuple[float, float, float]:
     """Follow the limit cycle of radius r_c [m] around ``centre`` in direction s. Returns (v, w, V2)."""
     x, y, theta = pose
-    xs, ys = x - centre[0], y - centre[1]
-    mu = cfg.mu_rc2 / (r_c * r_c)
-    theta_e = wrap_angle(desired_heading(xs, ys, r_c, mu, s) - theta)
-    v = v_max * max(math.cos(theta_e), cfg.min_speed_ratio)
-    w = heading_rate(xs, ys, theta, v, r_c, mu, s) + cfg.k_p * theta_e
-    return v, min(max(w, -w_max), w_max), 0.5 * theta_e * theta_e
+    return limit_cycle_law(x, y, theta, centre[0], centre[1], r_c, s, v_max, w_max, cycle_gains(cfg))
+
+
+@_jit
+def frame_coordinates(px: float, py: float, cx: float, cy: float, tx: float, ty: float) -> tuple[float, float]:
+    """(x', y') [m] of (px, py) in the frame of the obstacle centred at (cx, cy), x' toward (tx, ty) (spec 3.5)."""
+    alpha = math.atan2(ty - cy, tx - cx)
+    dx, dy = px - cx, py - cy
+    c, s = math.cos(alpha), math.sin(alpha)
+    return c * dx + s * dy, -s * dx + c * dy
 
 
 def obstacle_frame(
     point: tuple[float, float], centre: tuple[float, float], target: tuple[float, float]
 ) -> tuple[float, float]:
     """(x', y') [m] of ``point`` in the obstacle frame: origin at the centre, x' toward the target (spec 3.5)."""
-    alpha = math.atan2(target[1] - centre[1], target[0] - centre[0])
-    dx, dy = point[0] - centre[0], point[1] - centre[1]
-    c, s = math.cos(alpha), math.sin(alpha)
-    return c * dx + s * dy, -s * dx + c * dy
+    return frame_coordinates(point[0], point[1], centre[0], centre[1], target[0], target[1])
 
 
 def avoidance_direction(point: tuple[float, float], centre: tuple[float, float], target: tuple[float, float]) -> int:
@@ -123,5 +163,11 @@ def avoidance_direction(point: tuple[float, float], centre: tuple[float, float],
 
     Equivalent to Kim & Kim's side-of-line test; y' = 0 (head-on) gives clockwise.
     """
-    _, y_prime = obstacle_frame(point, centre, target)
+    return avoidance_sign(point[0], point[1], centre[0], centre[1], target[0], target[1])
+
+
+@_jit
+def avoidance_sign(px: float, py: float, cx: float, cy: float, tx: float, ty: float) -> int:
+    """:func:`avoidance_direction` of the point (px, py), the centre (cx, cy) and the target (tx, ty) [m]."""
+    _, y_prime = frame_coordinates(px, py, cx, cy, tx, ty)
     return CLOCKWISE if y_prime >= 0.0 else COUNTER_CLOCKWISE

@@ -1,60 +1,46 @@
-"""The MCA run on observations: odometry, obstacle memory and the supervisor, for one world.
+"""The MCA run on observations: odometry, obstacle memory and the supervisor, for any number of worlds.
 
 One component, used by the expert policy (``mca_gym.policies``) and by the supervisor task
-(``mca_gym.envs.supervisor_env``), so neither reaches into the other. It acts on the
-**observation alone** (DESIGN section 4): it decodes the goal and the nearest obstacles,
-integrates its own odometry from the observed (v, w) (the env integrates the exact unicycle arc,
-so this dead reckoning is exact), keeps a map of the obstacles it has seen, and runs
-:func:`mca_gym.controllers.supervisor.supervise`. All per-episode memory is in
-:class:`MCAMemory`; the controller facts of a step are its ``supervisor.mode``, ``.lyapunov``
-and ``.active``.
+(``mca_gym.envs.supervisor_env``, ``mca_gym.vector_supervisor``), so neither reaches into the
+other. It acts on the **observation alone** (DESIGN section 4): it decodes the goal and the
+nearest obstacles, integrates its own odometry from the observed (v, w) (the env integrates the
+exact unicycle arc, so this dead reckoning is exact), keeps a map of the obstacles it has seen,
+and runs the supervisor's rules (``mca_gym.controllers.supervisor``). All per-episode memory is
+in :class:`mca_gym.controllers.memory.MCAMemory`, one row per world; the controller facts of a
+step are its ``mode``, ``lyapunov`` and ``active`` rows.
+
+Each world's step is compiled and runs on its own row; only the shortest-path query of rule 4
+(a few times per episode) runs in Python.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
+from numba import njit
 
-from mca_gym.controllers.attraction import PIDState, pid_attraction_command
+from mca_gym.batch import _chord
+from mca_gym.controllers.direction import extent_side, shortest_side
+from mca_gym.controllers.memory import MCAMemory, MemoryArrays
 from mca_gym.controllers.supervisor import (
+    PENDING,
+    Rules,
     SupervisorConfig,
-    SupervisorMemory,
-    cell_keys,
-    remember_blocked_points,
-    remember_obstacles,
-    supervise,
+    avoid,
+    choose,
+    remember_obstacle,
+    remember_return,
+    rules_for,
+    settle,
 )
-from mca_gym.robot import Pose, offset_point, unicycle_step
 
 ATTRACTIONS = ("lyapunov", "pid")
 """Attraction controllers: u = -K M^-1 e, or the report's PID variant."""
 
 
-class Returns(NamedTuple):
-    """One world's lidar returns that no remembered obstacle explains (:meth:`MCA.unexplained_returns`)."""
-
-    points: np.ndarray
-    """(K, 2) hit points [m], episode frame."""
-    cells: list[int]
-    """Their grid cells (``supervisor.cell_keys``), the supervisor's memory keys."""
-
-
-@dataclass
-class MCAMemory:
-    """Per-episode memory of the MCA in one world."""
-
-    pose: Pose = (0.0, 0.0, 0.0)
-    """Odometry pose in the episode frame (origin and heading of the start pose)."""
-    supervisor: SupervisorMemory = field(default_factory=SupervisorMemory)
-    pid: PIDState = field(default_factory=PIDState)
-    started: bool = False
-    """Whether a step was taken (the next one integrates odometry first)."""
-
-
 class MCA:
-    """Adouane's limit-cycle MCA on decoded observations (``ObservationLayout.decode``) of one world.
+    """Adouane's limit-cycle MCA on decoded observations (``ObservationLayout.decode``).
 
     ``mca_gym.policies.mca_for(env_config, layout)`` builds one from an env's config and layout.
 
@@ -81,73 +67,98 @@ class MCA:
         if attraction not in ATTRACTIONS:
             raise ValueError(f"attraction must be one of {ATTRACTIONS}, got {attraction!r}")
         self.dt, self.v_max, self.w_max = dt, v_max, w_max
-        self.lidar_range = lidar_range
-        self.beam_angles = np.asarray(beam_angles, dtype=float)
+        self.lidar_range = float(lidar_range)
+        self.beam_angles = np.ascontiguousarray(beam_angles, dtype=float)
         self.config = config or SupervisorConfig()
         self.attraction = attraction
+        self.rules = rules_for(self.config, dt, v_max, w_max, attraction == "pid")
 
-    def act(self, memory: MCAMemory, obs: dict[str, Any]) -> tuple[float, float]:
-        """One control step from one decoded observation (``layout.decode``); returns (v [m/s], w [rad/s])."""
-        self.perceive(memory, obs)
-        return self.decide(memory, obs, self.unexplained_returns(obs["lidar"][None], [memory])[0])
+    def act(self, memory: MCAMemory, rows: np.ndarray, obs: dict[str, np.ndarray]) -> np.ndarray:
+        """One control step in the worlds ``rows`` (indices) from decoded observations of all worlds.
 
-    def perceive(self, memory: MCAMemory, obs: dict[str, Any]) -> None:
-        """The first part of :meth:`act`: odometry over the last step, then the seen obstacles into memory."""
-        if memory.started:  # dead reckoning over the last step with the speeds it applied
-            memory.pose = unicycle_step(memory.pose, float(obs["v"]), float(obs["w"]), self.dt)
-        memory.started = True
-        seen = [
-            (*offset_point(memory.pose, ox, oy), r)
-            for (ox, oy, r), m in zip(obs["obstacles"].tolist(), obs["obstacle_mask"].tolist(), strict=True)
-            if m
-        ]
-        remember_obstacles(memory.supervisor, seen, self.config.match_tolerance)
-
-    def decide(self, memory: MCAMemory, obs: dict[str, Any], returns: Returns) -> tuple[float, float]:
-        """The last part of :meth:`act`: the unexplained ``returns`` into memory, then the supervisor's command."""
-        dt, v_max, w_max = self.dt, self.v_max, self.w_max
-        goal = offset_point(memory.pose, *obs["goal"])  # robot frame -> episode frame
-        sup = memory.supervisor
-        remember_blocked_points(sup, returns.points, returns.cells)
-        attract = None
-        if self.attraction == "pid":
-
-            def attract(pose: Pose, target: tuple[float, float]) -> tuple[float, float, float]:
-                v, w, lyapunov, memory.pid = pid_attraction_command(
-                    pose, target, memory.pid, dt, v_max, w_max, self.config.attraction
-                )
-                return v, w, lyapunov
-
-        return supervise(memory.pose, goal, float(obs["robot_radius"]), sup, dt, v_max, w_max, self.config, attract)
-
-    def unexplained_returns(self, ranges: np.ndarray, memories: list[MCAMemory]) -> list[Returns]:
-        """Per world, the lidar hit points (K, 2) [m] (episode frame) that lie on no remembered obstacle circle.
-
-        Walls and obstacles not (yet) in the slots. ``ranges``: (N, n) [m], one row per memory (at
-        its pose after :meth:`perceive`). Computed for all worlds at once; rows never mix.
+        ``obs``: ``layout.decode`` of (N, D) observations, row i for world i of ``memory``.
+        Returns (len(rows), 2) commands v [m/s], w [rad/s].
         """
-        hit = ranges < self.lidar_range * 0.999
-        out = [Returns(np.empty((0, 2)), []) for _ in memories]
-        rows = np.flatnonzero(hit.any(axis=1))
-        if not len(rows):
-            return out
-        poses = np.array([memories[i].pose for i in rows])
-        angles = poses[:, 2:3] + self.beam_angles
-        near = ranges[rows]
-        px, py = poses[:, 0:1] + near * np.cos(angles), poses[:, 1:2] + near * np.sin(angles)
-        keep = hit[rows]
-        known = [memories[i].supervisor.obstacle_array for i in rows]
-        width = max(len(a) for a in known)
-        if width:  # remembered circles, padded (padding is never close)
-            circles = np.zeros((len(rows), width, 3))
-            valid = np.zeros((len(rows), width), dtype=bool)
-            for k, array in enumerate(known):
-                circles[k, : len(array)], valid[k, : len(array)] = array, True
-            centre_x, centre_y = circles[:, None, :, 0], circles[:, None, :, 1]
-            gap = np.abs(np.hypot(px[..., None] - centre_x, py[..., None] - centre_y) - circles[:, None, :, 2])
-            keep &= np.where(valid[:, None, :], gap, np.inf).min(axis=2) > 0.02
-        points = np.stack([px, py], axis=-1)
-        keys = cell_keys(points)  # the supervisor's dedup cells, for all worlds at once
-        for k, i in enumerate(rows.tolist()):
-            out[i] = Returns(points[k][keep[k]], keys[k][keep[k]].tolist())
-        return out
+        rows = np.asarray(rows, dtype=np.int64)
+        n_slots, n_beams = obs["obstacle_mask"].shape[1], obs["lidar"].shape[1]
+        memory.reserve(n_slots, n_beams)
+        m = memory.arrays
+        commands, goals, chosen = np.zeros((len(rows), 2)), np.zeros((len(rows), 2)), np.zeros(len(rows), np.int64)
+        _step(
+            rows, m, obs["obstacles"], obs["obstacle_mask"], obs["goal"], obs["v"], obs["w"], obs["lidar"],
+            obs["robot_radius"], self.beam_angles, self.lidar_range, self.rules, commands, goals, chosen,
+        )  # fmt: skip
+        for k in np.flatnonzero(chosen == PENDING).tolist():  # rule 4 by the shortest-path query
+            i, (gx, gy) = int(rows[k]), goals[k].tolist()
+            settle(m, i, self._shortest_side(m, i, (gx, gy)))
+            commands[k] = avoid(m, i, gx, gy, self.rules)
+        return commands
+
+    def _shortest_side(self, m: MemoryArrays, i: int, goal: tuple[float, float]) -> int:
+        """Rule 4's direction for the active obstacle's cluster; the visible extent if the sensed map has no way through."""
+        n, chosen = int(m.count[i]), int(m.active[i])
+        x, y = m.pose[i, 0], m.pose[i, 1]
+        obstacles, radii = m.obstacles[i, :n].tolist(), m.radii[i, :n].tolist()
+        blocked = m.points[i, : m.n_points[i]]
+        s = shortest_side((x, y), goal, chosen, obstacles, radii, blocked, self.config.limit_cycle.safety_margin)
+        if s is None:
+            members = np.flatnonzero(m.cluster[i, :n] == m.cluster[i, chosen]).tolist()
+            s = extent_side((x, y), goal, [obstacles[j] for j in members], [radii[j][0] for j in members])
+        return s
+
+
+@njit(cache=True, error_model="numpy")
+def _step(
+    rows: np.ndarray,
+    m: MemoryArrays,
+    obstacles: np.ndarray,
+    obstacle_mask: np.ndarray,
+    goal: np.ndarray,
+    v: np.ndarray,
+    w: np.ndarray,
+    lidar: np.ndarray,
+    robot_radius: np.ndarray,
+    beam_angles: np.ndarray,
+    lidar_range: float,
+    rules: Rules,
+    commands: np.ndarray,
+    goals: np.ndarray,
+    chosen: np.ndarray,
+) -> None:
+    """Per world of ``rows``: odometry, obstacle and range-return memory, the supervisor's rules.
+
+    Fills ``commands`` (v, w), ``goals`` (the goal in the odometry frame [m]) and ``chosen`` (the
+    avoided obstacle, -1 in attraction, ``PENDING`` when the command awaits rule 4's query).
+    """
+    enters, dist = np.zeros(m.obstacles.shape[1], dtype=np.bool_), np.zeros(m.obstacles.shape[1])
+    for k in range(len(rows)):
+        i = rows[k]
+        if m.started[i]:  # dead reckoning over the last step with the speeds it applied (robot.unicycle_step)
+            dx, dy = _chord(m.pose[i, 2], v[i], w[i], rules.dt)
+            m.pose[i, 0], m.pose[i, 1], m.pose[i, 2] = m.pose[i, 0] + dx, m.pose[i, 1] + dy, m.pose[i, 2] + w[i] * rules.dt  # fmt: skip
+        m.started[i] = True
+        x, y, theta = m.pose[i, 0], m.pose[i, 1], m.pose[i, 2]
+        c, s = np.cos(theta), np.sin(theta)
+        for q in range(obstacle_mask.shape[1]):  # rule 1; robot frame -> odometry frame (robot.offset_point)
+            if obstacle_mask[i, q]:
+                ox, oy = obstacles[i, q, 0], obstacles[i, q, 1]
+                remember_obstacle(m, i, x + ox * c - oy * s, y + ox * s + oy * c, obstacles[i, q, 2], rules.match_tolerance)  # fmt: skip
+        count = m.count[i]
+        for b in range(lidar.shape[1]):  # rule 7: returns that lie on no remembered circle
+            reach = lidar[i, b]
+            if not reach < lidar_range * 0.999:
+                continue
+            angle = theta + beam_angles[b]
+            px, py = x + reach * np.cos(angle), y + reach * np.sin(angle)
+            gap = np.inf
+            for q in range(count):
+                centre_x, centre_y = m.obstacles[i, q, 0], m.obstacles[i, q, 1]
+                gap = min(gap, abs(np.hypot(px - centre_x, py - centre_y) - m.obstacles[i, q, 2]))
+            if gap > 0.02:
+                remember_return(m, i, px, py)
+        gx, gy = goal[i, 0], goal[i, 1]
+        gx, gy = x + gx * c - gy * s, y + gx * s + gy * c  # robot frame -> odometry frame
+        goals[k, 0], goals[k, 1] = gx, gy
+        chosen[k], commands[k, 0], commands[k, 1] = choose(m, i, gx, gy, robot_radius[i], rules, enters, dist)
+        if chosen[k] >= 0:
+            commands[k, 0], commands[k, 1] = avoid(m, i, gx, gy, rules)

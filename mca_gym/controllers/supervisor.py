@@ -48,32 +48,41 @@ Works in any fixed frame (the expert uses its odometry frame). Each rule names i
    These are Kim & Kim's virtual obstacles, used only to pick the side.
 8. **Stuck** (spec 4.5): if avoidance makes no progress toward the goal (``stuck_progress``) for
    ``stuck_time``, the current cluster's direction is flipped, once.
+
+The rules are compiled (numba) and act on one world's row of an
+:class:`mca_gym.controllers.memory.MemoryArrays`; :class:`mca_gym.controllers.mca.MCA` runs them for
+any number of worlds. :func:`choose` runs rules 1-6 and decides a new cluster's direction itself
+unless that takes the shortest-path query (``direction_rule="shortest-side"``), which runs in
+Python between :func:`choose` and :func:`avoid`.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
 from mca_gym import validation as check
-from mca_gym.controllers.attraction import AttractionConfig, lyapunov_attraction_command
-from mca_gym.controllers.direction import extent_side, shortest_side
+from mca_gym.controllers.attraction import AttractionConfig, lyapunov_attraction_law, pid_attraction_law, pid_gains
+from mca_gym.controllers.direction import extent_direction
 from mca_gym.controllers.limit_cycle import (
     CLOCKWISE,
-    COUNTER_CLOCKWISE,
     LimitCycleConfig,
-    circle_radii,
-    limit_cycle_command,
-    obstacle_frame,
+    cycle_gains,
+    frame_coordinates,
+    limit_cycle_law,
 )
+from mca_gym.controllers.memory import MemoryArrays
 from mca_gym.controllers.mode import Mode
-from mca_gym.disjoint_sets import DisjointSets
-from mca_gym.robot import Pose
 
-_MODE_OF_DIRECTION = {CLOCKWISE: Mode.AVOID_CW, COUNTER_CLOCKWISE: Mode.AVOID_CCW}
+_jit = njit(cache=True, error_model="numpy")
+
+ATTRACTION, AVOID_CW, AVOID_CCW = int(Mode.ATTRACTION), int(Mode.AVOID_CW), int(Mode.AVOID_CCW)
+PENDING = -2
+"""What :func:`choose` returns when the new cluster's direction awaits the shortest-path query."""
 
 
 @dataclass(frozen=True)
@@ -107,193 +116,121 @@ class SupervisorConfig:
             )
 
 
-@dataclass
-class SupervisorMemory:
-    """Per-episode memory of the supervisor."""
+class Rules(NamedTuple):
+    """The supervisor's parameters as the compiled rules take them (:func:`rules_for`)."""
 
-    obstacles: list[tuple[float, float, float]] = field(default_factory=list)
-    """Every obstacle observed so far (x, y, r) [m] in the supervisor's frame."""
-    blocked_points: np.ndarray = field(default_factory=lambda: np.empty((0, 2)))
-    """Unexplained range returns (x, y) [m] (rule 7), one per 10 cm cell."""
-    _blocked_cells: set[int] = field(default_factory=set)
-    active: int | None = None
-    """Index in ``obstacles`` of the avoided obstacle, None in attraction."""
-    r_c: float = 0.0
-    """Current limit-cycle radius of the active obstacle [m] (grows in the escape phase)."""
-    cluster_direction: dict[int, int] = field(default_factory=dict)
-    """Direction s decided for each obstacle's cluster."""
-    flipped: set[int] = field(default_factory=set)
-    """Obstacles whose cluster direction was already flipped (rules 7, 8: once per cluster)."""
-    best_distance: float = math.inf
-    """Smallest goal distance so far [m]."""
-    stalled_for: float = 0.0
-    """Time in avoidance since the last progress [s]."""
-    mode: Mode = Mode.ATTRACTION
-    lyapunov: float = 0.0
-    _geometry: tuple[int, float, list[tuple[float, float]], list[list[int]]] | None = None
-    """(obstacle count, robot radius, (R_c, R_I) per obstacle, clusters): derived from ``obstacles``,
-    which only grows, so it is recomputed only when an obstacle is added."""
-
-    _array: np.ndarray | None = None
-
-    @property
-    def obstacle_array(self) -> np.ndarray:
-        """``obstacles`` as an (N, 3) array [m] (rebuilt only when an obstacle is added)."""
-        if self._array is None or len(self._array) != len(self.obstacles):
-            self._array = np.array(self.obstacles, dtype=float).reshape(-1, 3)
-        return self._array
+    dt: float
+    """Control step [s]."""
+    v_max: float
+    """[m/s]"""
+    w_max: float
+    """[rad/s]"""
+    pid: bool
+    """Attraction by the PID variant (else the Lyapunov law)."""
+    attraction: tuple[float, float, float]
+    """l1, l2, eps of ``AttractionConfig``."""
+    pid_gains: tuple[float, float, float, float, float, float]
+    """``attraction.pid_gains``."""
+    cycle: tuple[float, float, float]
+    """``limit_cycle.cycle_gains``."""
+    safety_margin: float
+    influence_margin: float
+    escape_rate: float
+    exit_hysteresis: float
+    switch_hysteresis: float
+    stuck_time: float
+    stuck_progress: float
+    lookahead: float
+    match_tolerance: float
+    shortest_side: bool
+    """Rule 4 by the shortest-path query (else the visible extent)."""
 
 
-def remember_obstacles(memory: SupervisorMemory, seen: list[tuple[float, float, float]], tolerance: float) -> None:
-    """Add observed obstacles (x, y, r) not yet in memory (rule 1); forget range returns they explain."""
-    for x, y, r in seen:
-        if not any(abs(r - mr) < 1e-3 and math.hypot(x - mx, y - my) < tolerance for mx, my, mr in memory.obstacles):
-            memory.obstacles.append((x, y, r))
-            if len(memory.blocked_points):
-                pts = memory.blocked_points
-                memory.blocked_points = pts[np.abs(np.hypot(pts[:, 0] - x, pts[:, 1] - y) - r) > 0.02]
+def rules_for(cfg: SupervisorConfig, dt: float, v_max: float, w_max: float, pid: bool) -> Rules:
+    """The compiled rules' parameters for ``cfg``, a control step dt [s] and the speed limits."""
+    a, lc = cfg.attraction, cfg.limit_cycle
+    return Rules(
+        float(dt), float(v_max), float(w_max), bool(pid), (a.l1, a.l2, a.eps), pid_gains(a), cycle_gains(lc),
+        lc.safety_margin, lc.influence_margin, lc.escape_rate, cfg.exit_hysteresis, cfg.switch_hysteresis,
+        cfg.stuck_time, cfg.stuck_progress, cfg.lookahead, cfg.match_tolerance, cfg.direction_rule == "shortest-side",
+    )  # fmt: skip
 
 
 BLOCKED_CELL = 0.1
 """Grid cell [m] on which the unexplained range returns are deduplicated (rule 7)."""
 
 
-def cell_keys(points: np.ndarray) -> np.ndarray:
-    """One integer per ``BLOCKED_CELL`` grid cell of each point (..., 2) [m]: cheap set lookups."""
-    cells = np.floor(points / BLOCKED_CELL).astype(np.int64)
-    return cells[..., 0] * 1_000_003 + cells[..., 1]
+@_jit
+def cell_key(x: float, y: float) -> int:
+    """One integer per ``BLOCKED_CELL`` grid cell of the point (x, y) [m]."""
+    return int(math.floor(x / BLOCKED_CELL)) * 1_000_003 + int(math.floor(y / BLOCKED_CELL))
 
 
-def remember_blocked_points(memory: SupervisorMemory, points: np.ndarray, keys: list[int] | None = None) -> None:
-    """Add unexplained range returns (N, 2) [m], one per grid cell (rule 7); ``keys``: their ``cell_keys``."""
-    if not len(points):
+@_jit
+def remember_obstacle(m: MemoryArrays, i: int, x: float, y: float, r: float, tolerance: float) -> None:
+    """Rule 1: add the observed obstacle (x, y, r) [m] unless remembered; forget the range returns it explains."""
+    n = m.count[i]
+    for q in range(n):
+        mx, my, mr = m.obstacles[i, q, 0], m.obstacles[i, q, 1], m.obstacles[i, q, 2]
+        if abs(r - mr) < 1e-3 and math.hypot(x - mx, y - my) < tolerance:
+            return
+    m.obstacles[i, n, 0], m.obstacles[i, n, 1], m.obstacles[i, n, 2] = x, y, r
+    m.count[i] = n + 1
+    kept = 0
+    for p in range(m.n_points[i]):
+        px, py = m.points[i, p, 0], m.points[i, p, 1]
+        if abs(math.hypot(px - x, py - y) - r) > 0.02:
+            m.points[i, kept, 0], m.points[i, kept, 1] = px, py
+            kept += 1
+    m.n_points[i] = kept
+
+
+@_jit
+def remember_return(m: MemoryArrays, i: int, x: float, y: float) -> None:
+    """Rule 7's memory: add the unexplained range return (x, y) [m] unless its grid cell had one."""
+    key, n = cell_key(x, y), m.n_cells[i]
+    at = np.searchsorted(m.cells[i, :n], key)
+    if at < n and m.cells[i, at] == key:
         return
-    seen, fresh = memory._blocked_cells, []
-    for index, key in enumerate(cell_keys(points).tolist() if keys is None else keys):
-        if key not in seen:
-            seen.add(key)
-            fresh.append(index)
-    if fresh:
-        memory.blocked_points = np.concatenate([memory.blocked_points, points[fresh]])
+    for q in range(n, at, -1):
+        m.cells[i, q] = m.cells[i, q - 1]
+    m.cells[i, at] = key
+    m.n_cells[i] = n + 1
+    k = m.n_points[i]
+    m.points[i, k, 0], m.points[i, k, 1] = x, y
+    m.n_points[i] = k + 1
 
 
-def supervise(
-    pose: Pose,
-    goal: tuple[float, float],
-    robot_radius: float,
-    memory: SupervisorMemory,
-    dt: float,
-    v_max: float,
-    w_max: float,
-    cfg: SupervisorConfig,
-    attract: Callable[[Pose, tuple[float, float]], tuple[float, float, float]] | None = None,
-) -> tuple[float, float]:
-    """One MCA control step: update ``memory`` (mode, active obstacle, ...) and return (v, w).
-
-    ``attract(pose, goal) -> (v, w, V)`` is the attraction controller; by default the Lyapunov
-    law with ``cfg.attraction`` (the PID variant passes its own).
-    """
-    x, y, _ = pose
-    lc = cfg.limit_cycle
-    obstacles = memory.obstacles
-    radii, clusters = _geometry(memory, robot_radius, lc)
-    gx, gy = goal
-    goal_distance = math.hypot(gx - x, gy - y)
-    ux, uy = ((gx - x) / goal_distance, (gy - y) / goal_distance) if goal_distance > 0 else (1.0, 0.0)
-
-    def line_test(j: int) -> tuple[bool, float]:
-        """(goal segment enters R_c disc of j, distance from the robot to j's centre)."""
-        ox, oy, _ = obstacles[j]
-        rx, ry = ox - x, oy - y
-        t = rx * ux + ry * uy
-        d_perp = abs(rx * uy - ry * ux)
-        return (0.0 < t < goal_distance and d_perp < radii[j][0]), math.hypot(rx, ry)
-
-    tests = [line_test(j) for j in range(len(obstacles))]
-    active = memory.active
-    if active is not None:  # rule 6: leave the cluster at its tangent point, or beyond R_I + h
-        cluster_obstructs = any(tests[j][0] for j in clusters[active])
-        if not cluster_obstructs or tests[active][1] > radii[active][1] + cfg.exit_hysteresis:
-            active = None
-
-    # rule 3a: the next ``lookahead`` metres along the heading would intrude into a safety disc
-    c, s = math.cos(pose[2]), math.sin(pose[2])
-    depth = {}
-    for j, (_, dist) in enumerate(tests):
-        if dist <= radii[j][1]:
-            d = heading_intrusion(obstacles[j][0] - x, obstacles[j][1] - y, c, s, radii[j][0], cfg.lookahead)
-            if d > 0.0:
-                depth[j] = d
-    if depth:
-        chosen = max(depth, key=depth.__getitem__)
-        if memory.active in depth and depth[memory.active] >= depth[chosen] - cfg.switch_hysteresis:
-            chosen = memory.active
-    elif active is not None:  # inside a cluster, members take over only through rule 3a
-        chosen = active
-    else:  # rule 3b: the goal line is obstructed
-        candidates = [j for j, (enters, dist) in enumerate(tests) if enters and dist <= radii[j][1]]
-        gap = {j: tests[j][1] - radii[j][0] for j in candidates}
-        chosen = min(candidates, key=gap.__getitem__) if candidates else None
-
-    _forget_left_clusters(memory, tests, radii, clusters, cfg.exit_hysteresis)
-    if chosen is None:
-        memory.active = None
-        memory.stalled_for = 0.0
-        if attract is None:
-            v, w, memory.lyapunov = lyapunov_attraction_command(pose, goal, v_max, w_max, cfg.attraction)
-        else:
-            v, w, memory.lyapunov = attract(pose, goal)
-        memory.mode = Mode.ATTRACTION
-        memory.best_distance = min(memory.best_distance, goal_distance)
-        return v, w
-
-    if chosen != memory.active:
-        memory.r_c = radii[chosen][0]
-    memory.active = chosen
-    members = clusters[chosen]
-    decided = [memory.cluster_direction[j] for j in members if j in memory.cluster_direction]
-    if decided:  # rule 4: a cluster keeps its direction when it grows by newly seen members
-        for j in members:
-            memory.cluster_direction.setdefault(j, decided[0])
-    else:
-        s = None
-        if cfg.direction_rule == "shortest-side":
-            s = shortest_side((x, y), goal, chosen, obstacles, radii, memory.blocked_points, lc.safety_margin)
-        if s is None:
-            s = extent_side((x, y), goal, [obstacles[j] for j in members], [radii[j][0] for j in members])
-        for j in members:
-            memory.cluster_direction[j] = s
-    _stuck_rule(memory, goal_distance, dt, clusters[chosen], cfg)
-
-    if _side_blocked(memory.blocked_points, pose, lc.safety_margin, cfg.lookahead):
-        if _flip_once(memory, clusters[chosen]):  # rule 7
-            memory.r_c = radii[chosen][0]
-
-    ox, oy, _ = obstacles[chosen]
-    x_prime, _ = obstacle_frame((x, y), (ox, oy), goal)
-    crowded = any(tests[j][1] - radii[j][0] < cfg.lookahead for j in range(len(obstacles)) if j != chosen)
-    if x_prime > 0.0 and not crowded:  # rule 5: escape phase, unless another safety disc is near
-        memory.r_c += lc.escape_rate * dt
-    s = memory.cluster_direction[chosen]
-    v, w, memory.lyapunov = limit_cycle_command(pose, (ox, oy), memory.r_c, s, v_max, w_max, lc)
-    memory.mode = _MODE_OF_DIRECTION[s]
-    return v, w
+@_jit
+def _root(parent: np.ndarray, a: int) -> int:
+    while parent[a] != a:
+        a = parent[a]
+    return a
 
 
-def _side_blocked(points: np.ndarray, pose: Pose, clearance: float, lookahead: float) -> bool:
-    """Rule 7: would the heading come within ``clearance`` of an unexplained return within ``lookahead``?"""
-    if not len(points):
-        return False
-    x, y, theta = pose
-    rel = points - (x, y)
-    t = rel[:, 0] * math.cos(theta) + rel[:, 1] * math.sin(theta)
-    d_perp_sq = np.einsum("ij,ij->i", rel, rel) - t * t
-    near = (t > 0.0) & (d_perp_sq < clearance * clearance)
-    if not near.any():
-        return False
-    return bool(np.min(t[near] - np.sqrt(clearance * clearance - d_perp_sq[near])) <= lookahead)
+@_jit
+def _geometry(m: MemoryArrays, i: int, robot_radius: float, rules: Rules) -> None:
+    """(R_c, R_I) of each remembered obstacle (spec 3.4) and the clusters; recomputed only when an obstacle is added."""
+    n = m.count[i]
+    if m.geometry[i] == n and m.geometry_radius[i] == robot_radius:
+        return
+    for j in range(n):
+        r_c = m.obstacles[i, j, 2] + robot_radius + rules.safety_margin  # limit_cycle.circle_radii
+        m.radii[i, j, 0], m.radii[i, j, 1] = r_c, r_c + rules.influence_margin
+    parent = np.arange(n)
+    for a in range(n):
+        for b in range(a + 1, n):
+            gap = math.hypot(m.obstacles[i, a, 0] - m.obstacles[i, b, 0], m.obstacles[i, a, 1] - m.obstacles[i, b, 1])
+            if gap < m.radii[i, a, 0] + m.radii[i, b, 0]:
+                ra, rb = _root(parent, a), _root(parent, b)
+                if ra != rb:
+                    parent[ra] = rb
+    for a in range(n):
+        m.cluster[i, a] = _root(parent, a)
+    m.geometry[i], m.geometry_radius[i] = n, robot_radius
 
 
+@_jit
 def heading_intrusion(rx: float, ry: float, c: float, s: float, r_c: float, lookahead: float) -> float:
     """Intrusion [m] of the next ``lookahead`` metres of heading (c, s) into a disc.
 
@@ -304,60 +241,174 @@ def heading_intrusion(rx: float, ry: float, c: float, s: float, r_c: float, look
     return r_c - math.hypot(rx - t * c, ry - t * s)
 
 
-def _geometry(
-    memory: SupervisorMemory, robot_radius: float, lc: LimitCycleConfig
-) -> tuple[list[tuple[float, float]], list[list[int]]]:
-    """(R_c, R_I) per remembered obstacle and its cluster, cached until an obstacle is added."""
-    cached = memory._geometry
-    if cached is None or cached[0] != len(memory.obstacles) or cached[1] != robot_radius:
-        radii = [circle_radii(r, robot_radius, lc) for _, _, r in memory.obstacles]
-        cached = memory._geometry = (len(memory.obstacles), robot_radius, radii, _clusters(memory.obstacles, radii))
-    return cached[2], cached[3]
+@_jit
+def _attract(m: MemoryArrays, i: int, gx: float, gy: float, rules: Rules) -> tuple[float, float]:
+    """The attraction command toward (gx, gy) [m]; records V1."""
+    x, y, theta = m.pose[i, 0], m.pose[i, 1], m.pose[i, 2]
+    if rules.pid:
+        v, w, m.lyapunov[i] = pid_attraction_law(x, y, theta, gx, gy, m.pid[i], rules.dt, rules.v_max, rules.w_max, rules.pid_gains)  # fmt: skip
+    else:
+        l1, l2, eps = rules.attraction
+        v, w, m.lyapunov[i] = lyapunov_attraction_law(x, y, theta, gx, gy, rules.v_max, rules.w_max, l1, l2, eps)
+    return v, w
 
 
-def _clusters(obstacles: list[tuple[float, float, float]], radii: list[tuple[float, float]]) -> list[list[int]]:
-    """For each obstacle, the members of its cluster: transitively overlapping R_c circles."""
-    n = len(obstacles)
-    sets = DisjointSets(n)
-    for i in range(n):
-        for j in range(i + 1, n):
-            (xi, yi, _), (xj, yj, _) = obstacles[i], obstacles[j]
-            if math.hypot(xi - xj, yi - yj) < radii[i][0] + radii[j][0]:
-                sets.join(i, j)
-    groups: dict[int, list[int]] = {}
-    for i in range(n):
-        groups.setdefault(sets.root(i), []).append(i)
-    return [groups[sets.root(i)] for i in range(n)]
+@_jit
+def choose(
+    m: MemoryArrays,
+    i: int,
+    gx: float,
+    gy: float,
+    robot_radius: float,
+    rules: Rules,
+    enters: np.ndarray,
+    dist: np.ndarray,
+) -> tuple[int, float, float]:
+    """Rules 2-6 in world i toward the goal (gx, gy) [m]: which obstacle is avoided, and in attraction the command.
+
+    Returns (chosen obstacle, v, w): -1 and the attraction command; the obstacle, its cluster's
+    direction settled, and (0, 0) (:func:`avoid` gives the command); or ``PENDING`` (the new
+    cluster's direction awaits :func:`mca_gym.controllers.direction.shortest_side`, then
+    :func:`settle` and :func:`avoid`). ``enters``, ``dist``: scratch rows of at least M entries.
+    """
+    _geometry(m, i, robot_radius, rules)
+    n, x, y, theta = m.count[i], m.pose[i, 0], m.pose[i, 1], m.pose[i, 2]
+    radii, cluster, direction = m.radii[i], m.cluster[i], m.direction[i]
+    goal_distance = math.hypot(gx - x, gy - y)
+    ux, uy = ((gx - x) / goal_distance, (gy - y) / goal_distance) if goal_distance > 0 else (1.0, 0.0)
+    for j in range(n):  # rule 2: the goal segment enters the R_c disc of j
+        rx, ry = m.obstacles[i, j, 0] - x, m.obstacles[i, j, 1] - y
+        t = rx * ux + ry * uy
+        d_perp = abs(rx * uy - ry * ux)
+        enters[j] = 0.0 < t < goal_distance and d_perp < radii[j, 0]
+        dist[j] = math.hypot(rx, ry)
+    previous = m.active[i]
+    active = previous
+    if active >= 0:  # rule 6: leave the cluster at its tangent point, or beyond R_I + h
+        obstructs = False
+        for j in range(n):
+            obstructs |= cluster[j] == cluster[active] and enters[j]
+        if not obstructs or dist[active] > radii[active, 1] + rules.exit_hysteresis:
+            active = -1
+
+    # rule 3a: the next ``lookahead`` metres along the heading would intrude into a safety disc
+    c, s = math.cos(theta), math.sin(theta)
+    chosen, deepest, previous_depth = -1, 0.0, -math.inf
+    for j in range(n):
+        if dist[j] <= radii[j, 1]:
+            rx, ry = m.obstacles[i, j, 0] - x, m.obstacles[i, j, 1] - y
+            d = heading_intrusion(rx, ry, c, s, radii[j, 0], rules.lookahead)
+            if d > 0.0:
+                if chosen < 0 or d > deepest:
+                    chosen, deepest = j, d
+                if j == previous:
+                    previous_depth = d
+    if chosen >= 0:
+        if previous >= 0 and previous_depth >= deepest - rules.switch_hysteresis:
+            chosen = previous
+    elif active >= 0:  # inside a cluster, members take over only through rule 3a
+        chosen = active
+    else:  # rule 3b: the goal line is obstructed; the nearest safety circle
+        nearest = 0.0
+        for j in range(n):
+            if enters[j] and dist[j] <= radii[j, 1] and (chosen < 0 or dist[j] - radii[j, 0] < nearest):
+                chosen, nearest = j, dist[j] - radii[j, 0]
+
+    for j in range(n):  # a cluster's direction is dropped once the robot is outside all its members' influence
+        if direction[j] != 0 and j != previous:
+            outside = True
+            for k in range(n):
+                if cluster[k] == cluster[j] and not dist[k] > radii[k, 1] + rules.exit_hysteresis:
+                    outside = False
+            if outside:
+                direction[j] = 0
+    if chosen < 0:
+        m.active[i] = -1
+        m.stalled_for[i] = 0.0
+        v, w = _attract(m, i, gx, gy, rules)
+        m.mode[i] = ATTRACTION
+        m.best_distance[i] = min(m.best_distance[i], goal_distance)
+        return -1, v, w
+
+    if chosen != previous:
+        m.r_c[i] = radii[chosen, 0]
+    m.active[i] = chosen
+    decided = 0
+    for j in range(n):  # rule 4: a cluster keeps its direction when it grows by newly seen members
+        if decided == 0 and cluster[j] == cluster[chosen]:
+            decided = direction[j]
+    if decided == 0 and rules.shortest_side:
+        return PENDING, 0.0, 0.0
+    if decided == 0:
+        take = cluster[:n] == cluster[chosen]
+        decided = extent_direction(x, y, gx, gy, m.obstacles[i, :n], radii[:n, 0].copy(), take)
+    settle(m, i, decided)
+    return chosen, 0.0, 0.0
 
 
-def _forget_left_clusters(memory: SupervisorMemory, tests, radii, clusters, hysteresis: float) -> None:
-    """Drop a cluster's direction once the robot is outside the influence of all its members."""
-    for j in list(memory.cluster_direction):
-        if j == memory.active:
-            continue
-        if all(tests[k][1] > radii[k][1] + hysteresis for k in clusters[j]):
-            memory.cluster_direction.pop(j, None)
+@_jit
+def settle(m: MemoryArrays, i: int, s: int) -> None:
+    """Rule 4: the members of the active obstacle's cluster without a direction take s."""
+    chosen, cluster, direction = m.active[i], m.cluster[i], m.direction[i]
+    for j in range(m.count[i]):
+        if cluster[j] == cluster[chosen] and direction[j] == 0:
+            direction[j] = s
 
 
-def _stuck_rule(
-    memory: SupervisorMemory, goal_distance: float, dt: float, cluster: list[int], cfg: SupervisorConfig
-) -> None:
-    """Rule 7: flip the cluster's direction once after ``stuck_time`` without progress."""
-    if goal_distance < memory.best_distance - cfg.stuck_progress:
-        memory.best_distance = goal_distance
-        memory.stalled_for = 0.0
-        return
-    memory.stalled_for += dt
-    if memory.stalled_for >= cfg.stuck_time:
-        _flip_once(memory, cluster)
-        memory.stalled_for = 0.0
-
-
-def _flip_once(memory: SupervisorMemory, cluster: list[int]) -> bool:
-    """Reverse a cluster's direction unless it was reversed before; returns whether it was."""
-    if memory.flipped.intersection(cluster):
-        return False
-    for j in cluster:
-        memory.cluster_direction[j] = -memory.cluster_direction.get(j, CLOCKWISE)
-        memory.flipped.add(j)
+@_jit
+def _flip_once(m: MemoryArrays, i: int, label: int) -> bool:
+    """Reverse the direction of the cluster ``label`` unless it was reversed before; returns whether it was."""
+    n, cluster = m.count[i], m.cluster[i]
+    for j in range(n):
+        if cluster[j] == label and m.flipped[i, j]:
+            return False
+    for j in range(n):
+        if cluster[j] == label:
+            m.direction[i, j] = -(m.direction[i, j] if m.direction[i, j] != 0 else CLOCKWISE)
+            m.flipped[i, j] = True
     return True
+
+
+@_jit
+def _side_blocked(m: MemoryArrays, i: int, clearance: float, lookahead: float) -> bool:
+    """Rule 7: would the heading come within ``clearance`` of an unexplained return within ``lookahead``?"""
+    x, y, theta = m.pose[i, 0], m.pose[i, 1], m.pose[i, 2]
+    c, s = math.cos(theta), math.sin(theta)
+    first, found = math.inf, False
+    for p in range(m.n_points[i]):
+        rx, ry = m.points[i, p, 0] - x, m.points[i, p, 1] - y
+        t = rx * c + ry * s
+        d_perp_sq = (rx * rx + ry * ry) - t * t
+        if t > 0.0 and d_perp_sq < clearance * clearance:
+            first, found = min(first, t - math.sqrt(clearance * clearance - d_perp_sq)), True
+    return found and first <= lookahead
+
+
+@_jit
+def avoid(m: MemoryArrays, i: int, gx: float, gy: float, rules: Rules) -> tuple[float, float]:
+    """Rules 5, 7 and 8 around the active obstacle, then its limit-cycle command (v [m/s], w [rad/s])."""
+    chosen, n, x, y, theta = m.active[i], m.count[i], m.pose[i, 0], m.pose[i, 1], m.pose[i, 2]
+    radii, label = m.radii[i], m.cluster[i, m.active[i]]
+    goal_distance = math.hypot(gx - x, gy - y)
+    if goal_distance < m.best_distance[i] - rules.stuck_progress:  # rule 8
+        m.best_distance[i], m.stalled_for[i] = goal_distance, 0.0
+    else:
+        m.stalled_for[i] += rules.dt
+        if m.stalled_for[i] >= rules.stuck_time:
+            _flip_once(m, i, label)
+            m.stalled_for[i] = 0.0
+    if _side_blocked(m, i, rules.safety_margin, rules.lookahead) and _flip_once(m, i, label):  # rule 7
+        m.r_c[i] = radii[chosen, 0]
+
+    ox, oy = m.obstacles[i, chosen, 0], m.obstacles[i, chosen, 1]
+    x_prime, _ = frame_coordinates(x, y, ox, oy, gx, gy)
+    crowded = False
+    for j in range(n):
+        if j != chosen:
+            crowded |= math.hypot(m.obstacles[i, j, 0] - x, m.obstacles[i, j, 1] - y) - radii[j, 0] < rules.lookahead
+    if x_prime > 0.0 and not crowded:  # rule 5: escape phase, unless another safety disc is near
+        m.r_c[i] += rules.escape_rate * rules.dt
+    s = m.direction[i, chosen]
+    v, w, m.lyapunov[i] = limit_cycle_law(x, y, theta, ox, oy, m.r_c[i], s, rules.v_max, rules.w_max, rules.cycle)
+    m.mode[i] = AVOID_CW if s == CLOCKWISE else AVOID_CCW
+    return v, w

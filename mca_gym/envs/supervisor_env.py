@@ -16,7 +16,8 @@ from mca_gym.controllers.limit_cycle import (
     circle_radii,
     limit_cycle_command,
 )
-from mca_gym.controllers.mca import MCA, MCAMemory
+from mca_gym.controllers.mca import MCA
+from mca_gym.controllers.memory import MCAMemory
 from mca_gym.controllers.mode import Mode
 from mca_gym.envs.limit_cycle_env import MCALimitCycleEnv
 from mca_gym.metrics import ControllerTracker, EpisodeMetrics
@@ -71,7 +72,7 @@ class MCALimitCycleSupervisorEnv(MCALimitCycleEnv):
         self._previous_mode_start = self.layout.slices["previous_mode"].start
         self.action_space = spaces.Discrete(3)
         self._mca = mca_for(self.config, self.layout)
-        self._mca_memory = MCAMemory()
+        self._mca_memory = MCAMemory(1)
         self._controller = ControllerTracker()
         self._last_obs: np.ndarray | None = None
         self._facts: tuple[float, int] = (0.0, -1)
@@ -93,8 +94,8 @@ class MCALimitCycleSupervisorEnv(MCALimitCycleEnv):
 
     def _command(self, mode: Mode) -> tuple[float, float, float, int]:
         """(v [m/s], w [rad/s], V, avoided scenario index or -1) of the controller ``mode``."""
-        obs = self.layout.decode(self._last_obs)
-        return mode_command(self._mca, self._mca_memory, mode, self._world.pose, self.scenario, obs)
+        self._mca.act(self._mca_memory, np.zeros(1, dtype=np.int64), self.layout.decode(self._last_obs[None]))
+        return mode_command(self._mca, self._mca_memory, 0, mode, self._world.pose, self.scenario)
 
     _reward_names = (*MCALimitCycleEnv._reward_names, "switch")
 
@@ -103,7 +104,7 @@ class MCALimitCycleSupervisorEnv(MCALimitCycleEnv):
 
     def _start_episode(self, scenario: Scenario) -> None:
         super()._start_episode(scenario)
-        self._mca_memory = MCAMemory()
+        self._mca_memory = MCAMemory(1)
         self._controller = ControllerTracker()
         self._facts = (0.0, -1)
 
@@ -123,27 +124,28 @@ class MCALimitCycleSupervisorEnv(MCALimitCycleEnv):
 
 
 def mode_command(
-    mca: MCA, memory: MCAMemory, mode: Mode, pose: Pose, scenario: Scenario, obs: dict[str, Any]
+    mca: MCA, memory: MCAMemory, i: int, mode: Mode, pose: Pose, scenario: Scenario
 ) -> tuple[float, float, float, int]:
-    """The command of the controller ``mode`` in one world of the supervisor task (single or vector env).
+    """The command of the controller ``mode`` in world i of the supervisor task (single or vector env).
 
-    ``obs`` is the decoded observation the action was chosen on; the MCA supervisor sees it
-    whatever runs, so its obstacle memory, avoided obstacle and R_c stay current.
+    Call it after ``mca.act`` on the observation the action was chosen on: the MCA supervisor
+    sees every observation whatever runs, so its obstacle memory, avoided obstacle and R_c stay
+    current.
 
     Returns:
         (v [m/s], w [rad/s], V of that controller, scenario index of the avoided obstacle or -1).
     """
     v_max, w_max = mca.v_max, mca.w_max
     attraction, avoidance = mca.config.attraction, mca.config.limit_cycle
-    mca.act(memory, obs)
     if mode == Mode.ATTRACTION or not scenario.obstacles:
         v, w, lyapunov = lyapunov_attraction_command(pose, scenario.goal, v_max, w_max, attraction)
         return v, w, lyapunov, -1
     s = CLOCKWISE if mode == Mode.AVOID_CW else COUNTER_CLOCKWISE
-    sup = memory.supervisor
-    if sup.active is not None:  # the MCA's obstacle and R_c, in its odometry frame
-        ox, oy, _ = sup.obstacles[sup.active]
-        v, w, lyapunov = limit_cycle_command(memory.pose, (ox, oy), sup.r_c, s, v_max, w_max, avoidance)
+    active = int(memory.active[i])
+    if active >= 0:  # the MCA's obstacle and R_c, in its odometry frame
+        ox, oy = memory.obstacles[i, active, :2].tolist()
+        odometry = tuple(memory.pose[i].tolist())
+        v, w, lyapunov = limit_cycle_command(odometry, (ox, oy), float(memory.r_c[i]), s, v_max, w_max, avoidance)
         return v, w, lyapunov, _scenario_index(scenario, ox, oy)
     j, r_c = _avoided_obstacle(scenario, pose, avoidance)
     ox, oy, _ = scenario.obstacles[j]
