@@ -2,8 +2,9 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+from mca_gym.controllers.memory import MCAMemory
 from mca_gym.evaluation import run_episode
-from mca_gym.policies import ExpertPolicy
+from mca_gym.policies import ExpertPolicy, ExpertState
 
 
 @pytest.fixture(scope="module")
@@ -86,3 +87,32 @@ def test_scores_through_sb3_evaluate_policy():
     venv.seed(0)
     mean_reward, _ = evaluate_policy(ExpertPolicy(), venv, n_eval_episodes=4)
     assert mean_reward > 5.0  # goal bonus 10 plus progress, minus time
+
+
+def test_memory_that_grows_gives_the_same_actions():
+    """Rows of obstacles and range returns grow as they fill; nothing remembered is lost on the way."""
+    envs = gym.make_vec("MCA-LimitCycle-Dense-v0", num_envs=6)
+    policy = ExpertPolicy.for_env(envs)
+    obs, _ = envs.reset(seed=8)
+    roomy = ExpertState(MCAMemory(6), np.zeros(6, dtype=bool))
+    tight = ExpertState(MCAMemory(6, obstacles=1, points=1), np.zeros(6, dtype=bool))
+    starts = np.ones(6, dtype=bool)
+    for _ in range(300):
+        actions, roomy = policy.predict(obs, roomy, starts)
+        again, tight = policy.predict(obs, tight, starts)
+        np.testing.assert_array_equal(actions, again)
+        np.testing.assert_array_equal(roomy.modes, tight.modes)
+        obs, _, terminated, truncated, _ = envs.step(actions)
+        starts = terminated | truncated
+    assert tight.memory.obstacles.shape[1] > 1 and tight.memory.points.shape[1] > 1
+    assert tight.memory.n_points.max() > 32  # walls were remembered, beyond one step's beams
+
+
+def test_memory_clear_starts_new_episodes_in_the_given_rows_only():
+    memory = MCAMemory(3)
+    memory.arrays.count[:] = 2
+    memory.arrays.active[:] = 1
+    memory.arrays.best_distance[:] = 4.0
+    memory.clear(np.array([False, True, False]))
+    assert memory.count.tolist() == [2, 0, 2] and memory.active.tolist() == [1, -1, 1]
+    assert memory.best_distance.tolist() == [4.0, np.inf, 4.0] and len(memory) == 3

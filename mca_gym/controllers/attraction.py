@@ -69,7 +69,7 @@ def lyapunov_attraction(pose: Pose, target: tuple[float, float], cfg: Attraction
 def point_velocity(
     theta: float, ux: float, uy: float, v_max: float, w_max: float, l1: float, l2: float
 ) -> tuple[float, float]:
-    """(v, w) that give P_t (l1 ahead, l2 left [m]) the velocity (ux, uy) [m/s], saturated without changing its direction.
+    """(v, w) that give P_t (l1 ahead, l2 left [m]) the velocity (ux, uy) [m/s], saturated, direction kept.
 
     Implements M(theta)^-1, the uniform saturation, and the in-place turn when v would be < 0.
     """

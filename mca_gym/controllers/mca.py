@@ -15,8 +15,6 @@ Each world's step is compiled and runs on its own row; only the shortest-path qu
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 from numba import njit
 
@@ -95,7 +93,7 @@ class MCA:
         return commands
 
     def _shortest_side(self, m: MemoryArrays, i: int, goal: tuple[float, float]) -> int:
-        """Rule 4's direction for the active obstacle's cluster; the visible extent if the sensed map has no way through."""
+        """Rule 4's direction for the active obstacle's cluster (the visible extent if the sensed map has no way)."""
         n, chosen = int(m.count[i]), int(m.active[i])
         x, y = m.pose[i, 0], m.pose[i, 1]
         obstacles, radii = m.obstacles[i, :n].tolist(), m.radii[i, :n].tolist()
@@ -135,14 +133,15 @@ def _step(
         i = rows[k]
         if m.started[i]:  # dead reckoning over the last step with the speeds it applied (robot.unicycle_step)
             dx, dy = _chord(m.pose[i, 2], v[i], w[i], rules.dt)
-            m.pose[i, 0], m.pose[i, 1], m.pose[i, 2] = m.pose[i, 0] + dx, m.pose[i, 1] + dy, m.pose[i, 2] + w[i] * rules.dt  # fmt: skip
+            m.pose[i, 0], m.pose[i, 1] = m.pose[i, 0] + dx, m.pose[i, 1] + dy
+            m.pose[i, 2] = m.pose[i, 2] + w[i] * rules.dt
         m.started[i] = True
         x, y, theta = m.pose[i, 0], m.pose[i, 1], m.pose[i, 2]
         c, s = np.cos(theta), np.sin(theta)
         for q in range(obstacle_mask.shape[1]):  # rule 1; robot frame -> odometry frame (robot.offset_point)
             if obstacle_mask[i, q]:
-                ox, oy = obstacles[i, q, 0], obstacles[i, q, 1]
-                remember_obstacle(m, i, x + ox * c - oy * s, y + ox * s + oy * c, obstacles[i, q, 2], rules.match_tolerance)  # fmt: skip
+                ox, oy, r = obstacles[i, q, 0], obstacles[i, q, 1], obstacles[i, q, 2]
+                remember_obstacle(m, i, x + ox * c - oy * s, y + ox * s + oy * c, r, rules.match_tolerance)
         count = m.count[i]
         for b in range(lidar.shape[1]):  # rule 7: returns that lie on no remembered circle
             reach = lidar[i, b]
@@ -150,11 +149,15 @@ def _step(
                 continue
             angle = theta + beam_angles[b]
             px, py = x + reach * np.cos(angle), y + reach * np.sin(angle)
-            gap = np.inf
+            explained = False
             for q in range(count):
-                centre_x, centre_y = m.obstacles[i, q, 0], m.obstacles[i, q, 1]
-                gap = min(gap, abs(np.hypot(px - centre_x, py - centre_y) - m.obstacles[i, q, 2]))
-            if gap > 0.02:
+                dx, dy, r = px - m.obstacles[i, q, 0], py - m.obstacles[i, q, 1], m.obstacles[i, q, 2]
+                if abs(dx) > r + 0.03 or abs(dy) > r + 0.03:  # then |hypot - r| > 0.02: skip the hypot
+                    continue
+                if abs(np.hypot(dx, dy) - r) <= 0.02:
+                    explained = True
+                    break
+            if not explained:
                 remember_return(m, i, px, py)
         gx, gy = goal[i, 0], goal[i, 1]
         gx, gy = x + gx * c - gy * s, y + gx * s + gy * c  # robot frame -> odometry frame

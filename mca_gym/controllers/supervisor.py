@@ -189,7 +189,14 @@ def remember_obstacle(m: MemoryArrays, i: int, x: float, y: float, r: float, tol
 def remember_return(m: MemoryArrays, i: int, x: float, y: float) -> None:
     """Rule 7's memory: add the unexplained range return (x, y) [m] unless its grid cell had one."""
     key, n = cell_key(x, y), m.n_cells[i]
-    at = np.searchsorted(m.cells[i, :n], key)
+    lo, hi = 0, n  # binary search: the first cell >= key
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if m.cells[i, mid] < key:
+            lo = mid + 1
+        else:
+            hi = mid
+    at = lo
     if at < n and m.cells[i, at] == key:
         return
     for q in range(n, at, -1):
@@ -246,7 +253,8 @@ def _attract(m: MemoryArrays, i: int, gx: float, gy: float, rules: Rules) -> tup
     """The attraction command toward (gx, gy) [m]; records V1."""
     x, y, theta = m.pose[i, 0], m.pose[i, 1], m.pose[i, 2]
     if rules.pid:
-        v, w, m.lyapunov[i] = pid_attraction_law(x, y, theta, gx, gy, m.pid[i], rules.dt, rules.v_max, rules.w_max, rules.pid_gains)  # fmt: skip
+        v_max, w_max = rules.v_max, rules.w_max
+        v, w, m.lyapunov[i] = pid_attraction_law(x, y, theta, gx, gy, m.pid[i], rules.dt, v_max, w_max, rules.pid_gains)
     else:
         l1, l2, eps = rules.attraction
         v, w, m.lyapunov[i] = lyapunov_attraction_law(x, y, theta, gx, gy, rules.v_max, rules.w_max, l1, l2, eps)

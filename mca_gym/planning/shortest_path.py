@@ -17,11 +17,12 @@ convex, so a segment between two points inside it stays inside.
 
 from __future__ import annotations
 
-import heapq
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
 from mca_gym.connectivity import TOL
 from mca_gym.ragged import expand
@@ -65,7 +66,7 @@ def shortest_path(
     start = np.asarray(start, dtype=float)[:2]
     goal = np.asarray(goal, dtype=float)[:2]
     obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 3)
-    centres = obstacles[:, :2]
+    centres = np.ascontiguousarray(obstacles[:, :2])
     radii = obstacles[:, 2] + clearance
     graph = _TangentGraph(centres, radii, bounds)
     if not (graph.point_free(start) and graph.point_free(goal)):
@@ -75,18 +76,40 @@ def shortest_path(
     return graph.solve(start, goal, arc_step)
 
 
+@njit(cache=True)
 def _points_free(
-    pts: np.ndarray, centres: np.ndarray, radii: np.ndarray, bounds: tuple[float, ...] | None
+    pts: np.ndarray, centres: np.ndarray, radii: np.ndarray, bounded: bool, bounds: tuple[float, float, float, float]
 ) -> np.ndarray:
-    """Which points (P, 2) lie outside every circle and inside the bounds, within ``TOL`` [m]."""
-    free = np.ones(len(pts), dtype=bool)
-    if len(radii):
-        dist = _hypot(pts[:, 0, None] - centres[None, :, 0], pts[:, 1, None] - centres[None, :, 1])
-        free &= np.all(dist >= radii[None] - TOL, axis=1)
-    if bounds is not None:
-        x0, y0, x1, y1 = bounds
-        free &= (pts[:, 0] >= x0 - TOL) & (pts[:, 0] <= x1 + TOL)
-        free &= (pts[:, 1] >= y0 - TOL) & (pts[:, 1] <= y1 + TOL)
+    """Which points (P, 2) lie outside every circle and, if ``bounded``, inside the bounds, within ``TOL`` [m]."""
+    free = np.ones(len(pts), dtype=np.bool_)
+    x0, y0, x1, y1 = bounds
+    for p in range(len(pts)):
+        px, py = pts[p, 0], pts[p, 1]
+        for j in range(len(radii)):
+            dx, dy = px - centres[j, 0], py - centres[j, 1]
+            if not np.sqrt(dx * dx + dy * dy) >= radii[j] - TOL:  # _hypot's bits
+                free[p] = False
+                break
+        if bounded and not (x0 - TOL <= px <= x1 + TOL and y0 - TOL <= py <= y1 + TOL):
+            free[p] = False
+    return free
+
+
+@njit(cache=True)
+def _segments_free(a: np.ndarray, b: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """Which segments a -> b (S, 2) keep ``TOL`` off every circle: :func:`segment_clearance` >= -TOL for all."""
+    free = np.ones(len(a), dtype=np.bool_)
+    for k in range(len(a)):
+        ax, ay = a[k, 0], a[k, 1]
+        abx, aby = b[k, 0] - ax, b[k, 1] - ay
+        denom = max(abx * abx + aby * aby, 1e-300)
+        for j in range(len(radii)):
+            cx, cy = centres[j, 0], centres[j, 1]
+            t = min(max(((cx - ax) * abx + (cy - ay) * aby) / denom, 0.0), 1.0)
+            dx, dy = ax + t * abx - cx, ay + t * aby - cy
+            if not np.sqrt(dx * dx + dy * dy) - radii[j] >= -TOL:
+                free[k] = False
+                break
     return free
 
 
@@ -114,15 +137,17 @@ class _TangentGraph:
 
     # -- feasibility -------------------------------------------------------------------------
     def points_free(self, pts: np.ndarray) -> np.ndarray:
-        return _points_free(pts, self.centres, self.radii, self.bounds)
+        bounded = self.bounds is not None
+        bounds = tuple(float(v) for v in self.bounds) if bounded else (0.0, 0.0, 0.0, 0.0)
+        return _points_free(np.ascontiguousarray(pts, dtype=float), self.centres, self.radii, bounded, bounds)
 
     def point_free(self, p: np.ndarray) -> bool:
         return bool(self.points_free(p[None])[0])
 
     def segments_free(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        if not len(self.radii):
-            return np.ones(len(a), dtype=bool)
-        return np.all(segment_clearance(a, b, self.centres, self.radii) >= -TOL, axis=1)
+        return _segments_free(
+            np.ascontiguousarray(a, dtype=float), np.ascontiguousarray(b, dtype=float), self.centres, self.radii
+        )
 
     def arcs_free(self, circle: np.ndarray, a0: np.ndarray, delta: np.ndarray) -> np.ndarray:
         """Which ccw arcs (on circles ``circle``, start angles a0, spans delta [rad]) stay free.
@@ -166,14 +191,12 @@ class _TangentGraph:
         n_seg = len(seg_a)
         points = np.concatenate([start[None], goal[None], seg_a, seg_b]) if n_seg else np.stack([start, goal])
         circle_of = np.concatenate([[-1, -1], seg_ca, seg_cb]).astype(int)
-        adjacency: list[list[tuple[int, float, tuple]]] = [[] for _ in range(len(points))]
+        k = np.arange(n_seg)
+        u, v = _endpoint_nodes(k, seg_ca, 0, n_seg), _endpoint_nodes(k, seg_cb, 1, n_seg)
         lengths = _hypot(seg_b[:, 0] - seg_a[:, 0], seg_b[:, 1] - seg_a[:, 1])
-        for k, (ca, cb, length) in enumerate(zip(seg_ca.tolist(), seg_cb.tolist(), lengths.tolist(), strict=True)):
-            u, v = _endpoint_node(k, ca, 0, n_seg), _endpoint_node(k, cb, 1, n_seg)
-            adjacency[u].append((v, length, ("line",)))
-            adjacency[v].append((u, length, ("line",)))
-        self._add_arcs(points, circle_of, adjacency)
-        return _dijkstra(points, adjacency, self.centres, self.radii, arc_step)
+        line = _Edges.both_ways(u, v, lengths, np.full(n_seg, -1), np.zeros(n_seg), np.zeros(n_seg))
+        edges = _Edges.concatenate(line, self._arcs(points, circle_of))
+        return _shortest(points, edges, self.centres, self.radii, arc_step)
 
     def _candidate_tangents(self, start: np.ndarray, goal: np.ndarray):
         """All tangent segments (a, b, circle of a, circle of b); circle -1 = start, -2 = goal."""
@@ -184,7 +207,7 @@ class _TangentGraph:
             parts.append(_common_tangents(self.centres, self.radii, i, j))
         return tuple(np.concatenate(column) for column in zip(*parts, strict=True))
 
-    def _add_arcs(self, points: np.ndarray, circle_of: np.ndarray, adjacency: list) -> None:
+    def _arcs(self, points: np.ndarray, circle_of: np.ndarray) -> _Edges:
         """Arcs between angularly consecutive nodes of each circle, when free (circle by circle, ccw)."""
         on = np.flatnonzero(circle_of >= 0)
         circle = circle_of[on]
@@ -202,22 +225,52 @@ class _TangentGraph:
         run, count = np.repeat(first, size), np.repeat(size, size)
         nxt = run + (np.arange(len(circle)) - run + 1) % np.maximum(count, 1)  # successor, cyclically
         delta = (angles[nxt] - angles) % TWO_PI
-        free = (count >= 2) & self.arcs_free(circle, angles, delta)
-        lengths = self.radii[circle] * delta
-        ends, succ, circles = on.tolist(), nxt.tolist(), circle.tolist()
-        starts, spans, arc_lengths = angles.tolist(), delta.tolist(), lengths.tolist()
-        for k in np.flatnonzero(free).tolist():
-            u, v, i, a0, span = ends[k], ends[succ[k]], circles[k], starts[k], spans[k]
-            adjacency[u].append((v, arc_lengths[k], ("arc", i, a0, span)))
-            adjacency[v].append((u, arc_lengths[k], ("arc", i, a0 + span, -span)))
+        free = np.flatnonzero((count >= 2) & self.arcs_free(circle, angles, delta))
+        arc_of = circle[free]
+        lengths = self.radii[arc_of] * delta[free]
+        return _Edges.both_ways(on[free], on[nxt[free]], lengths, arc_of, angles[free], delta[free])
 
 
-def _endpoint_node(k: int, circle: int, end: int, n_seg: int) -> int:
-    if circle == -1:
-        return 0
-    if circle == -2:
-        return 1
-    return 2 + k + end * n_seg
+class _Edges(NamedTuple):
+    """Directed edges of the tangent graph, listed in the order the search relaxes them from each node."""
+
+    source: np.ndarray
+    target: np.ndarray
+    length: np.ndarray
+    """[m]"""
+    circle: np.ndarray
+    """Circle an arc runs on; -1 for a straight segment."""
+    angle: np.ndarray
+    """Arc start angle [rad]."""
+    span: np.ndarray
+    """Arc angle [rad], signed (ccw > 0)."""
+
+    @staticmethod
+    def both_ways(
+        u: np.ndarray, v: np.ndarray, length: np.ndarray, circle: np.ndarray, angle: np.ndarray, span: np.ndarray
+    ) -> _Edges:
+        """Edges u -> v and v -> u of each pair, interleaved; the reverse of an arc starts at its end angle."""
+
+        def interleave(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+            return np.stack([a, b], axis=1).reshape(-1)
+
+        return _Edges(
+            interleave(u, v).astype(np.int64),
+            interleave(v, u).astype(np.int64),
+            interleave(length, length),
+            interleave(circle, circle).astype(np.int64),
+            interleave(angle, angle + span),
+            interleave(span, -span),
+        )
+
+    @staticmethod
+    def concatenate(*parts: _Edges) -> _Edges:
+        return _Edges(*(np.concatenate(column) for column in zip(*parts, strict=True)))
+
+
+def _endpoint_nodes(k: np.ndarray, circle: np.ndarray, end: int, n_seg: int) -> np.ndarray:
+    """Node of end ``end`` (0 or 1) of segments k on ``circle`` (-1: the start, node 0; -2: the goal, node 1)."""
+    return np.where(circle == -1, 0, np.where(circle == -2, 1, 2 + k + end * n_seg)).astype(np.int64)
 
 
 def _point_tangents(p: np.ndarray, centres: np.ndarray, radii: np.ndarray, label: int):
@@ -259,38 +312,92 @@ def _common_tangents(centres: np.ndarray, radii: np.ndarray, i: np.ndarray, j: n
     return np.concatenate(a_out), np.concatenate(b_out), np.concatenate(ia), np.concatenate(ib)
 
 
-def _dijkstra(points, adjacency, centres, radii, arc_step) -> ShortestPath:
-    dist = [math.inf] * len(points)  # Python floats: the loop below runs once per edge
-    prev: list[tuple[int, tuple] | None] = [None] * len(points)
-    dist[0] = 0.0
-    heap = [(0.0, 0)]
-    while heap:
-        d, u = heapq.heappop(heap)
-        if d > dist[u]:
-            continue
-        if u == 1:
-            break
-        for v, w, edge in adjacency[u]:
-            nd = d + w
-            if nd < dist[v] - 1e-12:
-                dist[v] = nd
-                prev[v] = (u, edge)
-                heapq.heappush(heap, (nd, v))
-    if not math.isfinite(dist[1]):
+def _shortest(
+    points: np.ndarray, edges: _Edges, centres: np.ndarray, radii: np.ndarray, arc_step: float
+) -> ShortestPath:
+    """Dijkstra from node 0 to node 1, then the polyline of the path (arcs sampled every ``arc_step`` [m])."""
+    order = np.argsort(edges.source, kind="stable")  # each node's edges in the order they were listed
+    offsets = np.searchsorted(edges.source[order], np.arange(len(points) + 1))
+    distance, via = _dijkstra(offsets, edges.target[order], edges.length[order])
+    if not math.isfinite(distance):
         return ShortestPath(math.inf, np.empty((0, 2)))
     chain = []
     node = 1
-    while prev[node] is not None:
-        u, edge = prev[node]  # type: ignore[misc]
-        chain.append((u, node, edge))
-        node = u
+    while via[node] >= 0:
+        e = order[via[node]]
+        chain.append(e)
+        node = edges.source[e]
     polyline = [points[0]]
-    for _, v, edge in reversed(chain):
-        if edge[0] == "arc":
-            _, i, a0, delta = edge
+    for e in reversed(chain):
+        i = edges.circle[e]
+        if i >= 0:
+            a0, delta = edges.angle[e], edges.span[e]
             n = max(2, int(math.ceil(abs(delta) * radii[i] / arc_step)) + 1)
             ang = a0 + np.linspace(0.0, delta, n)[1:]
             polyline.extend(centres[i] + radii[i] * np.stack([np.cos(ang), np.sin(ang)], axis=1))
         else:
-            polyline.append(points[v])
-    return ShortestPath(float(dist[1]), np.array(polyline))
+            polyline.append(points[edges.target[e]])
+    return ShortestPath(float(distance), np.array(polyline))
+
+
+@njit(cache=True)
+def _dijkstra(offsets: np.ndarray, target: np.ndarray, length: np.ndarray) -> tuple[float, np.ndarray]:
+    """(distance [m] from node 0 to node 1, the edge each node was reached by or -1) on a CSR graph.
+
+    The queue orders (distance, node) pairs lexicographically and a pair enters it at most once,
+    so the nodes settle in one order whatever the queue's implementation (heapq's before).
+    """
+    n = len(offsets) - 1
+    dist = np.full(n, np.inf)
+    via = np.full(n, -1, dtype=np.int64)
+    dist[0] = 0.0
+    keys, nodes = np.empty(len(target) + 1), np.empty(len(target) + 1, dtype=np.int64)
+    size = _push(keys, nodes, 0, 0.0, 0)
+    while size:
+        d, u = keys[0], nodes[0]
+        size = _pop(keys, nodes, size)
+        if d > dist[u]:
+            continue
+        if u == 1:
+            break
+        for e in range(offsets[u], offsets[u + 1]):
+            v, nd = target[e], d + length[e]
+            if nd < dist[v] - 1e-12:
+                dist[v], via[v] = nd, e
+                size = _push(keys, nodes, size, nd, v)
+    return dist[1], via
+
+
+@njit(cache=True)
+def _before(keys: np.ndarray, nodes: np.ndarray, a: int, b: int) -> bool:
+    return keys[a] < keys[b] or (keys[a] == keys[b] and nodes[a] < nodes[b])
+
+
+@njit(cache=True)
+def _push(keys: np.ndarray, nodes: np.ndarray, size: int, key: float, node: int) -> int:
+    """Add (key, node) to the binary heap of ``size`` entries; returns the new size."""
+    keys[size], nodes[size] = key, node
+    k = size
+    while k > 0 and _before(keys, nodes, k, (k - 1) // 2):
+        p = (k - 1) // 2
+        keys[k], keys[p], nodes[k], nodes[p] = keys[p], keys[k], nodes[p], nodes[k]
+        k = p
+    return size + 1
+
+
+@njit(cache=True)
+def _pop(keys: np.ndarray, nodes: np.ndarray, size: int) -> int:
+    """Remove the heap's first entry; returns the new size."""
+    size -= 1
+    keys[0], nodes[0] = keys[size], nodes[size]
+    k = 0
+    while True:
+        left, best = 2 * k + 1, k
+        if left < size and _before(keys, nodes, left, best):
+            best = left
+        if left + 1 < size and _before(keys, nodes, left + 1, best):
+            best = left + 1
+        if best == k:
+            return size
+        keys[k], keys[best], nodes[k], nodes[best] = keys[best], keys[k], nodes[best], nodes[k]
+        k = best
