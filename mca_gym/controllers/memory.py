@@ -92,9 +92,6 @@ class MCAMemory:
         )
         self.clear(np.ones(n, dtype=bool))
 
-    def __getattr__(self, name: str) -> np.ndarray:
-        return getattr(self.__dict__["arrays"], name)
-
     def __len__(self) -> int:
         """The number of worlds."""
         return len(self.arrays.pose)
@@ -132,6 +129,13 @@ class MCAMemory:
             fields[name] = value
         self.arrays = MemoryArrays(**fields)
 
+
+def _field(name: str) -> property:
+    return property(lambda self: getattr(self.arrays, name), doc=f"``arrays.{name}`` (read only).")
+
+
+for _name in MemoryArrays._fields:  # memory.pose is memory.arrays.pose, and so on
+    setattr(MCAMemory, _name, _field(_name))
 
 _OBSTACLE_FIELDS = frozenset({"obstacles", "radii", "cluster", "direction", "flipped"})
 _POINT_FIELDS = frozenset({"points", "cells"})
