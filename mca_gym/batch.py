@@ -3,7 +3,7 @@
 Every shape is a circle or a box, so the batched core computes exactly what pymunk and
 :class:`mca_gym.sensors.Sensors` compute for one world (tests hold each pair together):
 
-* :func:`unicycle_chord`: the exact arc displacement of :func:`mca_gym.robot.unicycle_displacement`;
+* :func:`unicycle_chord`: :func:`mca_gym.robot.unicycle_displacement` (compiled there) row by row;
 * :func:`limit_commands`: the saturation and acceleration limits of :func:`mca_gym.robot.limit_command`;
 * :func:`swept_contact`: pymunk's ``segment_query_first`` of a disc against circles (Chipmunk's
   ``cpShapeSegmentQuery``: contact at alpha 0 when the start already touches, else the first
@@ -30,32 +30,12 @@ import numpy as np
 from numba import njit
 
 from mca_gym.config import RobotConfig
-from mca_gym.robot import SMALL_TURN
+from mca_gym.robot import SMALL_TURN, arc_sagitta, unicycle_displacement
 
 _jit = njit(cache=True, error_model="numpy")
 
 SAGITTA_SLACK = 1e-9
 """Added to the sagitta in the broad phase [m], so float rounding never hides a candidate."""
-
-
-@_jit
-def _chord(theta: float, v: float, w: float, h: float) -> tuple[float, float]:
-    """:func:`mca_gym.robot.unicycle_displacement` [m], compiled."""
-    turn = w * h
-    if abs(turn) < SMALL_TURN:
-        mid = theta + 0.5 * turn
-        step = v * h
-        return step * math.cos(mid), step * math.sin(mid)
-    radius = v / w
-    return radius * (math.sin(theta + turn) - math.sin(theta)), radius * (math.cos(theta) - math.cos(theta + turn))
-
-
-@_jit
-def _sagitta(v: float, w: float, h: float) -> float:
-    """:func:`mca_gym.robot.arc_sagitta` [m], compiled."""
-    rho = abs(v / w)
-    turn = abs(w * h)
-    return rho * (1.0 - math.cos(0.5 * turn)) if turn <= math.pi else 2.0 * rho
 
 
 @_jit
@@ -112,7 +92,7 @@ def unicycle_chord(theta: np.ndarray, v: np.ndarray, w: np.ndarray, dt: float) -
     """Exact displacement [m] over dt [s] at constant (v, w) from heading theta, (N,) arrays."""
     dx, dy = np.empty(len(theta)), np.empty(len(theta))
     for n in range(len(theta)):
-        dx[n], dy[n] = _chord(theta[n], v[n], w[n], dt)
+        dx[n], dy[n] = unicycle_displacement(theta[n], v[n], w[n], dt)
     return dx, dy
 
 
@@ -233,7 +213,7 @@ def unicycle_contact(
         k = 0 if shared else n
         straight = abs(w[n] * h) < SMALL_TURN
         if straight:
-            dx, dy = _chord(theta[n], v[n], w[n], h)
+            dx, dy = unicycle_displacement(theta[n], v[n], w[n], h)
         for i in range(radii.shape[1]):
             if not valid[k, i]:
                 continue
@@ -276,10 +256,10 @@ def sweep(
             continue
         vn, wn, rr = v[n], w[n], robot_radius[n]
         straight = abs(wn * h) < SMALL_TURN
-        widen = 0.0 if straight else _sagitta(vn, wn, h) + SAGITTA_SLACK
+        widen = 0.0 if straight else arc_sagitta(vn, wn, h) + SAGITTA_SLACK
         for _ in range(substeps):
             x, y, theta = pose[n, 0], pose[n, 1], pose[n, 2]
-            dx, dy = _chord(theta, vn, wn, h)
+            dx, dy = unicycle_displacement(theta, vn, wn, h)
             ex, ey = x + (dx / h) * h, y + (dy / h) * h  # pymunk: p + v dt with v = chord / h
             alpha = math.inf
             for i in range(radii.shape[1]):
@@ -301,7 +281,7 @@ def sweep(
                 travelled[n] += step_length * alpha
                 pose[n, 2] = theta + wn * h
             else:
-                px, py = _chord(theta, vn, wn, alpha * h)  # the arc up to the contact
+                px, py = unicycle_displacement(theta, vn, wn, alpha * h)  # the arc up to the contact
                 pose[n, 0], pose[n, 1] = x + px, y + py
                 travelled[n] += math.hypot(px, py)
                 pose[n, 2] = theta + wn * (alpha * h)

@@ -32,6 +32,7 @@ def wrap_angle(angle: float) -> float:
     return math.pi if wrapped == -math.pi else wrapped
 
 
+@njit(cache=True, error_model="numpy")
 def unicycle_displacement(theta: float, v: float, w: float, dt: float) -> tuple[float, float]:
     """Exact displacement [m] of the centre over dt [s] at constant (v, w) from heading theta.
 
@@ -49,12 +50,11 @@ def unicycle_displacement(theta: float, v: float, w: float, dt: float) -> tuple[
     )
 
 
+@njit(cache=True, error_model="numpy")
 def arc_sagitta(v: float, w: float, h: float) -> float:
     """Largest distance [m] of the arc driven at (v, w), w != 0, for h [s] from its chord.
 
     Beyond a half turn it is the arc's diameter.
-
-    The batched core's compiled copy is ``mca_gym.batch._sagitta`` (a test holds them together).
     """
     rho = abs(v / w)
     turn = abs(w * h)

@@ -7,10 +7,9 @@ import pytest
 from gymnasium.vector import AutoresetMode
 
 import mca_gym  # noqa: F401
-from mca_gym import robot
 from mca_gym import validation as check
 from mca_gym.actions import to_command, to_commands
-from mca_gym.batch import _sagitta, limit_commands, swept_contact, unicycle_chord
+from mca_gym.batch import limit_commands, swept_contact, unicycle_chord
 from mca_gym.config import EnvConfig
 from mca_gym.policies import ExpertPolicy
 from mca_gym.robot import limit_command, unicycle_displacement
@@ -250,11 +249,8 @@ def test_chord_and_sensors_match_the_scalar_forms():
     v_cmd, w_cmd = rng.uniform(-0.2, 0.8, 200), rng.uniform(-3, 3, 200)
     v_lim, w_lim = limit_commands(v, w, v_cmd, w_cmd, 0.1, EnvConfig().robot)
     r = EnvConfig().robot
-    h = rng.uniform(0.01, 4.0, 200)  # beyond a half turn too
     for k in range(200):
         assert (dx[k], dy[k]) == unicycle_displacement(theta[k], v[k], w[k], 0.1)  # bit for bit
-        if w[k] != 0.0:
-            assert _sagitta(v[k], w[k], h[k]) == robot.arc_sagitta(v[k], w[k], h[k])  # bit for bit
         expected = limit_command(v[k], w[k], v_cmd[k], w_cmd[k], 0.1, r.v_max, r.w_max, r.a_max, r.alpha_max)
         assert (v_lim[k], w_lim[k]) == expected  # bit for bit
     actions = rng.uniform(-1.5, 1.5, (200, 2))

@@ -18,7 +18,6 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from mca_gym.batch import _chord
 from mca_gym.controllers.direction import extent_side, shortest_side
 from mca_gym.controllers.memory import MCAMemory, MemoryArrays
 from mca_gym.controllers.supervisor import (
@@ -32,6 +31,7 @@ from mca_gym.controllers.supervisor import (
     rules_for,
     settle,
 )
+from mca_gym.robot import unicycle_displacement
 
 ATTRACTIONS = ("lyapunov", "pid")
 """Attraction controllers: u = -K M^-1 e, or the report's PID variant."""
@@ -132,7 +132,7 @@ def _step(
     for k in range(len(rows)):
         i = rows[k]
         if m.started[i]:  # dead reckoning over the last step with the speeds it applied (robot.unicycle_step)
-            dx, dy = _chord(m.pose[i, 2], v[i], w[i], rules.dt)
+            dx, dy = unicycle_displacement(m.pose[i, 2], v[i], w[i], rules.dt)
             m.pose[i, 0], m.pose[i, 1] = m.pose[i, 0] + dx, m.pose[i, 1] + dy
             m.pose[i, 2] = m.pose[i, 2] + w[i] * rules.dt
         m.started[i] = True
