@@ -135,6 +135,21 @@ ppo-broad-proximity:
     <<: *flat
     n_timesteps: !!float 1e6
 
+# ppo-broad-long with the dense generator in 80% of the training episodes instead of 50%
+# (docs/experiments/2026-12-17-more-dense-maps.md).
+ppo-broad-dense80:
+  options:
+    <<: *broad_long_options
+    env_kwargs:
+      config:
+        reward: {time: -0.03}
+        randomization:
+          <<: *broad
+          dense_probability: 0.8
+  hyperparameters:
+    <<: *flat
+    n_timesteps: !!float 1e6
+
 # The shipped flat model: ppo-broad-long with seed 0, chosen on held-apart seeds by the rule of
 # docs/experiments/2026-12-15-longer-training.md.
 ppo:
