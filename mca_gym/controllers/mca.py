@@ -19,15 +19,13 @@ import numpy as np
 from numba import njit
 
 from mca_gym.controllers.direction import extent_side, shortest_side
-from mca_gym.controllers.memory import MCAMemory, MemoryArrays
+from mca_gym.controllers.memory import MCAMemory, MemoryArrays, remember_obstacle, remember_return
 from mca_gym.controllers.supervisor import (
     PENDING,
     Rules,
     SupervisorConfig,
     avoid,
     choose,
-    remember_obstacle,
-    remember_return,
     rules_for,
     settle,
 )

@@ -156,58 +156,6 @@ def rules_for(cfg: SupervisorConfig, dt: float, v_max: float, w_max: float, pid:
     )  # fmt: skip
 
 
-BLOCKED_CELL = 0.1
-"""Grid cell [m] on which the unexplained range returns are deduplicated (rule 7)."""
-
-
-@_jit
-def cell_key(x: float, y: float) -> int:
-    """One integer per ``BLOCKED_CELL`` grid cell of the point (x, y) [m]."""
-    return int(math.floor(x / BLOCKED_CELL)) * 1_000_003 + int(math.floor(y / BLOCKED_CELL))
-
-
-@_jit
-def remember_obstacle(m: MemoryArrays, i: int, x: float, y: float, r: float, tolerance: float) -> None:
-    """Rule 1: add the observed obstacle (x, y, r) [m] unless remembered; forget the range returns it explains."""
-    n = m.count[i]
-    for q in range(n):
-        mx, my, mr = m.obstacles[i, q, 0], m.obstacles[i, q, 1], m.obstacles[i, q, 2]
-        if abs(r - mr) < 1e-3 and math.hypot(x - mx, y - my) < tolerance:
-            return
-    m.obstacles[i, n, 0], m.obstacles[i, n, 1], m.obstacles[i, n, 2] = x, y, r
-    m.count[i] = n + 1
-    kept = 0
-    for p in range(m.n_points[i]):
-        px, py = m.points[i, p, 0], m.points[i, p, 1]
-        if abs(math.hypot(px - x, py - y) - r) > 0.02:
-            m.points[i, kept, 0], m.points[i, kept, 1] = px, py
-            kept += 1
-    m.n_points[i] = kept
-
-
-@_jit
-def remember_return(m: MemoryArrays, i: int, x: float, y: float) -> None:
-    """Rule 7's memory: add the unexplained range return (x, y) [m] unless its grid cell had one."""
-    key, n = cell_key(x, y), m.n_cells[i]
-    lo, hi = 0, n  # binary search: the first cell >= key
-    while lo < hi:
-        mid = (lo + hi) // 2
-        if m.cells[i, mid] < key:
-            lo = mid + 1
-        else:
-            hi = mid
-    at = lo
-    if at < n and m.cells[i, at] == key:
-        return
-    for q in range(n, at, -1):
-        m.cells[i, q] = m.cells[i, q - 1]
-    m.cells[i, at] = key
-    m.n_cells[i] = n + 1
-    k = m.n_points[i]
-    m.points[i, k, 0], m.points[i, k, 1] = x, y
-    m.n_points[i] = k + 1
-
-
 @_jit
 def _root(parent: np.ndarray, a: int) -> int:
     while parent[a] != a:
