@@ -59,8 +59,16 @@ class LimitCycleConfig:
 
 def circle_radii(obstacle_radius: float, robot_radius: float, cfg: LimitCycleConfig) -> tuple[float, float]:
     """(R_c, R_I) [m] of an obstacle (spec 3.4)."""
-    r_c = obstacle_radius + robot_radius + cfg.safety_margin
-    return r_c, r_c + cfg.influence_margin
+    return radii_of(obstacle_radius, robot_radius, cfg.safety_margin, cfg.influence_margin)
+
+
+@_jit
+def radii_of(
+    obstacle_radius: float, robot_radius: float, safety_margin: float, influence_margin: float
+) -> tuple[float, float]:
+    """:func:`circle_radii` with the margins M_s and xi [m] given: R_c = r + R_R + M_s, R_I = R_c + xi."""
+    r_c = obstacle_radius + robot_radius + safety_margin
+    return r_c, r_c + influence_margin
 
 
 @_jit

@@ -74,6 +74,7 @@ from mca_gym.controllers.limit_cycle import (
     cycle_gains,
     frame_coordinates,
     limit_cycle_law,
+    radii_of,
 )
 from mca_gym.controllers.memory import MemoryArrays
 from mca_gym.controllers.mode import Mode
@@ -170,8 +171,9 @@ def _geometry(m: MemoryArrays, i: int, robot_radius: float, rules: Rules) -> Non
     if m.geometry[i] == n and m.geometry_radius[i] == robot_radius:
         return
     for j in range(n):
-        r_c = m.obstacles[i, j, 2] + robot_radius + rules.safety_margin  # limit_cycle.circle_radii
-        m.radii[i, j, 0], m.radii[i, j, 1] = r_c, r_c + rules.influence_margin
+        m.radii[i, j, 0], m.radii[i, j, 1] = radii_of(
+            m.obstacles[i, j, 2], robot_radius, rules.safety_margin, rules.influence_margin
+        )
     parent = np.arange(n)
     for a in range(n):
         for b in range(a + 1, n):
