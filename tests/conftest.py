@@ -9,8 +9,14 @@ os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
 
 import gymnasium as gym  # noqa: E402
 import pytest  # noqa: E402
+from hypothesis import settings  # noqa: E402
 
 import mca_gym  # noqa: E402, F401
+
+# Tests check behaviour, not speed: the first call of a compiled function loads or compiles its
+# machine code (seconds on a fresh install), which hypothesis's per-example deadline would fail.
+settings.register_profile("behaviour", deadline=None)
+settings.load_profile("behaviour")
 
 MCA_SPECS = [s for s in gym.registry.values() if str(s.entry_point).startswith("mca_gym")]
 
