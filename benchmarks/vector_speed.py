@@ -8,13 +8,16 @@ leaving the arena or success; sub-envs autoreset at the next step). One process,
 A second column runs every sub-env on one fixed generated map (the first of ``--seed``), so
 its resets draw no new scenario: the cost of stepping and observing without the generator's.
 Also reports the peak resident memory of the largest N (``ru_maxrss``: measured in a fresh
-subprocess so the other sizes do not count).
+subprocess so the other sizes do not count). Both paths are stepped untimed first, so the
+compiled kernels' one-time loading is in no measurement; the ``gym.make`` reference is the
+median of three runs.
 """
 
 from __future__ import annotations
 
 import argparse
 import resource
+import statistics
 import subprocess
 import sys
 import time
@@ -56,6 +59,13 @@ def vector_env_rate(env_id: str, n: int, steps: int, seed: int, fixed_map: bool 
     return n * steps / (time.perf_counter() - start), episodes
 
 
+def warm_up(env_id: str, seed: int) -> None:
+    """Step both paths briefly, untimed: the first calls load the compiled kernels' machine code."""
+    single_env_rate(env_id, 200, seed)
+    vector_env_rate(env_id, 4, 50, seed)
+    vector_env_rate(env_id, 4, 50, seed, fixed_map=True)
+
+
 def _actions(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
     a = rng.uniform(-1.0, 1.0, shape).astype(np.float32)
     a[..., 0] = np.abs(a[..., 0])  # mostly forward, so episodes last tens of steps, not a few
@@ -81,9 +91,10 @@ def main() -> None:
     parser.add_argument("--env-steps", type=int, default=200_000, help="env-steps per measurement (all N alike)")
     parser.add_argument("--seed", type=int, default=0, help="seed of actions and resets")
     args = parser.parse_args()
-    single = single_env_rate(args.env_id, min(args.env_steps, 40_000), args.seed)
+    warm_up(args.env_id, args.seed)
+    single = statistics.median(single_env_rate(args.env_id, min(args.env_steps, 40_000), args.seed) for _ in range(3))
     print(f"{args.env_id}, random forward-biased actions, resets included, one process")
-    print(f"gym.make single env: {single:10.0f} env-steps/s ({1e6 / single:.1f} us/step)")
+    print(f"gym.make single env: {single:10.0f} env-steps/s ({1e6 / single:.1f} us/step, median of 3 runs)")
     print("| N | env-steps/s | x gym.make | episodes | env-steps/s, one fixed map |")
     print("|---|---|---|---|---|")
     for n in args.sizes:
