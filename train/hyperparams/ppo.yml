@@ -150,6 +150,16 @@ ppo-broad-dense80:
     <<: *flat
     n_timesteps: !!float 1e6
 
+# ppo-broad-long with four times the warm start's demonstrations (600k expert transitions)
+# (docs/experiments/2026-12-17-more-demonstrations.md).
+ppo-broad-demos600k:
+  options:
+    <<: *broad_long_options
+    warm_start: {steps: 600000, epochs: 20, noise: 0.25, critic_warmup_steps: 20000, coef: 1.0}
+  hyperparameters:
+    <<: *flat
+    n_timesteps: !!float 1e6
+
 # The shipped flat model: ppo-broad-long with seed 0, chosen on held-apart seeds by the rule of
 # docs/experiments/2026-12-15-longer-training.md.
 ppo:
