@@ -26,14 +26,14 @@ args:
   env_kwargs: '{"config": {"reward": {"time": -0.03}, "randomization": {"dense_probability":
     0.5, "robot_radius": [0.1, 0.35], "radius_factor": [0.7, 1.3], "arena": [8.0,
     11.0], "start_goal_distance": [4.0, 7.0]}}}'
-  hyperparams: /tmp/pkgexp/mca_gym/train/hyperparams/ppo.yml
-  runs_dir: /work/sweeps/ppo-broad-long/runs
+  hyperparams: /work/main/train/hyperparams/ppo.yml
+  runs_dir: /work/demos/runs
   eval_freq: 50000
   eval_episodes: 100
   checkpoint_freq: 50000
   resume: null
   warm_start:
-    steps: 150000
+    steps: 600000
     epochs: 20
     noise: 0.25
     dagger_rounds: 0
@@ -42,7 +42,7 @@ args:
     fit_after_random: true
     switch_weight: 1.0
     lag: 0.0
-  recipe: ppo-broad-long
+  recipe: ppo-broad-demos600k
   progress: false
   device: cpu
   torch_threads: 1
@@ -52,8 +52,8 @@ mca_gym: 0.1.0
 warm_start:
 - round: 0
   driver: expert
-  transitions: 150000
-  episodes: 791
-  success_rate: 0.9785082174462706
-  fit_loss: -1.2149835348129272
-warm_start_seconds: 75.68274974822998
+  transitions: 600000
+  episodes: 3144
+  success_rate: 0.9780534351145038
+  fit_loss: -1.1344388246536254
+warm_start_seconds: 292.9045102596283

@@ -152,7 +152,7 @@ ppo-broad-dense80:
 
 # ppo-broad-long with four times the warm start's demonstrations (600k expert transitions)
 # (docs/experiments/2026-12-17-more-demonstrations.md).
-ppo-broad-demos600k:
+ppo-broad-demos600k: &broad_demos
   options:
     <<: *broad_long_options
     warm_start: {steps: 600000, epochs: 20, noise: 0.25, critic_warmup_steps: 20000, coef: 1.0}
@@ -160,10 +160,10 @@ ppo-broad-demos600k:
     <<: *flat
     n_timesteps: !!float 1e6
 
-# The shipped flat model: ppo-broad-long with seed 0, chosen on held-apart seeds by the rule of
-# docs/experiments/2026-12-15-longer-training.md.
+# The shipped flat model: ppo-broad-demos600k with seed 0, chosen on held-apart seeds by the rule
+# of docs/experiments/2026-12-17-more-demonstrations.md.
 ppo:
-  <<: *broad_long
+  <<: *broad_demos
 
 # The shipped supervisor: ppo-supervisor-broad with seed 2, chosen on held-apart seeds by the rule
 # of docs/experiments/2026-12-15-broad-distribution.md.
