@@ -202,6 +202,22 @@ ppo-supervisor-broad-long:
     <<: *supervisor
     n_timesteps: !!float 1e6
 
+# ppo-supervisor-broad with four times the warm start's demonstrations (1.6M transitions); --seed
+# sets the seed (docs/experiments/2026-12-17-supervisor-more-demonstrations.md).
+ppo-supervisor-demos1600k:
+  options:
+    <<: *supervisor_broad_options
+    warm_start:
+      steps: 1600000
+      epochs: 20
+      noise: 0.1
+      lag: 0.5
+      fit_after_random: false
+      switch_weight: 10.0
+      critic_warmup_steps: 20000
+      coef: 0.3
+  hyperparameters: *supervisor
+
 # The supervisor recipe shipped before 2026-12-15 (default generator only), trained with an older env.
 ppo-supervisor-default:
   options:
