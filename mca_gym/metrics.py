@@ -294,6 +294,8 @@ class BatchTracker:
         self.steering_reversals += steering & (self.last_sign != 0) & (sign != self.last_sign)
         self.last_sign = np.where(steering, sign, self.last_sign)
 
-    def observe_clearance(self, mask: np.ndarray, surface: np.ndarray, robot_radius: np.ndarray) -> None:
-        """Fold in the nearest obstacle surface distance [m] of the worlds of ``mask``."""
-        self.min_clearance = np.where(mask, np.minimum(self.min_clearance, surface - robot_radius), self.min_clearance)
+    def observe_clearance(self, mask: np.ndarray, surface: np.ndarray, robot_radius: np.ndarray) -> np.ndarray:
+        """Fold in the nearest obstacle surface distance [m] of the worlds of ``mask``; returns the clearances [m]."""
+        clearance = surface - robot_radius
+        self.min_clearance = np.where(mask, np.minimum(self.min_clearance, clearance), self.min_clearance)
+        return clearance

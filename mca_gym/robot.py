@@ -77,7 +77,12 @@ def euler_step(pose: Pose, v: float, w: float, dt: float) -> Pose:
 def offset_point(pose: Pose, l1: float, l2: float = 0.0) -> tuple[float, float]:
     """Position [m] of P_t, l1 [m] ahead of the centre and l2 [m] to its left."""
     x, y, theta = pose
-    c, s = math.cos(theta), math.sin(theta)
+    return body_point(x, y, math.cos(theta), math.sin(theta), l1, l2)
+
+
+@njit(cache=True)
+def body_point(x: float, y: float, c: float, s: float, l1: float, l2: float) -> tuple[float, float]:
+    """:func:`offset_point` of the pose at (x, y) [m] with heading (cos, sin) = (c, s): a point of the body frame."""
     return x + l1 * c - l2 * s, y + l1 * s + l2 * c
 
 

@@ -341,8 +341,8 @@ class MCAVectorEnv(VectorEnv):
             self._obs, surface, self._distance, mask, self._pose, self._v, self._w, self._goal, self._bounds,
             self._robot_radius, self._centres, self._radii, self._valid,
         )  # fmt: skip
-        self._tracker.observe_clearance(mask, surface, self._robot_radius)
-        self._clearance = np.where(mask, surface - self._robot_radius, self._clearance)
+        clearance = self._tracker.observe_clearance(mask, surface, self._robot_radius)
+        self._clearance = np.where(mask, clearance, self._clearance)
 
     def _zero_terms(self) -> dict[str, np.ndarray]:
         return {name: np.zeros(self.num_envs) for name in self._reward_names}

@@ -24,7 +24,7 @@ import numpy as np
 from numba import njit
 
 from mca_gym import validation as check
-from mca_gym.robot import Pose, offset_point
+from mca_gym.robot import Pose, body_point, offset_point
 
 
 @dataclass(frozen=True)
@@ -95,8 +95,8 @@ def lyapunov_attraction_law(
     x: float, y: float, theta: float, tx: float, ty: float, v_max: float, w_max: float, l1: float, l2: float, eps: float
 ) -> tuple[float, float, float]:
     """Lyapunov attraction of the pose (x, y, theta) to (tx, ty): u = -K(d) M^-1 e, saturated. Returns (v, w, V1)."""
-    c, s = math.cos(theta), math.sin(theta)
-    ex, ey = x + l1 * c - l2 * s - tx, y + l1 * s + l2 * c - ty  # P_t (robot.offset_point) - T
+    px, py = body_point(x, y, math.cos(theta), math.sin(theta), l1, l2)  # P_t
+    ex, ey = px - tx, py - ty
     gain = v_max / math.sqrt(ex * ex + ey * ey + eps * eps)
     v, w = point_velocity(theta, -gain * ex, -gain * ey, v_max, w_max, l1, l2)
     return v, w, 0.5 * (ex * ex + ey * ey)
@@ -129,8 +129,8 @@ def pid_attraction_law(
     previous error (0.0 at the start). ``gains``: (l1, l2, kp, ki, kd, integral limit).
     """
     l1, l2, kp, ki, kd, lim = gains
-    c, s = math.cos(theta), math.sin(theta)
-    ex, ey = x + l1 * c - l2 * s - tx, y + l1 * s + l2 * c - ty  # P_t (robot.offset_point) - T
+    px, py = body_point(x, y, math.cos(theta), math.sin(theta), l1, l2)  # P_t
+    ex, ey = px - tx, py - ty
     ix = min(max(memory[0] + ex * dt, -lim), lim)
     iy = min(max(memory[1] + ey * dt, -lim), lim)
     dx, dy = (0.0, 0.0) if memory[4] == 0.0 else ((ex - memory[2]) / dt, (ey - memory[3]) / dt)

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from mca_gym.controllers.direction import extent_side, shortest_side
+from mca_gym.controllers.direction import shortest_side
 from mca_gym.controllers.memory import MCAMemory, MemoryArrays, remember_obstacle, remember_return
 from mca_gym.controllers.supervisor import (
     PENDING,
@@ -26,10 +26,11 @@ from mca_gym.controllers.supervisor import (
     SupervisorConfig,
     avoid,
     choose,
+    extent,
     rules_for,
     settle,
 )
-from mca_gym.robot import unicycle_displacement
+from mca_gym.robot import body_point, unicycle_displacement
 
 ATTRACTIONS = ("lyapunov", "pid")
 """Attraction controllers: u = -K M^-1 e, or the report's PID variant."""
@@ -97,10 +98,7 @@ class MCA:
         obstacles, radii = m.obstacles[i, :n].tolist(), m.radii[i, :n].tolist()
         blocked = m.points[i, : m.n_points[i]]
         s = shortest_side((x, y), goal, chosen, obstacles, radii, blocked, self.config.limit_cycle.safety_margin)
-        if s is None:
-            members = np.flatnonzero(m.cluster[i, :n] == m.cluster[i, chosen]).tolist()
-            s = extent_side((x, y), goal, [obstacles[j] for j in members], [radii[j][0] for j in members])
-        return s
+        return extent(m, i, goal[0], goal[1]) if s is None else s
 
 
 @njit(cache=True, error_model="numpy")
@@ -136,10 +134,11 @@ def _step(
         m.started[i] = True
         x, y, theta = m.pose[i, 0], m.pose[i, 1], m.pose[i, 2]
         c, s = np.cos(theta), np.sin(theta)
-        for q in range(obstacle_mask.shape[1]):  # rule 1; robot frame -> odometry frame (robot.offset_point)
+        for q in range(obstacle_mask.shape[1]):  # rule 1; robot frame -> odometry frame
             if obstacle_mask[i, q]:
                 ox, oy, r = obstacles[i, q, 0], obstacles[i, q, 1], obstacles[i, q, 2]
-                remember_obstacle(m, i, x + ox * c - oy * s, y + ox * s + oy * c, r, rules.match_tolerance)
+                px, py = body_point(x, y, c, s, ox, oy)
+                remember_obstacle(m, i, px, py, r, rules.match_tolerance)
         count = m.count[i]
         for b in range(lidar.shape[1]):  # rule 7: returns that lie on no remembered circle
             reach = lidar[i, b]
@@ -157,8 +156,7 @@ def _step(
                     break
             if not explained:
                 remember_return(m, i, px, py)
-        gx, gy = goal[i, 0], goal[i, 1]
-        gx, gy = x + gx * c - gy * s, y + gx * s + gy * c  # robot frame -> odometry frame
+        gx, gy = body_point(x, y, c, s, goal[i, 0], goal[i, 1])  # robot frame -> odometry frame
         goals[k, 0], goals[k, 1] = gx, gy
         chosen[k], commands[k, 0], commands[k, 1] = choose(m, i, gx, gy, robot_radius[i], rules, enters, dist)
         if chosen[k] >= 0:

@@ -297,11 +297,16 @@ def choose(
             decided = direction[j]
     if decided == 0 and rules.shortest_side:
         return PENDING, 0.0, 0.0
-    if decided == 0:
-        take = cluster[:n] == cluster[chosen]
-        decided = extent_direction(x, y, gx, gy, m.obstacles[i, :n], radii[:n, 0].copy(), take)
-    settle(m, i, decided)
+    settle(m, i, extent(m, i, gx, gy) if decided == 0 else decided)
     return chosen, 0.0, 0.0
+
+
+@_jit
+def extent(m: MemoryArrays, i: int, gx: float, gy: float) -> int:
+    """Rule 4, ``visible-extent`` (``direction.extent_direction``), for the active obstacle's cluster."""
+    n, cluster = m.count[i], m.cluster[i]
+    take = cluster[:n] == cluster[m.active[i]]
+    return extent_direction(m.pose[i, 0], m.pose[i, 1], gx, gy, m.obstacles[i, :n], m.radii[i, :n, 0].copy(), take)
 
 
 @_jit

@@ -96,21 +96,26 @@ def _points_free(
 
 
 @njit(cache=True)
-def _segments_free(a: np.ndarray, b: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
-    """Which segments a -> b (S, 2) keep ``TOL`` off every circle: :func:`segment_clearance` >= -TOL for all."""
-    free = np.ones(len(a), dtype=np.bool_)
+def _segment_gap(ax: float, ay: float, abx: float, aby: float, denom: float, cx: float, cy: float, r: float) -> float:
+    """Signed distance [m] from the segment a -> a + ab (``denom`` = max(|ab|^2, 1e-300)) to a circle."""
+    t = min(max(((cx - ax) * abx + (cy - ay) * aby) / denom, 0.0), 1.0)
+    dx, dy = ax + t * abx - cx, ay + t * aby - cy
+    return np.sqrt(dx * dx + dy * dy) - r  # _hypot's bits
+
+
+@njit(cache=True)
+def _segments(a: np.ndarray, b: np.ndarray, centres: np.ndarray, radii: np.ndarray, stop_below: float) -> np.ndarray:
+    """(S, N) signed distances [m] of segments a -> b to circles; a row ends (nan after) at a gap below stop_below."""
+    gaps = np.full((len(a), len(radii)), np.nan)
     for k in range(len(a)):
         ax, ay = a[k, 0], a[k, 1]
         abx, aby = b[k, 0] - ax, b[k, 1] - ay
         denom = max(abx * abx + aby * aby, 1e-300)
         for j in range(len(radii)):
-            cx, cy = centres[j, 0], centres[j, 1]
-            t = min(max(((cx - ax) * abx + (cy - ay) * aby) / denom, 0.0), 1.0)
-            dx, dy = ax + t * abx - cx, ay + t * aby - cy
-            if not np.sqrt(dx * dx + dy * dy) - radii[j] >= -TOL:
-                free[k] = False
+            gaps[k, j] = _segment_gap(ax, ay, abx, aby, denom, centres[j, 0], centres[j, 1], radii[j])
+            if gaps[k, j] < stop_below:
                 break
-    return free
+    return gaps
 
 
 def _hypot(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
@@ -120,11 +125,11 @@ def _hypot(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
 
 def segment_clearance(a: np.ndarray, b: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
     """Signed distance [m] from segments a->b (S, 2) to circles (N,): (S, N), < 0 means crossing."""
-    ax, ay, cx, cy = a[:, 0, None], a[:, 1, None], centres[None, :, 0], centres[None, :, 1]
-    abx, aby = b[:, 0, None] - ax, b[:, 1, None] - ay
-    denom = np.maximum(abx * abx + aby * aby, 1e-300)
-    t = np.clip(((cx - ax) * abx + (cy - ay) * aby) / denom, 0.0, 1.0)
-    return _hypot(ax + t * abx - cx, ay + t * aby - cy) - radii[None]
+    return _segments(_c(a), _c(b), _c(centres), _c(radii), -np.inf)
+
+
+def _c(x: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(x, dtype=float)
 
 
 class _TangentGraph:
@@ -145,9 +150,8 @@ class _TangentGraph:
         return bool(self.points_free(p[None])[0])
 
     def segments_free(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        return _segments_free(
-            np.ascontiguousarray(a, dtype=float), np.ascontiguousarray(b, dtype=float), self.centres, self.radii
-        )
+        gaps = _segments(_c(a), _c(b), self.centres, self.radii, -TOL)  # a row stops at its first crossing
+        return ~np.any(gaps < -TOL, axis=1)
 
     def arcs_free(self, circle: np.ndarray, a0: np.ndarray, delta: np.ndarray) -> np.ndarray:
         """Which ccw arcs (on circles ``circle``, start angles a0, spans delta [rad]) stay free.
