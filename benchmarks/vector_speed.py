@@ -9,8 +9,9 @@ A second column runs every sub-env on one fixed generated map (the first of ``--
 its resets draw no new scenario: the cost of stepping and observing without the generator's.
 Also reports the peak resident memory of the largest N (``ru_maxrss``: measured in a fresh
 subprocess so the other sizes do not count). Both paths are stepped untimed first, so the
-compiled kernels' one-time loading is in no measurement; the ``gym.make`` reference is the
-median of three runs.
+compiled kernels' one-time loading is in no measurement. Each N is measured in ``--rounds``
+rounds of ``gym.make`` then the vector env, back to back, and its ratio is the median of the
+rounds' ratios, so a slow spell of a shared machine lands on both sides of one ratio.
 """
 
 from __future__ import annotations
@@ -90,18 +91,31 @@ def main() -> None:
     parser.add_argument("--sizes", type=int, nargs="+", default=[1, 8, 64, 256, 1024], help="numbers of worlds N")
     parser.add_argument("--env-steps", type=int, default=200_000, help="env-steps per measurement (all N alike)")
     parser.add_argument("--seed", type=int, default=0, help="seed of actions and resets")
+    parser.add_argument("--rounds", type=int, default=3, help="paired (gym.make, vector env) measurements per N")
     args = parser.parse_args()
     warm_up(args.env_id, args.seed)
-    single = statistics.median(single_env_rate(args.env_id, min(args.env_steps, 40_000), args.seed) for _ in range(3))
+    single_steps = min(args.env_steps, 40_000)
     print(f"{args.env_id}, random forward-biased actions, resets included, one process")
-    print(f"gym.make single env: {single:10.0f} env-steps/s ({1e6 / single:.1f} us/step, median of 3 runs)")
-    print("| N | env-steps/s | x gym.make | episodes | env-steps/s, one fixed map |")
-    print("|---|---|---|---|---|")
+    print(
+        f"each N: {args.rounds} rounds of (gym.make, vector env, vector env on one map), back to back; "
+        "medians over the rounds, the ratio paired within each round"
+    )
+    print("| N | env-steps/s | x gym.make | gym.make env-steps/s | episodes | env-steps/s, one fixed map |")
+    print("|---|---|---|---|---|---|")
     for n in args.sizes:
         steps = max(20, args.env_steps // n)
-        rate, episodes = vector_env_rate(args.env_id, n, steps, args.seed)
-        fixed, _ = vector_env_rate(args.env_id, n, steps, args.seed, fixed_map=True)
-        print(f"| {n} | {rate:,.0f} | {rate / single:.1f} | {episodes} | {fixed:,.0f} |")
+        singles, rates, ratios, fixed = [], [], [], []
+        for _ in range(args.rounds):
+            singles.append(single_env_rate(args.env_id, single_steps, args.seed))
+            rate, episodes = vector_env_rate(args.env_id, n, steps, args.seed)
+            rates.append(rate)
+            ratios.append(rate / singles[-1])
+            fixed.append(vector_env_rate(args.env_id, n, steps, args.seed, fixed_map=True)[0])
+        med = statistics.median
+        print(
+            f"| {n} | {med(rates):,.0f} | {med(ratios):.1f} ({min(ratios):.1f}-{max(ratios):.1f}) | "
+            f"{med(singles):,.0f} | {episodes} | {med(fixed):,.0f} |"
+        )
     largest = max(args.sizes)
     rss = peak_rss_mb(args.env_id, largest, 100)
     print(

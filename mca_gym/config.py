@@ -151,6 +151,14 @@ class GeneratorConfig:
                 f"GeneratorConfig.bounds {list(self.bounds)} leave no room for start and goal {m} m inside "
                 "the edges (edge_margin); widen the arena or lower edge_margin"
             )
+        # a cluster obstacle lies at most 2 r_max from the one it touches, and chains start inside the arena
+        farthest = max(abs(b) for b in self.bounds) + 2 * hi * self.radius[1]
+        if farthest > check.MAX_COORDINATE:
+            raise ValueError(
+                f"GeneratorConfig could place obstacles {farthest:g} m from the origin (bounds {list(self.bounds)}, "
+                f"{hi} obstacles of radius up to {self.radius[1]} m), beyond the {check.MAX_COORDINATE:g} m a "
+                "scenario allows; shrink the arena, the obstacle count or the radii"
+            )
         if math.hypot(x1 - x0 - 2 * m, y1 - y0 - 2 * m) < self.min_start_goal_distance:
             raise ValueError(
                 f"GeneratorConfig.min_start_goal_distance = {self.min_start_goal_distance} m exceeds the longest "

@@ -52,6 +52,7 @@ def observe_world(
     n_slots: int,
     surface: np.ndarray,
     order: np.ndarray,
+    rays: np.ndarray,
 ) -> tuple[float, float]:
     """Write one observation into ``out`` (zeroed, float32); returns (nearest surface [m], goal distance [m]).
 
@@ -74,6 +75,7 @@ def observe_world(
         n_slots: obstacle slots k.
         surface: (M,) scratch.
         order: (max(k, 1),) int64 scratch.
+        rays: (3, B) scratch (ranges, world-frame directions).
     """
     goal_range, inv_v, inv_w, radius_scale, position_scale, lidar_range, reach = constants
     c, s = math.cos(theta), math.sin(theta)
@@ -101,7 +103,7 @@ def observe_world(
 
     x0, y0, x1, y1 = bounds[0], bounds[1], bounds[2], bounds[3]
     n_beams = beams.shape[1]
-    ranges, dir_x, dir_y = np.empty(n_beams), np.empty(n_beams), np.empty(n_beams)
+    ranges, dir_x, dir_y = rays[0], rays[1], rays[2]
     for j in range(n_beams):
         dx = c * beams[0, j] - s * beams[1, j]  # beam direction in the world frame
         dy = s * beams[0, j] + c * beams[1, j]
@@ -183,9 +185,10 @@ def observe_worlds(
     """
     surface = np.empty(radii.shape[1])
     order = np.empty(max(n_slots, 1), dtype=np.int64)
+    rays = np.empty((3, beams.shape[1]))
     for n in rows:
         obs[n, :] = 0.0
         nearest[n], goal_distance[n] = observe_world(
             obs[n], pose[n, 0], pose[n, 1], pose[n, 2], v[n], w[n], goal[n, 0], goal[n, 1], bounds[n],
-            robot_radius[n], centres[n], radii[n], valid[n], beams, constants, n_slots, surface, order,
+            robot_radius[n], centres[n], radii[n], valid[n], beams, constants, n_slots, surface, order, rays,
         )  # fmt: skip

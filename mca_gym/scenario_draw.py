@@ -8,6 +8,7 @@ same too. The rules are documented on ``sample_scenario``.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -26,12 +27,18 @@ def draw(rng: np.random.Generator, cfg: GeneratorConfig, tries: int) -> tuple[in
 
     Returns (outcome, tries used, start and goal (x, y, theta, gx, gy), obstacles (n, 3)).
     """
+    return _draw(rng, *_settings(cfg), int(tries))
+
+
+@functools.lru_cache(maxsize=256)
+def _settings(cfg: GeneratorConfig) -> tuple[float | int | bool, ...]:
+    """``cfg`` as the arguments of :func:`_draw`, converted once per config."""
     x0, y0, x1, y1 = (float(b) for b in cfg.bounds)
-    return _draw(
-        rng, x0, y0, x1, y1, float(cfg.edge_margin), float(cfg.robot_radius + cfg.start_goal_clearance),
+    return (
+        x0, y0, x1, y1, float(cfg.edge_margin), float(cfg.robot_radius + cfg.start_goal_clearance),
         float(cfg.min_start_goal_distance), int(cfg.n_obstacles[0]), int(cfg.n_obstacles[1]),
         float(cfg.radius[0]), float(cfg.radius[1]), bool(cfg.obstruct), float(cfg.cluster_probability),
-        float(cfg.robot_radius + cfg.path_clearance), int(tries),
+        float(cfg.robot_radius + cfg.path_clearance),
     )  # fmt: skip
 
 

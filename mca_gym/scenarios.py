@@ -55,6 +55,35 @@ class Scenario:
     def __post_init__(self) -> None:
         _validate(self)
 
+    @classmethod
+    def _generated(
+        cls,
+        obstacles: np.ndarray,
+        start: tuple[float, float, float],
+        goal: tuple[float, float],
+        cfg: GeneratorConfig,
+    ) -> Scenario:
+        """A scenario of :func:`sample_scenario`, built without ``_validate``: it satisfies every rule by construction.
+
+        The rules ``_validate`` checks follow from the generator's: a valid ``GeneratorConfig``
+        (finite, ordered bounds; radii in (0, MAX_COORDINATE]; coordinates that stay within
+        MAX_COORDINATE, however the clusters chain), start and goal drawn ``edge_margin`` inside
+        the bounds, and every obstacle kept ``robot_radius + start_goal_clearance`` from both.
+        ``tests/test_scenarios.py`` validates thousands of generated scenarios through the public
+        constructor and compares them field by field.
+        """
+        scenario = object.__new__(cls)
+        for name, value in (
+            ("obstacles", tuple(map(tuple, obstacles.tolist()))),
+            ("start", start),
+            ("goal", goal),
+            ("robot_radius", cfg.robot_radius),
+            ("bounds", cfg.bounds),
+            ("name", ""),
+        ):
+            object.__setattr__(scenario, name, value)
+        return scenario
+
     # -- conversions -------------------------------------------------------------------------
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> Scenario:
@@ -200,13 +229,8 @@ def sample_scenario(rng: np.random.Generator, cfg: GeneratorConfig | None = None
             break
         start, goal = ends[:2], ends[3:]
         if outcome == scenario_draw.FOUND or shortest_path(start, goal, obstacles, inflation, cfg.bounds).feasible:
-            return Scenario(
-                obstacles=tuple(map(tuple, obstacles.tolist())),  # type: ignore[arg-type]
-                start=(float(start[0]), float(start[1]), float(ends[2])),
-                goal=(float(goal[0]), float(goal[1])),
-                robot_radius=cfg.robot_radius,
-                bounds=tuple(float(b) for b in cfg.bounds),  # type: ignore[arg-type]
-            )
+            x, y, theta, gx, gy = ends.tolist()
+            return Scenario._generated(obstacles, (x, y, theta), (gx, gy), cfg)
     raise RuntimeError(
         f"sample_scenario found no feasible scenario in {cfg.max_tries} tries; loosen the "
         "generator settings (fewer or smaller obstacles, smaller path_clearance or start-goal distance)"

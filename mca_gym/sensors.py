@@ -132,6 +132,7 @@ class Sensors:
         """``previous_mode``: leave the layout's three previous-controller entries (zero) for the env."""
         self.layout, self.cfg, self._beams, self._constants = _kernel_inputs(sensor, robot, previous_mode)
         self._order = np.empty(max(sensor.n_obstacles, 1), dtype=np.int64)
+        self._rays = np.empty((3, self._beams.shape[1]))
         self.set_scene(np.zeros((0, 3)), (0.0, 0.0), (0.0, 0.0, 1.0, 1.0), 0.0)
 
     def set_scene(
@@ -153,6 +154,7 @@ class Sensors:
         nearest, goal_distance = perception.observe_world(
             out, x, y, theta, v, w, *self._goal, self._bounds, self._robot_radius, self._centres, self._radii,
             self._valid, self._beams, self._constants, self.cfg.n_obstacles, self._surface, self._order,
+            self._rays,
         )  # fmt: skip
         return out, nearest, goal_distance
 

@@ -260,28 +260,10 @@ class MCAVectorEnv(VectorEnv):
 
         ``observe=False`` leaves their first observation to the caller's next ``_observe``.
         """
-        index = np.flatnonzero(mask)
-        chosen = {}
-        for i in index:
-            scenario = given[i] or self._fixed
-            chosen[i] = self._checked(scenario or draw_scenario(self._rngs[i], self.config))
-        width = max([len(s.obstacles) for s in chosen.values()], default=0)
-        if width > self._valid.shape[1]:  # padding grows to the largest map seen, never shrinks
-            pad = width - self._valid.shape[1]
-            self._centres = np.pad(self._centres, ((0, 0), (0, pad), (0, 0)))
-            self._radii = np.pad(self._radii, ((0, 0), (0, pad)))
-            self._valid = np.pad(self._valid, ((0, 0), (0, pad)))
-        for i, s in chosen.items():
-            self._scenarios[i] = s
-            self._pose[i] = s.start
-            self._goal[i], self._bounds[i], self._robot_radius[i] = s.goal, s.bounds, s.robot_radius
-            m = len(s.obstacles)
-            self._valid[i] = False
-            self._centres[i] = 0.0
-            self._radii[i] = 0.0
-            if m:
-                arr = s.obstacle_array
-                self._centres[i, :m], self._radii[i, :m], self._valid[i, :m] = arr[:, :2], arr[:, 2], True
+        chosen = {}  # given scenarios and the fixed one were checked on the way in
+        for i in np.flatnonzero(mask).tolist():
+            chosen[i] = given[i] or self._fixed or self._checked(draw_scenario(self._rngs[i], self.config))
+        self._place(chosen)
         self._optimal[mask] = np.nan
         self._v[mask] = self._w[mask] = 0.0
         self._tracker.restart(mask)
@@ -291,6 +273,24 @@ class MCAVectorEnv(VectorEnv):
         self._start_controllers(mask)
         if observe:
             self._observe(mask)
+
+    def _place(self, chosen: dict[int, Scenario]) -> None:
+        """Write each new episode's start, goal, bounds, robot radius and obstacles into world rows."""
+        for i, s in chosen.items():
+            self._scenarios[i] = s
+        width = max([len(s.obstacles) for s in chosen.values()], default=0)
+        if width > self._valid.shape[1]:  # padding grows to the largest map seen, never shrinks
+            pad = width - self._valid.shape[1]
+            self._centres = np.pad(self._centres, ((0, 0), (0, pad), (0, 0)))
+            self._radii = np.pad(self._radii, ((0, 0), (0, pad)))
+            self._valid = np.pad(self._valid, ((0, 0), (0, pad)))
+        for i, s in chosen.items():  # row by row: faster than fancy indexing for the few worlds a step resets
+            self._pose[i] = s.start
+            self._goal[i], self._bounds[i], self._robot_radius[i] = s.goal, s.bounds, s.robot_radius
+            self._valid[i], self._centres[i], self._radii[i] = False, 0.0, 0.0
+            if s.obstacles:
+                m, arr = len(s.obstacles), s.obstacle_array
+                self._centres[i, :m], self._radii[i, :m], self._valid[i, :m] = arr[:, :2], arr[:, 2], True
 
     def _start_controllers(self, mask: np.ndarray) -> None:
         """Forget the controller memory of the sub-envs of ``mask`` (the supervisor task has one)."""

@@ -8,6 +8,7 @@ import mca_gym
 from mca_gym import NAMED_SCENARIOS, Scenario, load_scenarios, make_env_config, sample_scenario, save_scenarios
 from mca_gym.config import GeneratorConfig
 from mca_gym.planning.shortest_path import segment_clearance, shortest_path
+from mca_gym.randomization import draw_scenario
 
 DEFAULT = GeneratorConfig()
 DENSE = make_env_config(density="dense").generator
@@ -35,6 +36,29 @@ def test_generator_guarantees(cfg):
         assert _segment_blocked(s), f"seed {seed}: nothing obstructs the straight line"
         path = shortest_path(s.start[:2], s.goal, obs, cfg.robot_radius + cfg.path_clearance, s.bounds)
         assert path.feasible, f"seed {seed}: no path with the promised clearance"
+
+
+TIGHT = GeneratorConfig(start_goal_clearance=0.0, edge_margin=0.0, cluster_probability=0.9, n_obstacles=(6, 12))
+
+
+@pytest.mark.parametrize("kind", ["default", "dense", "broad", "tight"])
+def test_generated_scenarios_pass_the_public_constructor(kind):
+    """Generated maps skip ``_validate`` (valid by construction): the public constructor agrees, field by field."""
+    rng = np.random.default_rng(11)
+    for _ in range(500):
+        if kind == "broad":
+            s = draw_scenario(rng, make_env_config(randomization=BROAD))
+        else:
+            s = sample_scenario(rng, {"default": DEFAULT, "dense": DENSE, "tight": TIGHT}[kind])
+        checked = Scenario.from_dict(s.to_dict())
+        assert checked == s
+        assert all(type(v) is float for v in (*s.start, *s.goal, s.robot_radius, *s.bounds))
+        assert all(type(o) is tuple and all(type(v) is float for v in o) for o in s.obstacles)
+
+
+def test_generator_refuses_coordinates_beyond_the_scenario_limit():
+    with pytest.raises(ValueError, match="from the origin"):
+        GeneratorConfig(bounds=(0.0, 0.0, 9e5, 9e5), radius=(1e4, 1e4), n_obstacles=(3, 8))
 
 
 def test_dense_variant_has_clusters():

@@ -160,6 +160,8 @@ def test_scenarios_option_and_reset_mask():
     after = env.scenarios
     assert after[0] is before[0] and after[1].obstacles == ((5.0, 5.0, 0.5),)
     assert after[2].name == "report-two-obstacles" and env.poses[2, 0] == 5.0
+    obs, poses = env.reset(options={"reset_mask": np.zeros(3, bool)})[0], env.poses  # resets nothing
+    assert env.scenarios == after and np.array_equal(poses, env.poses) and obs.shape == (3, env.layout.size)
 
 
 @pytest.mark.parametrize(
