@@ -202,3 +202,39 @@ def test_weighted_cloning_loss_is_the_weighted_mean_negative_log_likelihood():
         plain = cloning.cloning_loss(model.policy, obs, labels).item()
     assert weighted == pytest.approx((weights * nll).mean().item())
     assert plain == pytest.approx(nll.mean().item())
+
+
+@pytest.mark.parametrize("env_id", ["MCA-LimitCycle-v0", "MCA-LimitCycle-Supervisor-v0"])
+def test_demonstrations_in_many_worlds_are_each_seeds_episode(env_id):
+    """Without noise, world i's pairs are the expert's pairs of episode ``first_seed + i`` in ``gym.make``."""
+    envs = gym.make_vec(env_id, num_envs=3, autoreset_mode="Disabled")
+    supervisor = isinstance(envs.single_action_space, gym.spaces.Discrete)
+    batched = imitation.Demonstrations()
+    episodes, _, next_seed = imitation._roll_out_worlds(
+        envs, ExpertPolicy.for_env(envs), None, supervisor, 150, 7, batched
+    )
+    assert (episodes, next_seed, len(batched)) == (0, 10, 150)  # 50 steps each: no episode ended
+    for i in range(3):
+        single, env = imitation.Demonstrations(), gym.make(env_id)
+        imitation._roll_out(env, ExpertPolicy.for_env(env), None, supervisor, 50, 7 + i, single)
+        np.testing.assert_allclose(np.array(batched.observations[i::3]), np.array(single.observations), atol=1e-5)
+        np.testing.assert_allclose(np.array(batched.labels[i::3]), np.array(single.labels), atol=1e-5)
+
+
+def test_demonstrations_in_many_worlds_hand_out_new_seeds_and_repeat():
+    """Ended episodes are replaced by the next seeds; the same seed gives the same pairs, noise included."""
+
+    def collect() -> tuple[tuple[int, int, int], imitation.Demonstrations]:
+        envs = gym.make_vec("MCA-LimitCycle-Supervisor-v0", num_envs=4, autoreset_mode="Disabled")
+        data = imitation.Demonstrations()
+        perturb = imitation.Perturbation(0.2, 0.3, True, np.random.default_rng(0))
+        config = imitation.WarmStart(steps=1, noise=0.2, lag=0.3, switch_weight=4.0)
+        out = imitation._roll_out_worlds(envs, ExpertPolicy.for_env(envs), None, True, 1203, 5, data, perturb, config)
+        return out, data
+
+    (episodes, successes, next_seed), data = collect()
+    assert len(data) == 1203 and episodes >= 4 and 0 < successes <= episodes and next_seed == 5 + 4 + episodes
+    assert set(data.weights) >= {1.0, 4.0}
+    (again, _, _), repeat = collect()
+    assert again == episodes and np.array_equal(np.array(repeat.observations), np.array(data.observations))
+    assert repeat.labels == data.labels and repeat.weights == data.weights

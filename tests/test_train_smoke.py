@@ -78,12 +78,13 @@ def test_resume_continues_the_run_to_its_total(tmp_path):
     assert timing["resumed_at"] == 1024 and timing["steps"] == 1024
 
 
-def test_warm_start_records_each_round(tmp_path):
+@pytest.mark.parametrize("num_envs", [1, 8])
+def test_warm_start_records_each_round(tmp_path, num_envs):
     run = _train(
         tmp_path,
         "MCA-LimitCycle-Supervisor-v0",
         vec_env="dummy",
-        warm_start=WarmStart(steps=400, epochs=2, dagger_rounds=1),
+        warm_start=WarmStart(steps=400, epochs=2, dagger_rounds=1, num_envs=num_envs),
     )
     rounds = yaml.safe_load((run / "config.yaml").read_text())["warm_start"]
     assert [(r["round"], r["driver"], r["transitions"]) for r in rounds] == [(0, "expert", 400), (1, "clone", 800)]

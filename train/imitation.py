@@ -69,6 +69,10 @@ class WarmStart:
     lag: float = 0.0
     """Supervisor task: probability that, where the expert switches, the previous controller runs
     one more step (repeated, so lags are geometric)."""
+    num_envs: int = 1
+    """Worlds the demonstrations are driven in at once: 1 drives ``gym.make`` (pymunk) one episode
+    at a time; more drive the batched core (``gym.make_vec``), which gives other pairs from the
+    same seed (other episodes run side by side and share the perturbation's draws)."""
 
     def __post_init__(self) -> None:
         check.fields(
@@ -82,6 +86,7 @@ class WarmStart:
                 "coef": check.Interval(0.0, 1e6),
                 "switch_weight": check.Interval(0.0, 1e6, low_open=True),
                 "lag": check.Interval(0.0, 1.0, high_open=True),  # 1 would never let the expert switch
+                "num_envs": check.Interval(1, 4096),
             },
         )
         needs_demonstrations = [
@@ -156,8 +161,9 @@ def warm_start(
 
     Round 0: the expert drives, perturbed by :class:`Perturbation` (DART noise, lags; draws
     from a generator seeded with ``seed``); each DAgger round the clone drives ``config.steps``
-    steps. Every state is labelled by the expert: its (v, w) action (flat task) or its
-    controller (supervisor task), weighted by :func:`pair_weight`. After every round the actor
+    steps, in one env or in ``config.num_envs`` worlds at once (:func:`_roll_out_worlds`).
+    Every state is labelled by the expert: its (v, w) action (flat task) or its controller
+    (supervisor task), weighted by :func:`pair_weight`. After every round the actor
     is refitted for ``config.epochs`` epochs on all labels so far. The rollouts also feed
     VecNormalize's observation statistics, so the clone sees observations scaled as PPO will.
     Episodes use seeds from ``seed + 500_000`` on, apart from training's and evaluation's.
@@ -169,8 +175,12 @@ def warm_start(
     """
     if config.steps <= 0:
         raise ValueError(f"warm start needs a positive number of steps, got {config.steps}")
-    env = gym.make(env_id, **(env_kwargs or {}))
-    supervisor = isinstance(env.action_space, gym.spaces.Discrete)
+    if config.num_envs == 1:
+        env, roll_out = gym.make(env_id, **(env_kwargs or {})), _roll_out
+    else:
+        env = gym.make_vec(env_id, num_envs=config.num_envs, autoreset_mode="Disabled", **(env_kwargs or {}))
+        roll_out = _roll_out_worlds
+    supervisor = isinstance(getattr(env, "single_action_space", env.action_space), gym.spaces.Discrete)
     config.check_task(supervisor, env_id)
     expert = ExpertPolicy.for_env(env)
     data = Demonstrations()
@@ -179,7 +189,7 @@ def warm_start(
     perturbation = Perturbation(config.noise, config.lag, supervisor, np.random.default_rng(seed))
     for round_ in range(config.dagger_rounds + 1):
         clone = None if round_ == 0 else model
-        episodes, successes, next_seed = _roll_out(
+        episodes, successes, next_seed = roll_out(
             env, expert, clone, supervisor, config.steps, next_seed, data, perturbation, config
         )
         loss = fit(model, data, config.epochs, seed + round_, new=config.steps)
@@ -272,16 +282,13 @@ def _roll_out(
         action, state = expert.predict(obs, state, start)
         start[:] = False
         label = int(state.modes[0]) if supervisor else action
-        switched = previous is not None and label != previous
-        data.append(obs, label, pair_weight(config, ran_before, first_pick, switched))
+        learned = None
         if clone is not None:
             learned, _ = clone.predict(scaled(normalizer, obs[None])[0], deterministic=True)
-            executed, ran_before = (int(learned) if supervisor else learned), CLONE
-        elif perturbation is not None:
-            executed, ran_before = perturbation(label, previous)
-        else:
-            executed, ran_before = label, EXPERT
-        previous = executed if supervisor and ran_before in (EXPERT, LAG) else None
+            learned = int(learned) if supervisor else learned
+        executed, ran_before, previous = _record(
+            data, config, supervisor, obs, label, learned, perturbation, first_pick, ran_before, previous
+        )
         obs, _, terminated, truncated, info = env.step(executed)
         if terminated or truncated:
             episodes += 1
@@ -291,3 +298,83 @@ def _roll_out(
             start[:] = True
             ran_before, previous = None, None
     return episodes, successes, seed + 1
+
+
+def _roll_out_worlds(
+    envs: gym.vector.VectorEnv,
+    expert: ExpertPolicy,
+    clone: Any | None,
+    supervisor: bool,
+    steps: int,
+    first_seed: int,
+    data: Demonstrations,
+    perturbation: Perturbation | None = None,
+    config: WarmStart | None = None,
+) -> tuple[int, int, int]:
+    """:func:`_roll_out` in the N worlds of ``envs`` at once (made with ``autoreset_mode="Disabled"``).
+
+    Each new episode takes the next unused seed, given out in world order; at every step the
+    worlds' pairs enter ``data`` in world order, and the perturbation draws for them in that
+    order. Stops at ``steps`` pairs. Returns (episodes ended, successes, next unused seed).
+    """
+    config = config or WarmStart()
+    normalizer = normalizer_of(clone)
+    n, target = envs.num_envs, len(data) + steps
+    obs, _ = envs.reset(seed=list(range(first_seed, first_seed + n)))
+    seed = first_seed + n
+    state, start = None, np.ones(n, dtype=bool)
+    episodes = successes = 0
+    ran_before: list[str | None] = [None] * n
+    previous: list[Any] = [None] * n
+    while True:
+        actions, state = expert.predict(obs, state, start)
+        labels = state.modes.tolist() if supervisor else list(actions)
+        learned = None if clone is None else clone.predict(scaled(normalizer, obs), deterministic=True)[0]
+        executed = np.zeros(n, dtype=np.int64) if supervisor else np.zeros((n, 2), dtype=np.float32)
+        for i in range(min(n, target - len(data))):
+            mine = None if learned is None else (int(learned[i]) if supervisor else learned[i])
+            executed[i], ran_before[i], previous[i] = _record(
+                data, config, supervisor, obs[i], labels[i], mine, perturbation, supervisor and bool(start[i]),
+                ran_before[i], previous[i],
+            )  # fmt: skip
+        if len(data) >= target:
+            return episodes, successes, seed
+        obs, _, terminated, truncated, info = envs.step(executed)
+        start = terminated | truncated
+        if start.any():
+            ended = np.flatnonzero(start)
+            episodes += len(ended)
+            successes += int(np.count_nonzero(info["is_success"][ended]))
+            new_seeds: list[int | None] = [None] * n
+            for i in ended.tolist():
+                new_seeds[i], seed = seed, seed + 1
+                ran_before[i] = previous[i] = None
+            obs, _ = envs.reset(seed=new_seeds, options={"reset_mask": start})
+
+
+def _record(
+    data: Demonstrations,
+    config: WarmStart,
+    supervisor: bool,
+    observation: np.ndarray,
+    label: Any,
+    learned: Any | None,
+    perturbation: Perturbation | None,
+    first_pick: bool,
+    ran_before: str | None,
+    previous: Any,
+) -> tuple[Any, str, Any]:
+    """Append one (state, expert label) pair, weighted; returns (what runs, which kind, the next step's previous).
+
+    What runs: the clone's ``learned`` choice if given, else the perturbed label, else the label.
+    ``previous``: the expert's own controller of the step before (supervisor task), else None.
+    """
+    switched = previous is not None and label != previous
+    data.append(observation, label, pair_weight(config, ran_before, first_pick, switched))
+    if learned is not None:
+        executed, ran = learned, CLONE
+    elif perturbation is not None:
+        executed, ran = perturbation(label, previous)
+    else:
+        executed, ran = label, EXPERT
+    return executed, ran, (executed if supervisor and ran in (EXPERT, LAG) else None)
