@@ -9,15 +9,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from mca_gym.controllers.limit_cycle import CLOCKWISE, COUNTER_CLOCKWISE
+from mca_gym.planning.config import GLCConfig
 from mca_gym.scenarios import Scenario
-
-if TYPE_CHECKING:
-    from mca_gym.planning.glc import GLCConfig
 
 
 @dataclass
