@@ -112,23 +112,18 @@ def observe_world(
         # inside the arena the positive wall range is ahead, and the nearer axis is hit first
         inv_x, inv_y = 1.0 / (dx + 1e-300), 1.0 / (dy + 1e-300)
         ranges[j] = min(max((x0 - x) * inv_x, (x1 - x) * inv_x), max((y0 - y) * inv_y, (y1 - y) * inv_y))
-    per_beam = n_beams / (2.0 * math.pi)  # beams per radian
     for i in range(len(radii)):
         if not surface[i] <= reach:  # a farther circle cannot lower a clipped range
             continue
         rx, ry, r = centres[i, 0] - x, centres[i, 1] - y, radii[i]
         offset_sq = rx * rx + ry * ry - r * r  # |p|^2 - r^2
-        # only the beams within the circle's angular half-width asin(r / d) of its bearing can hit
-        # it (1e-6 of a beam spacing of slack for rounding); the others are not computed
-        half = math.asin(min(r / max(math.sqrt(rx * rx + ry * ry), 1e-300), 1.0)) * per_beam
-        bearing = (math.atan2(ry, rx) - theta) * per_beam  # [beam spacings]
-        first = math.ceil(bearing - half - 1e-6)
-        count = min(max(math.floor(bearing + half + 1e-6) - first + 1, 0), n_beams)
-        for q in range(count):
-            j = (first + q) % n_beams
+        tangent = math.sqrt(max(offset_sq, 0.0))
+        # every beam is tested: cheaper than finding the few within asin(r / d) of the bearing
+        # (two transcendental calls per circle), and the test below is exact for the others
+        for j in range(n_beams):
             along = rx * dir_x[j] + ry * dir_y[j]  # projection of the centre on the beam
             # ahead iff the projection exceeds the tangent length; the nearer root of |t d - p| = r
-            if along >= math.sqrt(max(offset_sq, 0.0)):
+            if along >= tangent:
                 ranges[j] = min(ranges[j], along - math.sqrt(max(along * along - offset_sq, 0.0)))
     lidar_start = 6 + 4 * n_slots
     for j in range(n_beams):
