@@ -158,6 +158,8 @@ def _same_run(name, model):
     saved = dict(record["args"])
     ignored = {"hyperparams", "runs_dir", "recipe", "progress", "resume"}  # where it ran, not what it trained
     expected = {k: v for k, v in saved.items() if k not in ignored}
+    # fields added since the model was trained are at their defaults, which keep the old behaviour
+    expected["warm_start"] = {**dataclasses.asdict(WarmStart()), **expected["warm_start"]}
     got = {k: v for k, v in dataclasses.asdict(args).items() if k not in ignored}
     got["env_kwargs"], expected["env_kwargs"] = json.loads(got["env_kwargs"]), json.loads(expected["env_kwargs"])
     assert got == expected
@@ -184,9 +186,10 @@ def test_flags_override_single_fields_of_a_recipe():
 
 def test_unknown_recipe_is_named_with_the_recipes_there_are():
     recipes = (
-        r"\['ppo', 'ppo-broad', 'ppo-broad-3m', 'ppo-broad-collision30', 'ppo-broad-demos600k', 'ppo-broad-dense80', "
-        r"'ppo-broad-long', 'ppo-broad-proximity', 'ppo-default', 'ppo-supervisor', 'ppo-supervisor-broad', "
-        r"'ppo-supervisor-broad-long', 'ppo-supervisor-default', 'ppo-supervisor-demos1600k'\]"
+        r"\['ppo', 'ppo-broad', 'ppo-broad-3m', 'ppo-broad-collision30', 'ppo-broad-demos2400k', "
+        r"'ppo-broad-demos600k', 'ppo-broad-dense80', 'ppo-broad-long', 'ppo-broad-proximity', 'ppo-default', "
+        r"'ppo-supervisor', 'ppo-supervisor-broad', 'ppo-supervisor-broad-long', 'ppo-supervisor-default', "
+        r"'ppo-supervisor-demos1600k'\]"
     )
     with pytest.raises(ValueError, match=r"no recipe 'nope'; recipes: " + recipes):
         ppo.recipe_args(ppo.HYPERPARAMS, "nope")
