@@ -188,8 +188,8 @@ def test_unknown_recipe_is_named_with_the_recipes_there_are():
     recipes = (
         r"\['ppo', 'ppo-broad', 'ppo-broad-3m', 'ppo-broad-collision30', 'ppo-broad-demos2400k', "
         r"'ppo-broad-demos600k', 'ppo-broad-dense80', 'ppo-broad-long', 'ppo-broad-proximity', 'ppo-default', "
-        r"'ppo-supervisor', 'ppo-supervisor-broad', 'ppo-supervisor-broad-long', 'ppo-supervisor-default', "
-        r"'ppo-supervisor-demos1600k'\]"
+        r"'ppo-supervisor', 'ppo-supervisor-broad', 'ppo-supervisor-broad-long', 'ppo-supervisor-coef1', "
+        r"'ppo-supervisor-default', 'ppo-supervisor-demos1600k'\]"
     )
     with pytest.raises(ValueError, match=r"no recipe 'nope'; recipes: " + recipes):
         ppo.recipe_args(ppo.HYPERPARAMS, "nope")

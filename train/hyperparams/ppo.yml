@@ -229,6 +229,22 @@ ppo-supervisor-demos1600k:
       coef: 0.3
   hyperparameters: *supervisor
 
+# ppo-supervisor-broad with the cloning term during PPO weighted 1.0 instead of 0.3, as the flat
+# recipe's; --seed sets the seed (docs/experiments/2026-12-17-supervisor-cloning-weight.md).
+ppo-supervisor-coef1:
+  options:
+    <<: *supervisor_broad_options
+    warm_start:
+      steps: 400000
+      epochs: 20
+      noise: 0.1
+      lag: 0.5
+      fit_after_random: false
+      switch_weight: 10.0
+      critic_warmup_steps: 20000
+      coef: 1.0
+  hyperparameters: *supervisor
+
 # The supervisor recipe shipped before 2026-12-15 (default generator only), trained with an older env.
 ppo-supervisor-default:
   options:
