@@ -7,7 +7,8 @@ A scenario is plain data with a JSON form (DESIGN section 3)::
 
 in metres and radians. It is validated on construction: every problem raises a ``ValueError``
 that says what is wrong. Random scenarios come from :func:`sample_scenario`, which draws only
-from the generator it is given (the env passes its ``np_random``).
+from the generator it is given (the env passes its ``np_random``); they satisfy every rule of
+the validation by construction, so they are built without it (``Scenario._generated``).
 """
 
 from __future__ import annotations
