@@ -180,7 +180,7 @@ def test_flags_override_single_fields_of_a_recipe():
     default = ppo._recipe_default(["--recipe", "ppo", "--seed", "3"])
     args = tyro.cli(ppo.Args, default=default, args=["--recipe", "ppo", "--seed", "3", "--warm-start.noise", "0.1"])
     assert args.seed == 3 and args.warm_start.noise == 0.1
-    assert args.warm_start.steps == 600_000 and args.recipe == "ppo" and args.vec_env == "batched"
+    assert args.warm_start.steps == 2_400_000 and args.recipe == "ppo" and args.vec_env == "batched"
     assert ppo._recipe_default(["--seed", "3"]) is None
 
 

@@ -27,14 +27,14 @@ args:
     0.5, "robot_radius": [0.1, 0.35], "radius_factor": [0.7, 1.3], "arena": [8.0,
     11.0], "start_goal_distance": [4.0, 7.0]}}}'
   hyperparams: /work/main/train/hyperparams/ppo.yml
-  runs_dir: /work/demos/runs
+  runs_dir: /work/d2400/runs
   eval_freq: 50000
   eval_episodes: 100
   checkpoint_freq: 50000
   resume: null
   warm_start:
-    steps: 600000
-    epochs: 20
+    steps: 2400000
+    epochs: 5
     noise: 0.25
     dagger_rounds: 0
     critic_warmup_steps: 20000
@@ -42,8 +42,9 @@ args:
     fit_after_random: true
     switch_weight: 1.0
     lag: 0.0
-  recipe: ppo-broad-demos600k
-  progress: false
+    num_envs: 64
+  recipe: ppo-broad-demos2400k
+  progress: true
   device: cpu
   torch_threads: 1
 n_envs: 2
@@ -52,8 +53,8 @@ mca_gym: 0.1.0
 warm_start:
 - round: 0
   driver: expert
-  transitions: 600000
-  episodes: 3144
-  success_rate: 0.9780534351145038
-  fit_loss: -1.1344388246536254
-warm_start_seconds: 292.9045102596283
+  transitions: 2400000
+  episodes: 12498
+  success_rate: 0.9763962233957433
+  fit_loss: -0.9760684847831727
+warm_start_seconds: 332.02230739593506

@@ -163,7 +163,7 @@ ppo-broad-demos600k: &broad_demos
 # ppo-broad-demos600k with four times the demonstrations again (2.4M), driven in 64 worlds of the
 # batched core, and a quarter of the cloning epochs, so the warm start takes as many gradient steps
 # (docs/experiments/2026-12-17-demonstrations-in-many-worlds.md).
-ppo-broad-demos2400k:
+ppo-broad-demos2400k: &broad_demos2400k
   options:
     <<: *broad_long_options
     warm_start: {steps: 2400000, epochs: 5, noise: 0.25, critic_warmup_steps: 20000, coef: 1.0, num_envs: 64}
@@ -171,10 +171,10 @@ ppo-broad-demos2400k:
     <<: *flat
     n_timesteps: !!float 1e6
 
-# The shipped flat model: ppo-broad-demos600k with seed 0, chosen on held-apart seeds by the rule
-# of docs/experiments/2026-12-17-more-demonstrations.md.
+# The shipped flat model: ppo-broad-demos2400k with seed 0, chosen on 2,000 unused episodes by the
+# rule of docs/experiments/2026-12-17-flat-selection-on-a-larger-set.md.
 ppo:
-  <<: *broad_demos
+  <<: *broad_demos2400k
 
 # The shipped supervisor: ppo-supervisor-broad with seed 2, chosen on held-apart seeds by the rule
 # of docs/experiments/2026-12-15-broad-distribution.md.
