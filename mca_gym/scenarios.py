@@ -69,7 +69,9 @@ class Scenario:
         The rules ``_validate`` checks follow from the generator's: a valid ``GeneratorConfig``
         (finite, ordered bounds; radii in (0, MAX_COORDINATE]; coordinates that stay within
         MAX_COORDINATE, however the clusters chain), start and goal drawn ``edge_margin`` inside
-        the bounds, and every obstacle kept ``robot_radius + start_goal_clearance`` from both.
+        the bounds, and every obstacle kept ``robot_radius + start_goal_clearance`` from both (to
+        rounding: with ``start_goal_clearance`` 0 the gap ``_validate`` computes could come out a
+        unit in the last place below 0, a map the validation would refuse and this accepts).
         ``tests/test_scenarios.py`` validates thousands of generated scenarios through the public
         constructor and compares them field by field.
         """
