@@ -14,7 +14,6 @@ import argparse
 import statistics
 import time
 
-import gymnasium as gym
 import numpy as np
 from mca_gym.train import imitation
 from mca_gym.train.cli import parse_env_kwargs
@@ -26,12 +25,7 @@ from mca_gym.policies import ExpertPolicy
 
 def pairs_per_second(env_id: str, env_kwargs: dict, num_envs: int, pairs: int, noise: float, seed: int) -> float:
     """Labelled pairs per second of one collection of ``pairs`` pairs in ``num_envs`` worlds."""
-    if num_envs == 1:
-        env, roll_out = gym.make(env_id, **env_kwargs), imitation._roll_out
-    else:
-        env = gym.make_vec(env_id, num_envs=num_envs, autoreset_mode="Disabled", **env_kwargs)
-        roll_out = imitation._roll_out_worlds
-    supervisor = isinstance(getattr(env, "single_action_space", env.action_space), gym.spaces.Discrete)
+    env, roll_out, supervisor = imitation.demonstration_env(env_id, num_envs, env_kwargs)
     perturbation = imitation.Perturbation(noise, 0.0, supervisor, np.random.default_rng(seed))
     config = imitation.WarmStart(steps=pairs, noise=noise)
     data = imitation.Demonstrations()

@@ -30,6 +30,7 @@ Written by hand on the SB3 policy: the ``imitation`` package pins gymnasium ~0.2
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -175,12 +176,7 @@ def warm_start(
     """
     if config.steps <= 0:
         raise ValueError(f"warm start needs a positive number of steps, got {config.steps}")
-    if config.num_envs == 1:
-        env, roll_out = gym.make(env_id, **(env_kwargs or {})), _roll_out
-    else:
-        env = gym.make_vec(env_id, num_envs=config.num_envs, autoreset_mode="Disabled", **(env_kwargs or {}))
-        roll_out = _roll_out_worlds
-    supervisor = isinstance(getattr(env, "single_action_space", env.action_space), gym.spaces.Discrete)
+    env, roll_out, supervisor = demonstration_env(env_id, config.num_envs, env_kwargs)
     config.check_task(supervisor, env_id)
     expert = ExpertPolicy.for_env(env)
     data = Demonstrations()
@@ -205,6 +201,22 @@ def warm_start(
         )
     env.close()
     return reports, data
+
+
+def demonstration_env(
+    env_id: str, num_envs: int, env_kwargs: dict[str, Any] | None = None
+) -> tuple[Any, Callable[..., tuple[int, int, int]], bool]:
+    """Where demonstrations are driven: (env, its roll-out, whether it is the supervisor task).
+
+    One world: ``gym.make`` and :func:`_roll_out`; more: ``gym.make_vec`` with autoreset off and
+    :func:`_roll_out_worlds`.
+    """
+    if num_envs == 1:
+        env, roll_out = gym.make(env_id, **(env_kwargs or {})), _roll_out
+    else:
+        env = gym.make_vec(env_id, num_envs=num_envs, autoreset_mode="Disabled", **(env_kwargs or {}))
+        roll_out = _roll_out_worlds
+    return env, roll_out, isinstance(getattr(env, "single_action_space", env.action_space), gym.spaces.Discrete)
 
 
 EXPERT, RANDOM, LAG, CLONE = "expert", "random", "lag", "clone"
@@ -330,7 +342,7 @@ def _roll_out_worlds(
         actions, state = expert.predict(obs, state, start)
         labels = state.modes.tolist() if supervisor else list(actions)
         learned = None if clone is None else clone.predict(scaled(normalizer, obs), deterministic=True)[0]
-        executed = np.zeros(n, dtype=np.int64) if supervisor else np.zeros((n, 2), dtype=np.float32)
+        executed = np.zeros(envs.action_space.shape, dtype=envs.action_space.dtype)
         for i in range(min(n, target - len(data))):
             mine = None if learned is None else (int(learned[i]) if supervisor else learned[i])
             executed[i], ran_before[i], previous[i] = _record(
