@@ -4,16 +4,20 @@ Every shape is a circle or a box, so the batched core computes exactly what pymu
 :class:`mca_gym.sensors.Sensors` compute for one world (tests hold each pair together):
 
 * :func:`unicycle_chord`: :func:`mca_gym.robot.unicycle_displacement` (compiled there) row by row;
-* :func:`limit_commands`: the saturation and acceleration limits of :func:`mca_gym.robot.limit_command`;
 * :func:`swept_contact`: pymunk's ``segment_query_first`` of a disc against circles (Chipmunk's
   ``cpShapeSegmentQuery``: contact at alpha 0 when the start already touches, else the first
   root of the swept-circle quadratic in [0, 1));
 * :func:`swept_arc_contact`: the same disc driven along the exact unicycle arc (the single env
   calls it too, on the obstacles pymunk's inflated chord query finds);
-* :func:`sweep`: the substeps of :meth:`mca_gym.world.World.step` built from those two.
+* :func:`sweep`: the substeps of :meth:`mca_gym.world.World.step` built from those two;
+* :func:`drive`: a control step of N robots: :func:`mca_gym.robot.limit_command`, the sweep and
+  :meth:`mca_gym.world.World.inside_bounds`;
+* :func:`settle`: what a step means, per world: the counts of :func:`mca_gym.metrics.track_step`,
+  the outcome flags and the reward terms of :func:`mca_gym.rewards.step_terms`, the single env's
+  own compiled functions.
 
-The observation of N worlds is :class:`mca_gym.sensors.BatchSensors`; the bookkeeping of N
-episodes is :class:`mca_gym.metrics.BatchTracker`.
+The observation of N worlds is :class:`mca_gym.sensors.BatchSensors`; the counts of N episodes
+live in :class:`mca_gym.metrics.BatchTracker`.
 
 Obstacles are held padded to the largest count among the worlds (``valid`` masks the padding),
 or given once for every row with a leading dimension of 1 (a planner testing many motions of one
@@ -29,8 +33,9 @@ import math
 import numpy as np
 from numba import njit
 
-from mca_gym.config import RobotConfig
-from mca_gym.robot import SMALL_TURN, arc_sagitta, unicycle_displacement
+from mca_gym.metrics import track_step
+from mca_gym.rewards import step_terms
+from mca_gym.robot import SMALL_TURN, arc_sagitta, limit_command, unicycle_displacement
 
 _jit = njit(cache=True, error_model="numpy")
 
@@ -94,16 +99,6 @@ def unicycle_chord(theta: np.ndarray, v: np.ndarray, w: np.ndarray, dt: float) -
     for n in range(len(theta)):
         dx[n], dy[n] = unicycle_displacement(theta[n], v[n], w[n], dt)
     return dx, dy
-
-
-def limit_commands(
-    v_prev: np.ndarray, w_prev: np.ndarray, v_cmd: np.ndarray, w_cmd: np.ndarray, dt: float, robot: RobotConfig
-) -> tuple[np.ndarray, np.ndarray]:
-    """Applied (v [m/s], w [rad/s]) of N robots: v in [0, v_max], |w| <= w_max, then a_max and alpha_max over dt."""
-    v = np.minimum(np.maximum(v_cmd, 0.0), robot.v_max)
-    w = np.minimum(np.maximum(w_cmd, -robot.w_max), robot.w_max)
-    dv, dw = robot.a_max * dt, robot.alpha_max * dt
-    return v_prev + np.minimum(np.maximum(v - v_prev, -dv), dv), w_prev + np.minimum(np.maximum(w - w_prev, -dw), dw)
 
 
 @_jit
@@ -288,3 +283,92 @@ def sweep(
             collided[n] = True
             break
     return collided, travelled
+
+
+@_jit
+def drive(
+    pose: np.ndarray,
+    v: np.ndarray,
+    w: np.ndarray,
+    v_cmd: np.ndarray,
+    w_cmd: np.ndarray,
+    limits: tuple[float, float, float, float],
+    dt: float,
+    substeps: int,
+    centres: np.ndarray,
+    radii: np.ndarray,
+    robot_radius: np.ndarray,
+    valid: np.ndarray,
+    bounds: np.ndarray,
+    active: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One control step of the worlds of ``active``: limit the commands, :func:`sweep`, test the bounds.
+
+    ``v``, ``w`` (N,) hold the applied speeds [m/s, rad/s] and are updated in place from the
+    commands (N,) by :func:`mca_gym.robot.limit_command` with ``limits`` = (v_max, w_max, a_max,
+    alpha_max); ``pose`` (N, 3) as :func:`sweep`; bounds (N, 4) [m]. Returns (collided,
+    distance travelled [m], centre inside its arena) per world; the rows outside ``active`` are
+    untouched and report (False, 0, True).
+    """
+    v_max, w_max, a_max, alpha_max = limits
+    for n in range(len(pose)):
+        if active[n]:
+            v[n], w[n] = limit_command(v[n], w[n], v_cmd[n], w_cmd[n], dt, v_max, w_max, a_max, alpha_max)
+    collided, travelled = sweep(pose, v, w, dt, substeps, centres, radii, robot_radius, valid, active)
+    inside = np.ones(len(pose), dtype=np.bool_)
+    for n in range(len(pose)):
+        x, y = pose[n, 0], pose[n, 1]
+        inside[n] = bounds[n, 0] <= x <= bounds[n, 2] and bounds[n, 1] <= y <= bounds[n, 3]
+    return collided, travelled, inside
+
+
+@_jit
+def settle(
+    active: np.ndarray,
+    collided: np.ndarray,
+    inside: np.ndarray,
+    travelled: np.ndarray,
+    w: np.ndarray,
+    previous: np.ndarray,
+    distance: np.ndarray,
+    clearance: np.ndarray,
+    goal_radius: float,
+    weights: tuple[float, float, float, float, float, float],
+    w_threshold: float,
+    counts: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    flags: tuple[np.ndarray, np.ndarray, np.ndarray],
+    terms: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """What the step of :func:`drive` means in the worlds of ``active``, as the single env's ``_advance``.
+
+    Updates in place the counts (steps, path length [m], steering reversals, last steering
+    sign) by :func:`mca_gym.metrics.track_step` and the flags (success, collision, out of
+    bounds) of :class:`mca_gym.metrics.BatchTracker`, and writes terms (T, N) with T >= 5: rows
+    0-4 the :func:`mca_gym.rewards.step_terms` of each world (``weights``: ``rewards.weights_of``),
+    0 outside ``active``. ``previous`` and ``distance`` are the goal distances before and after
+    the step [m], ``clearance`` the gap [m] from the disc to the nearest obstacle surface after
+    it. Returns (terminated (N,): reached the goal, touched an obstacle or left the arena; the
+    sum of terms 0-4 (N,), left to right).
+    """
+    steps, path_length, reversals, last_sign = counts
+    success, collision, out_of_bounds = flags
+    p, t, c, g, x, x_distance = weights
+    terminated = np.zeros(len(active), dtype=np.bool_)
+    reward = np.zeros(len(active))
+    for n in range(len(active)):
+        if not active[n]:
+            terms[:5, n] = 0.0
+            continue
+        steps[n], path_length[n], reversals[n], last_sign[n] = track_step(
+            steps[n], path_length[n], reversals[n], last_sign[n], travelled[n], w[n], w_threshold
+        )
+        collision[n] = collided[n]
+        out_of_bounds[n] = not collided[n] and not inside[n]
+        failed = collision[n] or out_of_bounds[n]
+        success[n] = not failed and distance[n] <= goal_radius
+        terms[0, n], terms[1, n], terms[2, n], terms[3, n], terms[4, n] = step_terms(
+            p, t, c, g, x, x_distance, previous[n], distance[n], failed, success[n], clearance[n]
+        )
+        terminated[n] = success[n] or failed
+        reward[n] = terms[0, n] + terms[1, n] + terms[2, n] + terms[3, n] + terms[4, n]
+    return terminated, reward

@@ -1,9 +1,10 @@
 """Per-step info and per-episode metrics (DESIGN section 6), computed here for every policy.
 
-The env owns the physical counts of an episode (:class:`EpisodeTracker`, or its batched form in
-``mca_gym.vector``); the evaluation loop owns the acting policy's controller counts
-(:class:`ControllerTracker`); :func:`episode_metrics` turns both into the numbers below, so a
-PPO agent, the MCA expert and a random policy are scored by the same code in every loop:
+The env owns the physical counts of an episode (:class:`EpisodeTracker`, or its batched form
+:class:`BatchTracker`; :func:`track_step` is the one step of both); the evaluation loop owns the
+acting policy's controller counts (:class:`ControllerTracker`); :func:`episode_metrics` turns
+both into the numbers below, so a PPO agent, the MCA expert and a random policy are scored by the
+same code in every loop:
 
 =====================  ==========================================================================
 success                goal reached before the time limit, no collision, never left the arena
@@ -29,6 +30,7 @@ import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
+from numba import njit
 
 from mca_gym.controllers.mode import Mode
 
@@ -126,11 +128,29 @@ def time_scores(success: bool, time: float, optimal_length: float, v_max: float,
     return ot / min(max(time, 2.0 * ot), 8.0 * ot), fastest / max(time, fastest)
 
 
+@njit(cache=True)
+def track_step(
+    steps: int, path_length: float, reversals: int, last_sign: int, travelled: float, w: float, w_threshold: float
+) -> tuple[int, float, int, int]:
+    """One control step of the counts: (steps, path length [m], steering reversals, last steering sign) after it.
+
+    ``travelled``: distance [m] the centre moved; ``w``: applied angular speed [rad/s]; a step
+    steers when abs(w) > ``w_threshold`` [rad/s], and a reversal is a steering step whose sign
+    differs from the last steering step's.
+    """
+    if abs(w) > w_threshold:
+        sign = 1 if w > 0 else -1
+        if last_sign != 0 and sign != last_sign:
+            reversals += 1
+        last_sign = sign
+    return steps + 1, path_length + travelled, reversals, last_sign
+
+
 class EpisodeTracker:
     """Accumulates one episode's physical counts step by step (owned by the env).
 
-    :class:`BatchTracker` is the same bookkeeping over N worlds in arrays; a test
-    holds the two together.
+    :class:`BatchTracker` is the same bookkeeping over N worlds in arrays; both step with
+    :func:`track_step`.
     """
 
     def __init__(
@@ -155,13 +175,9 @@ class EpisodeTracker:
 
     def step(self, travelled: float, w: float) -> None:
         """Record one control step: distance travelled [m] and applied angular speed [rad/s]."""
-        self.steps += 1
-        self.path_length += travelled
-        if abs(w) > self._w_threshold:
-            sign = 1 if w > 0 else -1
-            if self._last_sign and sign != self._last_sign:
-                self.steering_reversals += 1
-            self._last_sign = sign
+        self.steps, self.path_length, self.steering_reversals, self._last_sign = track_step(
+            self.steps, self.path_length, self.steering_reversals, self._last_sign, travelled, w, self._w_threshold
+        )
 
     def metrics(
         self, optimal_length: float = math.nan, truncated: bool = False, controller: ControllerTracker | None = None
@@ -266,7 +282,8 @@ class BatchTracker:
     """Per-episode physical counts of N worlds (the arrays of ``EpisodeTracker``)."""
 
     def __init__(self, n: int, w_max: float) -> None:
-        self._w_threshold = STEERING_THRESHOLD * w_max
+        self.w_threshold = STEERING_THRESHOLD * w_max
+        """|w| [rad/s] above which a step steers (:func:`track_step`)."""
         self.steps = np.zeros(n, dtype=np.int64)
         self.path_length = np.zeros(n)
         self.min_clearance = np.full(n, math.inf)
@@ -284,15 +301,6 @@ class BatchTracker:
         self.steering_reversals[mask] = 0
         self.last_sign[mask] = 0
         self.success[mask] = self.collision[mask] = self.out_of_bounds[mask] = False
-
-    def step(self, mask: np.ndarray, travelled: np.ndarray, w: np.ndarray) -> None:
-        """Record one control step in the worlds of ``mask``: distance [m] and applied w [rad/s]."""
-        self.steps += mask
-        self.path_length += np.where(mask, travelled, 0.0)
-        steering = mask & (np.abs(w) > self._w_threshold)
-        sign = np.where(w > 0, 1, -1)
-        self.steering_reversals += steering & (self.last_sign != 0) & (sign != self.last_sign)
-        self.last_sign = np.where(steering, sign, self.last_sign)
 
     def observe_clearance(self, mask: np.ndarray, surface: np.ndarray, robot_radius: np.ndarray) -> np.ndarray:
         """Fold in the nearest obstacle surface distance [m] of the worlds of ``mask``; returns the clearances [m]."""

@@ -107,12 +107,14 @@ def offset_jacobian_inverse(theta: float, l1: float, l2: float = 0.0) -> np.ndar
     return np.array([[c - (l2 / l1) * s, s + (l2 / l1) * c], [-s / l1, c / l1]])
 
 
+@njit(cache=True)
 def rate_limit(current: float, target: float, max_rate: float, dt: float) -> float:
     """Move ``current`` toward ``target`` by at most ``max_rate * dt``."""
     step = max_rate * dt
     return current + min(max(target - current, -step), step)
 
 
+@njit(cache=True)
 def limit_command(
     v_prev: float,
     w_prev: float,
@@ -127,7 +129,7 @@ def limit_command(
     """Saturate a command to v in [0, v_max], |w| <= w_max, then apply acceleration limits.
 
     The same limits apply to every policy, so learned and scripted controllers compete on the
-    same robot.
+    same robot. Compiled: the single env calls it per step, the batched core's ``drive`` per world.
     """
     v = min(max(v_cmd, 0.0), v_max)
     w = min(max(w_cmd, -w_max), w_max)

@@ -36,11 +36,11 @@ from gymnasium.vector.utils import batch_space
 
 from mca_gym import validation as check
 from mca_gym.actions import to_commands
-from mca_gym.batch import limit_commands, sweep
+from mca_gym.batch import drive, settle
 from mca_gym.config import MAX_EPISODE_STEPS, EnvConfig, make_env_config
 from mca_gym.metrics import BatchTracker, ControllerTracker, EpisodeMetrics, episode_metrics
 from mca_gym.randomization import check_generation, draw_scenario
-from mca_gym.rewards import TERMS, task_terms
+from mca_gym.rewards import TERMS, weights_of
 from mca_gym.scenarios import Scenario, resolve_scenario
 from mca_gym.sensors import BatchSensors
 from mca_gym.vector_info import end_info, merge, step_info
@@ -106,6 +106,9 @@ class MCAVectorEnv(VectorEnv):
         self._clearance = np.full(n, np.inf)
         """Gap [m] from each robot's disc to its nearest obstacle surface, at the last observation."""
         self._tracker = BatchTracker(n, self.config.robot.w_max)
+        robot = self.config.robot
+        self._limits = (float(robot.v_max), float(robot.w_max), float(robot.a_max), float(robot.alpha_max))
+        self._weights = weights_of(self.config.reward)
         self._returns, self._started_at = np.zeros(n), np.zeros(n)
         self._ended = np.zeros(n, dtype=bool)
         self._obs = np.zeros((n, self.layout.size), dtype=np.float32)
@@ -200,12 +203,10 @@ class MCAVectorEnv(VectorEnv):
         if resetting.any():  # new episodes first, so one pass of the sensors observes them with the others
             self._start(resetting, [None] * self.num_envs, observe=False)
         observed = active | resetting
-        obs, terms, terminated = self._advance(active, v_cmd, w_cmd, observe=observed)
-        terms.update(self._controller_terms(active))
-        terms = {name: np.where(active, value, 0.0) for name, value in terms.items()}  # a reset earns nothing
-        reward = terms[self._reward_names[0]]
-        for name in self._reward_names[1:]:  # the single env's sum(terms.values()), in its order
-            reward = reward + terms[name]
+        obs, terms, reward, terminated = self._advance(active, v_cmd, w_cmd, observe=observed)
+        for name, value in self._controller_terms(active).items():  # the single env's sum, in its order
+            terms[name] = value
+            reward = reward + value
         truncated = active & (self._tracker.steps >= self.max_episode_steps)
         ended = terminated | truncated
         self._returns += reward
@@ -305,34 +306,27 @@ class MCAVectorEnv(VectorEnv):
 
     def _advance(
         self, active: np.ndarray, v_cmd: np.ndarray, w_cmd: np.ndarray, observe: np.ndarray
-    ) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]:
-        """Limit the commands, sweep the worlds of ``active``, observe those of ``observe``.
+    ) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray, np.ndarray]:
+        """Drive the worlds of ``active`` (:func:`mca_gym.batch.drive`), observe those of ``observe``, settle.
 
-        Returns (obs, reward terms, terminated).
+        Returns (obs, the task's reward terms and their sum, terminated); all 0 or False outside
+        ``active`` (a world that resets earns nothing).
         """
-        cfg = self.config
-        v, w = limit_commands(self._v, self._w, v_cmd, w_cmd, cfg.dt, cfg.robot)
-        self._v, self._w = np.where(active, v, self._v), np.where(active, w, self._w)
-        collided, travelled = self._sweep(active)
-        pose = self._pose
-        x0, y0, x1, y1 = self._bounds.T
-        inside = (x0 <= pose[:, 0]) & (pose[:, 0] <= x1) & (y0 <= pose[:, 1]) & (pose[:, 1] <= y1)
-        self._tracker.step(active, travelled, self._w)
+        cfg, t = self.config, self._tracker
+        geometry = self._centres, self._radii, self._robot_radius, self._valid
+        collided, travelled, inside = drive(
+            self._pose, self._v, self._w, v_cmd, w_cmd, self._limits, cfg.dt, cfg.substeps, *geometry, self._bounds,
+            active,
+        )  # fmt: skip
         previous = self._distance.copy()
         self._observe(observe)
-        t = self._tracker
-        t.collision = np.where(active, collided, t.collision)
-        t.out_of_bounds = np.where(active, ~collided & ~inside, t.out_of_bounds)
-        failed = t.collision | t.out_of_bounds
-        t.success = np.where(active, ~failed & (self._distance <= cfg.goal_radius), t.success)
-        terms = task_terms(cfg.reward, previous, self._distance, failed, t.success, self._clearance)
-        return self._obs, terms, active & (t.success | failed)
-
-    def _sweep(self, active: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Pymunk's substeps of ``mca_gym.world.World.step`` for the worlds of ``active``."""
-        cfg = self.config
-        geometry = self._centres, self._radii, self._robot_radius, self._valid
-        return sweep(self._pose, self._v, self._w, cfg.dt, cfg.substeps, *geometry, active)
+        terms = np.empty((len(TERMS), self.num_envs))
+        terminated, reward = settle(
+            active, collided, inside, travelled, self._w, previous, self._distance, self._clearance, cfg.goal_radius,
+            self._weights, t.w_threshold, (t.steps, t.path_length, t.steering_reversals, t.last_sign),
+            (t.success, t.collision, t.out_of_bounds), terms,
+        )  # fmt: skip
+        return self._obs, dict(zip(TERMS, terms, strict=True)), reward, terminated
 
     def _observe(self, mask: np.ndarray) -> None:
         """Observe the worlds of ``mask``; the others keep their rows."""

@@ -20,8 +20,8 @@ def step_info(
 ) -> dict[str, Any]:
     """The single env's info keys, marked for the worlds of ``mask``.
 
-    Outcome flags, goal distance [m], path length [m], clearance [m] and the reward terms (0
-    outside ``mask``).
+    Outcome flags, goal distance [m], path length [m], clearance [m] and the reward terms
+    (``terms``: fresh (N,) arrays, 0 outside ``mask``; the info keeps them).
     """
     t = tracker
     values = {
@@ -35,7 +35,7 @@ def step_info(
     info: dict[str, Any] = {}
     for key, value in values.items():
         info[key], info[f"_{key}"] = value, mask.copy()
-    info["reward_terms"] = {k: np.where(mask, v, 0.0) for k, v in terms.items()}
+    info["reward_terms"] = dict(terms)
     info["reward_terms"].update({f"_{k}": mask.copy() for k in terms})
     info["_reward_terms"] = mask.copy()
     return info

@@ -6,7 +6,7 @@ import pytest
 
 import mca_gym  # noqa: F401
 from mca_gym.config import RewardConfig
-from mca_gym.rewards import TERMS, proximity_factor, task_terms
+from mca_gym.rewards import TERMS, proximity_factor, task_terms, weights_of
 
 SHAPED = {"config": {"reward": {"proximity": -0.5, "proximity_distance": 0.4}}}
 
@@ -23,21 +23,17 @@ def test_proximity_factor_is_zero_far_one_at_contact_and_linear_between():
     assert proximity_factor(0.5, 0.2) == 0.0 and proximity_factor(0.2, 0.2) == 0.0
     assert proximity_factor(0.0, 0.2) == 1.0 and proximity_factor(0.05, 0.2) == pytest.approx(0.75)
     assert proximity_factor(-0.1, 0.2) == pytest.approx(1.5)  # overlapping: larger still
-    np.testing.assert_allclose(proximity_factor(np.array([0.5, 0.1, np.inf]), 0.2), [0.0, 0.5, 0.0])
+    assert proximity_factor(np.inf, 0.2) == 0.0  # no obstacle in the map
 
 
-def test_scalar_and_array_terms_agree():
-    weights = RewardConfig(proximity=-0.3)
-    rng = np.random.default_rng(0)
-    previous, distance, clearance = rng.uniform(0, 10, 50), rng.uniform(0, 10, 50), rng.uniform(-0.1, 1, 50)
-    failed, success = rng.random(50) < 0.3, rng.random(50) < 0.3
-    batch = task_terms(weights, previous, distance, failed, success, clearance)
-    assert tuple(batch) == TERMS
-    for i in range(50):
-        one = task_terms(
-            weights, float(previous[i]), float(distance[i]), bool(failed[i]), bool(success[i]), float(clearance[i])
-        )
-        assert {k: float(v[i]) for k, v in batch.items()} == one
+def test_terms_are_the_weights_times_the_facts_of_the_step():
+    weights = RewardConfig(progress=2.0, time=-0.05, collision=-7.0, goal=9.0, proximity=-0.3, proximity_distance=0.4)
+    terms = task_terms(weights_of(weights), 3.0, 2.5, True, False, 0.1)
+    assert tuple(terms) == TERMS
+    assert terms == {"progress": 2.0 * 0.5, "time": -0.05, "collision": -7.0, "goal": 0.0, "proximity": -0.3 * 0.75}
+    assert task_terms(weights_of(weights), 3.0, 3.5, False, True, 1.0) == {
+        "progress": -1.0, "time": -0.05, "collision": 0.0, "goal": 9.0, "proximity": -0.0,
+    }  # fmt: skip
 
 
 def test_registered_ids_have_no_proximity_term():

@@ -9,9 +9,11 @@ from gymnasium.vector import AutoresetMode
 import mca_gym  # noqa: F401
 from mca_gym import validation as check
 from mca_gym.actions import to_command, to_commands
-from mca_gym.batch import limit_commands, swept_contact, unicycle_chord
-from mca_gym.config import EnvConfig
+from mca_gym.batch import drive, settle, swept_contact, unicycle_chord
+from mca_gym.config import EnvConfig, RewardConfig
+from mca_gym.metrics import track_step
 from mca_gym.policies import ExpertPolicy
+from mca_gym.rewards import step_terms, weights_of
 from mca_gym.robot import limit_command, unicycle_displacement
 from mca_gym.sensors import BatchSensors, Sensors
 from mca_gym.vector import MCAVectorEnv
@@ -243,18 +245,69 @@ def test_swept_contact_is_pymunks_segment_query():
     assert 50 < hits < n
 
 
+def test_drive_limits_the_commands_and_tests_the_bounds_per_world():
+    rng = np.random.default_rng(4)
+    n, r = 300, EnvConfig().robot
+    pose = np.column_stack([rng.uniform(-0.5, 10.5, n), rng.uniform(-0.5, 10.5, n), rng.uniform(-4, 4, n)])
+    v, w = rng.uniform(0, 0.5, n), rng.uniform(-2, 2, n)
+    v_cmd, w_cmd = rng.uniform(-0.2, 0.8, n), rng.uniform(-3, 3, n)
+    active = rng.random(n) < 0.8
+    empty = np.zeros((n, 0, 2)), np.zeros((n, 0)), np.full(n, 0.2), np.zeros((n, 0), bool)
+    moved, v_d, w_d = pose.copy(), v.copy(), w.copy()
+    limits = (r.v_max, r.w_max, r.a_max, r.alpha_max)
+    bounds = np.tile([0.0, 0.0, 10.0, 10.0], (n, 1))
+    collided, travelled, inside = drive(moved, v_d, w_d, v_cmd, w_cmd, limits, 0.1, 4, *empty, bounds, active)
+    assert not collided.any()
+    for k in range(n):
+        expected = limit_command(v[k], w[k], v_cmd[k], w_cmd[k], 0.1, *limits) if active[k] else (v[k], w[k])
+        assert (v_d[k], w_d[k]) == expected  # bit for bit
+        assert inside[k] == (0.0 <= moved[k, 0] <= 10.0 and 0.0 <= moved[k, 1] <= 10.0)
+        if not active[k]:
+            assert travelled[k] == 0.0 and (moved[k] == pose[k]).all()
+
+
+def test_settle_is_the_single_env_step_per_world_and_leaves_the_inactive_ones():
+    rng = np.random.default_rng(5)
+    n = 400
+    active, collided, inside = rng.random(n) < 0.8, rng.random(n) < 0.1, rng.random(n) < 0.9
+    travelled, w = rng.uniform(0, 0.05, n), rng.uniform(-2, 2, n)
+    previous, distance, clearance = rng.uniform(0, 2, n), rng.uniform(0, 2, n), rng.uniform(-0.1, 1, n)
+    weights = weights_of(RewardConfig(proximity=-0.3))
+    counts = (rng.integers(0, 50, n), rng.uniform(0, 5, n), rng.integers(0, 5, n), rng.integers(-1, 2, n))
+    flags = tuple(rng.random(n) < 0.5 for _ in range(3))
+    before = [c.copy() for c in counts], [f.copy() for f in flags]
+    terms = np.full((6, n), np.nan)
+    terminated, reward = settle(
+        active, collided, inside, travelled, w, previous, distance, clearance, 0.25, weights, 0.2, counts, flags, terms
+    )
+    for k in range(n):
+        if not active[k]:
+            assert (terms[:5, k] == 0.0).all() and reward[k] == 0.0 and not terminated[k]
+            assert all(c[k] == b[k] for c, b in zip(counts, before[0], strict=True))
+            assert all(f[k] == b[k] for f, b in zip(flags, before[1], strict=True))
+            continue
+        step = track_step(
+            *(int(b[k]) if b.dtype.kind == "i" else float(b[k]) for b in before[0]), travelled[k], w[k], 0.2
+        )
+        assert tuple(c[k] for c in counts) == step
+        out = bool(not collided[k] and not inside[k])
+        success = bool(not (collided[k] or out) and distance[k] <= 0.25)
+        assert (flags[0][k], flags[1][k], flags[2][k]) == (success, collided[k], out)
+        expected = step_terms(*weights, previous[k], distance[k], bool(collided[k] or out), success, clearance[k])
+        assert tuple(terms[:5, k]) == expected  # bit for bit
+        assert reward[k] == (((expected[0] + expected[1]) + expected[2]) + expected[3]) + expected[4]
+        assert terminated[k] == (success or collided[k] or out)
+    assert np.isnan(terms[5]).all()  # rows past the task's five are the caller's
+
+
 def test_chord_and_sensors_match_the_scalar_forms():
     rng = np.random.default_rng(1)
     theta, v, w = rng.uniform(-4, 4, 200), rng.uniform(0, 0.5, 200), rng.uniform(-2, 2, 200)
     w[:20] = 0.0
     dx, dy = unicycle_chord(theta, v, w, 0.1)
-    v_cmd, w_cmd = rng.uniform(-0.2, 0.8, 200), rng.uniform(-3, 3, 200)
-    v_lim, w_lim = limit_commands(v, w, v_cmd, w_cmd, 0.1, EnvConfig().robot)
-    r = EnvConfig().robot
     for k in range(200):
         assert (dx[k], dy[k]) == unicycle_displacement(theta[k], v[k], w[k], 0.1)  # bit for bit
-        expected = limit_command(v[k], w[k], v_cmd[k], w_cmd[k], 0.1, r.v_max, r.w_max, r.a_max, r.alpha_max)
-        assert (v_lim[k], w_lim[k]) == expected  # bit for bit
+    r = EnvConfig().robot
     actions = rng.uniform(-1.5, 1.5, (200, 2))
     v_a, w_a = to_commands(actions, r, len(actions))
     assert all((v_a[k], w_a[k]) == to_command(actions[k], r) for k in range(200))

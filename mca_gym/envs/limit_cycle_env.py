@@ -15,7 +15,7 @@ from mca_gym.config import EnvConfig, make_env_config
 from mca_gym.controllers.mode import Mode
 from mca_gym.metrics import ControllerTracker, EpisodeMetrics, EpisodeTracker
 from mca_gym.randomization import check_generation, draw_scenario
-from mca_gym.rewards import TERMS, task_terms
+from mca_gym.rewards import TERMS, task_terms, weights_of
 from mca_gym.robot import limit_command
 from mca_gym.scenarios import Scenario, resolve_scenario
 from mca_gym.sensors import ObservationLayout, Sensors
@@ -108,6 +108,7 @@ class MCALimitCycleEnv(gym.Env):
     ) -> None:
         overrides = {} if density is None else {"density": density}
         self.config = make_env_config(config, **overrides)
+        self._weights = weights_of(self.config.reward)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         self.render_mode = render_mode
@@ -256,7 +257,7 @@ class MCALimitCycleEnv(gym.Env):
         tracker.out_of_bounds = not collided and not self._world.inside_bounds(pose[0], pose[1])
         tracker.success = not (collided or tracker.out_of_bounds) and self._distance <= cfg.goal_radius
         failed = collided or tracker.out_of_bounds
-        terms = task_terms(cfg.reward, previous, self._distance, failed, tracker.success, self._clearance)
+        terms = task_terms(self._weights, previous, self._distance, failed, tracker.success, self._clearance)
         return obs, terms, tracker.success or failed
 
     def _observe(self, pose: tuple[float, float, float]) -> np.ndarray:
