@@ -13,7 +13,7 @@ the attraction function V1 = d^2 / 2 of the centre's goal distance d.
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -74,42 +74,94 @@ def controller_facts(state: Any, info: dict[str, Any], n: int) -> tuple[np.ndarr
     )
 
 
+class _Tape:
+    """The per-step series of N worlds in (T, N) arrays, written once per step; an episode is a column's slice.
+
+    Rows older than every running episode's first step are dropped when the tape fills, so its
+    size follows the longest running episode, not the whole run.
+    """
+
+    FIELDS = ("x", "y", "v", "w", "mode", "lyapunov", "avoided")
+
+    def __init__(self, n: int, capacity: int = 256) -> None:
+        self.steps = 0
+        """Steps written so far (the index the next one gets)."""
+        self._first = 0  # the step held in row 0
+        self._data = {k: np.empty((capacity, n), dtype=int if k in ("mode", "avoided") else float) for k in self.FIELDS}
+
+    def write(self, oldest: int, **rows: np.ndarray) -> None:
+        """Append one step's (N,) rows of every field; ``oldest``: the first step any running episode needs."""
+        row = self.steps - self._first
+        capacity = len(self._data["x"])
+        if row == capacity:  # full: drop what no running episode needs, then grow if that is not enough
+            drop = max(oldest - self._first, 0)
+            grow = capacity if drop < capacity // 2 else 0
+            for k, a in self._data.items():
+                kept = a[drop:]
+                self._data[k] = np.concatenate([kept, np.empty((grow + drop, a.shape[1]), a.dtype)])
+            self._first += drop
+            row -= drop
+        for k in self.FIELDS:
+            self._data[k][row] = rows[k]
+        self.steps += 1
+
+    def series(self, i: int, first: int) -> dict[str, np.ndarray]:
+        """World i's rows from step ``first`` to the last written, one 1-D array per field."""
+        lo, hi = first - self._first, self.steps - self._first
+        return {k: a[lo:hi, i].copy() for k, a in self._data.items()}
+
+
+@dataclass
 class _Episode:
-    """The series of one running episode."""
+    """A running episode: where and at which tape step it began, and its share of the wall time."""
 
-    def __init__(self, start: tuple[float, float]) -> None:
-        self.controller = ControllerTracker()
-        self.trajectory = [start]
-        self.modes: list[int] = []
-        self.lyapunov: list[float] = []
-        self.v: list[float] = []
-        self.w: list[float] = []
-        self.wall_time = 0.0
+    start: tuple[float, float]
+    first: int
+    wall_time: float = 0.0
 
-    def add(self, position: Sequence[float], v: float, w: float, distance: float, facts: Any, i: int) -> None:
-        self.trajectory.append((float(position[0]), float(position[1])))
-        self.v.append(v)
-        self.w.append(w)
-        if facts is None:
-            self.modes.append(Mode.UNKNOWN)
-            self.lyapunov.append(0.5 * distance * distance)
-            return
-        modes, lyapunov, avoided = facts
-        self.controller.step(int(modes[i]), int(avoided[i]))
-        self.modes.append(int(modes[i]))
-        self.lyapunov.append(float(lyapunov[i]))
+    def record(
+        self,
+        tape: _Tape,
+        i: int,
+        has_modes: bool,
+        metrics_of: Callable[[ControllerTracker], EpisodeMetrics],
+        scenario: Scenario,
+    ) -> EpisodeRecord:
+        """World i's finished episode, its record.
 
-    def record(self, metrics: EpisodeMetrics, scenario: Scenario) -> EpisodeRecord:
+        Its series, its controller counts (fed the series' modes when the policy has them) and
+        ``metrics_of`` those counts (the env's metrics).
+        """
+        series = tape.series(i, self.first)
+        controller = ControllerTracker()
+        if has_modes:
+            for mode, avoided in zip(series["mode"].tolist(), series["avoided"].tolist(), strict=True):
+                controller.step(mode, avoided)
+        trajectory = np.concatenate([np.array([self.start], dtype=float), np.stack([series["x"], series["y"]], 1)])
         return EpisodeRecord(
-            metrics=metrics,
+            metrics=metrics_of(controller),
             scenario=scenario,
             wall_time=self.wall_time,
-            trajectory=np.array(self.trajectory),
-            modes=np.array(self.modes, dtype=int),
-            lyapunov=np.array(self.lyapunov),
-            v=np.array(self.v),
-            w=np.array(self.w),
+            trajectory=trajectory,
+            modes=series["mode"],
+            lyapunov=series["lyapunov"],
+            v=series["v"],
+            w=series["w"],
         )
+
+
+def _tape_rows(poses: np.ndarray, decoded: dict[str, np.ndarray], distance: Any, facts: Any, n: int) -> dict:
+    """One step's rows of the tape: positions [m], applied (v, w), and the acting controller's facts.
+
+    Without facts (a policy without modes): mode -1, no avoided obstacle, and V1 = d^2 / 2 of
+    the goal distance d [m].
+    """
+    rows = {"x": poses[:, 0], "y": poses[:, 1], "v": decoded["v"], "w": decoded["w"]}
+    if facts is None:
+        distance = np.asarray(distance, dtype=float).reshape(n)
+        return rows | {"mode": np.full(n, int(Mode.UNKNOWN)), "lyapunov": 0.5 * distance * distance, "avoided": -1}
+    modes, lyapunov, avoided = facts
+    return rows | {"mode": modes, "lyapunov": lyapunov, "avoided": avoided}
 
 
 def run_episode(env: Any, policy: Policy, seed: int | None = None, options: dict | None = None) -> EpisodeRecord:
@@ -117,21 +169,23 @@ def run_episode(env: Any, policy: Policy, seed: int | None = None, options: dict
     base = env.unwrapped
     start = time.perf_counter()
     obs, info = env.reset(seed=seed, options=options)
-    episode = _Episode(base.pose[:2])
+    tape, episode = _Tape(1), _Episode(tuple(base.pose[:2]), 0)
     state, episode_start = None, np.ones(1, dtype=bool)
     layout = base.layout
     while True:
         action, state = policy.predict(obs, state=state, episode_start=episode_start, deterministic=True)
         episode_start = np.zeros(1, dtype=bool)
         obs, _, terminated, truncated, info = env.step(action)
-        decoded = layout.decode(obs)
+        decoded = {k: np.reshape(v, 1) for k, v in layout.decode(obs).items() if k in ("v", "w")}
         facts = controller_facts(state, info, 1)
-        episode.add(base.pose, float(decoded["v"]), float(decoded["w"]), info["distance_to_goal"], facts, 0)
+        tape.write(0, **_tape_rows(np.asarray(base.pose)[None], decoded, info["distance_to_goal"], facts, 1))
         if terminated or truncated:
             break
     episode.wall_time = time.perf_counter() - start
-    metrics = base.episode_metrics(truncated=bool(truncated) and not terminated, controller=episode.controller)
-    return episode.record(metrics, base.scenario)
+    timeout = bool(truncated) and not terminated
+    return episode.record(
+        tape, 0, facts is not None, lambda c: base.episode_metrics(truncated=timeout, controller=c), base.scenario
+    )
 
 
 def run_episodes(
@@ -175,35 +229,38 @@ def run_episodes(
         return vec_env.reset(seed=seed_list, options={"reset_mask": mask, "scenarios": given})
 
     obs, _ = assign(np.ones(n, dtype=bool))
-    episodes = {i: _Episode(tuple(vec_env.poses[i, :2])) for i in range(n) if slot[i] >= 0}
+    tape = _Tape(n)
+    episodes = {i: _Episode(tuple(vec_env.poses[i, :2]), 0) for i in range(n) if slot[i] >= 0}
     state, starts = None, np.ones(n, dtype=bool)
     layout = vec_env.layout
     while episodes:
         t0 = time.perf_counter()
         actions, state = policy.predict(obs, state=state, episode_start=starts, deterministic=True)
         obs, _, terminated, truncated, info = vec_env.step(actions)
-        decoded = layout.decode(obs)
         facts = controller_facts(state, info, n)
-        poses = vec_env.poses
-        ended = np.zeros(n, dtype=bool)
+        oldest = min(e.first for e in episodes.values())
+        tape.write(oldest, **_tape_rows(vec_env.poses, layout.decode(obs), info["distance_to_goal"], facts, n))
         share = (time.perf_counter() - t0) / len(episodes)
-        for i, episode in episodes.items():
-            episode.add(poses[i], float(decoded["v"][i]), float(decoded["w"][i]), info["distance_to_goal"][i], facts, i)
+        for episode in episodes.values():
             episode.wall_time += share
-            if terminated[i] or truncated[i]:
-                timeout = bool(truncated[i]) and not terminated[i]
-                metrics = vec_env.episode_metrics(i, truncated=timeout, controller=episode.controller)
-                records[slot[i]] = episode.record(metrics, vec_env.scenarios[i])
-                ended[i] = True
-                if progress is not None:
-                    progress.update(1)
-        ended |= terminated | truncated  # sub-envs past the last episode idle on, and are reset too
+        ended = terminated | truncated  # sub-envs past the last episode idle on, and are reset too
+        for i in np.flatnonzero(ended).tolist():
+            episode = episodes.pop(i, None)
+            if episode is None:
+                continue
+            timeout = bool(truncated[i]) and not terminated[i]
+            records[slot[i]] = episode.record(
+                tape, i, facts is not None,
+                lambda c, i=i, timeout=timeout: vec_env.episode_metrics(i, truncated=timeout, controller=c),
+                vec_env.scenarios[i],
+            )  # fmt: skip
+            if progress is not None:
+                progress.update(1)
         starts = ended
         if ended.any():
-            for i in np.flatnonzero(ended):
-                episodes.pop(int(i), None)
             obs, _ = assign(ended)
+            poses = vec_env.poses
             episodes.update(
-                {int(i): _Episode(tuple(vec_env.poses[i, :2])) for i in np.flatnonzero(ended) if slot[i] >= 0}
+                {i: _Episode(tuple(poses[i, :2]), tape.steps) for i in np.flatnonzero(ended) if slot[i] >= 0}
             )
     return records  # type: ignore[return-value]

@@ -345,10 +345,11 @@ def test_evaluation_records_do_not_depend_on_the_batch_size():
         for name in ("expert", "glc"):
             envs = gym.make_vec("MCA-LimitCycle-v0", num_envs=n, autoreset_mode="Disabled")
             records = run_episodes(envs, make_policy(name, envs), seeds)
-            by_size[n, name] = [(r.metrics, r.trajectory.tolist(), r.modes.tolist()) for r in records]
+            series = [(r.trajectory, r.modes, r.lyapunov, r.v, r.w) for r in records]
+            by_size[n, name] = [(r.metrics, *[a.tolist() for a in s]) for r, s in zip(records, series, strict=True)]
     for name in ("expert", "glc"):
-        assert by_size[1, name] == by_size[4, name]  # bit for bit
-    assert all(m.success and m.switches > 0 for m, _, _ in by_size[1, "expert"])
+        assert by_size[1, name] == by_size[4, name]  # bit for bit (one world's 1,700 steps outgrow the tape's rows)
+    assert all(m.success and m.switches > 0 for m, *_ in by_size[1, "expert"])
 
 
 def test_expert_switches_reach_the_records_through_the_vector_env():

@@ -132,6 +132,18 @@ def _c(x: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(x, dtype=float)
 
 
+def _columns(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(n, 2) array of columns a and b: ``np.stack([a, b], axis=1)`` with less overhead."""
+    out = np.empty((len(a), 2), dtype=np.result_type(a, b))
+    out[:, 0], out[:, 1] = a, b
+    return out
+
+
+def _unit(angles: np.ndarray) -> np.ndarray:
+    """(n, 2) unit vectors (cos, sin) of ``angles`` [rad]."""
+    return _columns(np.cos(angles), np.sin(angles))
+
+
 class _TangentGraph:
     """Visibility graph over tangent points of inflated circles."""
 
@@ -224,7 +236,7 @@ class _TangentGraph:
         for lo, hi in zip(first.tolist(), (first + size).tolist(), strict=True):
             # then by angle, with NumPy's default sort per circle: ties (coincident tangent
             # points of collinear equal circles) keep the order the search has always seen
-            by_angle = lo + np.argsort(angles[lo:hi])
+            by_angle = lo + angles[lo:hi].argsort()
             on[lo:hi], angles[lo:hi] = on[by_angle], angles[by_angle]
         run, count = np.repeat(first, size), np.repeat(size, size)
         nxt = run + (np.arange(len(circle)) - run + 1) % np.maximum(count, 1)  # successor, cyclically
@@ -256,7 +268,7 @@ class _Edges(NamedTuple):
         """Edges u -> v and v -> u of each pair, interleaved; the reverse of an arc starts at its end angle."""
 
         def interleave(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-            return np.stack([a, b], axis=1).reshape(-1)
+            return _columns(a, b).reshape(-1)
 
         return _Edges(
             interleave(u, v).astype(np.int64),
@@ -287,7 +299,7 @@ def _point_tangents(p: np.ndarray, centres: np.ndarray, radii: np.ndarray, label
     beta = np.arccos(radii[ok] / d[ok])
     angles = np.concatenate([phi + beta, phi - beta])
     circle = np.concatenate([idx, idx])
-    b = centres[circle] + radii[circle, None] * np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    b = centres[circle] + radii[circle, None] * _unit(angles)
     a = np.broadcast_to(p, b.shape)
     return a, b, np.full(len(b), label), circle
 
@@ -308,7 +320,7 @@ def _common_tangents(centres: np.ndarray, radii: np.ndarray, i: np.ndarray, j: n
         gamma = np.arccos(cos_value[ok])
         for side in (1.0, -1.0):
             ang = base[ok] + side * gamma
-            normal = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+            normal = _unit(ang)
             a_out.append(centres[i[ok]] + radii[i[ok], None] * normal)
             b_out.append(centres[j[ok]] + sign * radii[j[ok], None] * normal)
             ia.append(i[ok])
@@ -338,7 +350,7 @@ def _shortest(
             a0, delta = edges.angle[e], edges.span[e]
             n = max(2, int(math.ceil(abs(delta) * radii[i] / arc_step)) + 1)
             ang = a0 + np.linspace(0.0, delta, n)[1:]
-            polyline.extend(centres[i] + radii[i] * np.stack([np.cos(ang), np.sin(ang)], axis=1))
+            polyline.extend(centres[i] + radii[i] * _unit(ang))
         else:
             polyline.append(points[edges.target[e]])
     return ShortestPath(float(distance), np.array(polyline))
