@@ -76,6 +76,9 @@ class Scenario:
         constructor and compares them field by field.
         """
         scenario = object.__new__(cls)
+        array = np.array(obstacles, dtype=float).reshape(-1, 3)  # the tuples' values: floats convert exactly
+        array.flags.writeable = False
+        scenario.__dict__["_obstacles"] = array
         for name, value in (
             ("obstacles", tuple(map(tuple, obstacles.tolist()))),
             ("start", start),
@@ -114,8 +117,15 @@ class Scenario:
 
     @property
     def obstacle_array(self) -> np.ndarray:
-        """Obstacles as an (N, 3) float array [x, y, r]."""
-        return np.array(self.obstacles, dtype=float).reshape(-1, 3)
+        """Obstacles as an (N, 3) float array [x, y, r] (a new array each call)."""
+        return self._obstacles.copy()
+
+    @functools.cached_property
+    def _obstacles(self) -> np.ndarray:
+        """``obstacles`` as an array, built once (read-only; not a field: equality and hashing ignore it)."""
+        array = np.array(self.obstacles, dtype=float).reshape(-1, 3)
+        array.flags.writeable = False
+        return array
 
     def shortest_path_length(self, margin: float = 0.0) -> float:
         """Exact optimal length [m] to the goal point, keeping ``robot_radius + margin`` from obstacles."""
