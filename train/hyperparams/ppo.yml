@@ -171,6 +171,20 @@ ppo-broad-demos2400k: &broad_demos2400k
     <<: *flat
     n_timesteps: !!float 1e6
 
+# ppo-broad-demos2400k with a time penalty of -0.05 per step instead of -0.03; --seed sets the seed
+# (docs/experiments/2026-12-17-time-penalty.md).
+ppo-broad-time05:
+  options:
+    <<: *broad_long_options
+    env_kwargs:
+      config:
+        reward: {time: -0.05}
+        randomization: *broad
+    warm_start: {steps: 2400000, epochs: 5, noise: 0.25, critic_warmup_steps: 20000, coef: 1.0, num_envs: 64}
+  hyperparameters:
+    <<: *flat
+    n_timesteps: !!float 1e6
+
 # The shipped flat model: ppo-broad-demos2400k with seed 0, chosen on 2,000 unused episodes by the
 # rule of docs/experiments/2026-12-17-flat-selection-on-a-larger-set.md.
 ppo:
