@@ -217,7 +217,7 @@ class ControllerTracker:
 
     def step(self, mode: int, avoided: int | None = None) -> bool:
         """Record the mode that acted in one step; returns whether it differs from the previous step's."""
-        mode = Mode(int(mode))
+        mode = self.mode if mode == self.mode else Mode(int(mode))  # Mode() refuses an id that is no mode
         self.steps += 1
         switched = self.steps > 1 and mode != Mode.UNKNOWN and self.mode != Mode.UNKNOWN and mode != self.mode
         self.switches += switched

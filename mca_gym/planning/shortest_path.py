@@ -317,14 +317,13 @@ def _common_tangents(centres: np.ndarray, radii: np.ndarray, i: np.ndarray, j: n
     for sign in (1.0, -1.0):
         cos_value = (radii[i] - sign * radii[j]) / d
         ok = np.abs(cos_value) < 1.0
-        gamma = np.arccos(cos_value[ok])
-        for side in (1.0, -1.0):
-            ang = base[ok] + side * gamma
-            normal = _unit(ang)
-            a_out.append(centres[i[ok]] + radii[i[ok], None] * normal)
-            b_out.append(centres[j[ok]] + sign * radii[j[ok], None] * normal)
-            ia.append(i[ok])
-            ib.append(j[ok])
+        gamma, base_ok = np.arccos(cos_value[ok]), base[ok]
+        normal = _unit(np.concatenate([base_ok + gamma, base_ok - gamma]))  # side +1, then side -1
+        i_ok, j_ok = np.tile(i[ok], 2), np.tile(j[ok], 2)
+        a_out.append(centres[i_ok] + radii[i_ok, None] * normal)
+        b_out.append(centres[j_ok] + sign * radii[j_ok, None] * normal)
+        ia.append(i_ok)
+        ib.append(j_ok)
     return np.concatenate(a_out), np.concatenate(b_out), np.concatenate(ia), np.concatenate(ib)
 
 
