@@ -259,6 +259,15 @@ ppo-supervisor-coef1:
       coef: 1.0
   hyperparameters: *supervisor
 
+# ppo-supervisor-broad with a network of two 256-unit layers instead of 128; --seed sets the seed
+# (docs/experiments/2026-12-17-supervisor-wider-network.md).
+ppo-supervisor-net256:
+  options: *supervisor_broad_options
+  hyperparameters:
+    <<: *supervisor
+    policy_kwargs:
+      net_arch: [256, 256]
+
 # The supervisor recipe shipped before 2026-12-15 (default generator only), trained with an older env.
 ppo-supervisor-default:
   options:
