@@ -268,6 +268,26 @@ ppo-supervisor-net256:
     policy_kwargs:
       net_arch: [256, 256]
 
+# ppo-supervisor-broad with both changes that were better by their rules: the [256, 256] network
+# and the cloning term of 1.0; --seed sets the seed
+# (docs/experiments/2026-12-17-supervisor-wider-network-and-cloning.md).
+ppo-supervisor-net256-coef1:
+  options:
+    <<: *supervisor_broad_options
+    warm_start:
+      steps: 400000
+      epochs: 20
+      noise: 0.1
+      lag: 0.5
+      fit_after_random: false
+      switch_weight: 10.0
+      critic_warmup_steps: 20000
+      coef: 1.0
+  hyperparameters:
+    <<: *supervisor
+    policy_kwargs:
+      net_arch: [256, 256]
+
 # The supervisor recipe shipped before 2026-12-15 (default generator only), trained with an older env.
 ppo-supervisor-default:
   options:
