@@ -185,11 +185,13 @@ def test_flags_override_single_fields_of_a_recipe():
 
 
 def test_unknown_recipe_is_named_with_the_recipes_there_are():
-    recipes = (
-        r"\['ppo', 'ppo-broad', 'ppo-broad-3m', 'ppo-broad-collision30', 'ppo-broad-demos2400k', "
-        r"'ppo-broad-demos600k', 'ppo-broad-dense80', 'ppo-broad-long', 'ppo-broad-proximity', 'ppo-default', "
-        r"'ppo-supervisor', 'ppo-supervisor-broad', 'ppo-supervisor-broad-long', 'ppo-supervisor-coef1', "
-        r"'ppo-supervisor-default', 'ppo-supervisor-demos1600k'\]"
-    )
-    with pytest.raises(ValueError, match=r"no recipe 'nope'; recipes: " + recipes):
+    import re
+
+    import yaml
+
+    table = yaml.safe_load(ppo.HYPERPARAMS.read_text())
+    recipes = sorted(k for k, v in table.items() if isinstance(v, dict) and "options" in v)
+    assert {"ppo", "ppo-supervisor", "ppo-default", "ppo-supervisor-default"} <= set(recipes)
+    assert "MCA-LimitCycle-v0" not in recipes  # env ids' entries are hyperparameters, not recipes
+    with pytest.raises(ValueError, match=r"no recipe 'nope'; recipes: " + re.escape(str(recipes)) + "$"):
         ppo.recipe_args(ppo.HYPERPARAMS, "nope")
