@@ -76,9 +76,7 @@ class Scenario:
         constructor and compares them field by field.
         """
         scenario = object.__new__(cls)
-        array = np.array(obstacles, dtype=float).reshape(-1, 3)  # the tuples' values: floats convert exactly
-        array.flags.writeable = False
-        scenario.__dict__["_obstacles"] = array
+        scenario.__dict__["_obstacles"] = _frozen_obstacles(obstacles)  # the tuples' values: floats convert exactly
         for name, value in (
             ("obstacles", tuple(map(tuple, obstacles.tolist()))),
             ("start", start),
@@ -123,9 +121,7 @@ class Scenario:
     @functools.cached_property
     def _obstacles(self) -> np.ndarray:
         """``obstacles`` as an array, built once (read-only; not a field: equality and hashing ignore it)."""
-        array = np.array(self.obstacles, dtype=float).reshape(-1, 3)
-        array.flags.writeable = False
-        return array
+        return _frozen_obstacles(self.obstacles)
 
     def shortest_path_length(self, margin: float = 0.0) -> float:
         """Exact optimal length [m] to the goal point, keeping ``robot_radius + margin`` from obstacles."""
@@ -196,6 +192,13 @@ def save_scenarios(path: str | Path, scenarios: Sequence[Scenario | Mapping[str,
     if isinstance(scenarios, str | bytes | Mapping) or not isinstance(scenarios, Sequence):
         raise ValueError(f"scenarios must be a list of scenarios, got {type(scenarios).__name__}")
     return atomic_write_json(path, [s.to_dict() for s in _resolve_all(scenarios, str(path))])
+
+
+def _frozen_obstacles(values: Any) -> np.ndarray:
+    """Circles as a read-only (N, 3) float array [x, y, r]."""
+    array = np.array(values, dtype=float).reshape(-1, 3)
+    array.flags.writeable = False
+    return array
 
 
 def _resolve_all(items: Sequence[Any], where: str) -> list[Scenario]:
