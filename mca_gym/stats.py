@@ -12,6 +12,9 @@ Each function is pure numpy; the bootstrap draws from an explicit ``seed``.
   score distribution), with stratified-bootstrap bands.
 * :func:`wilson_interval`: the 95% interval of one policy's success rate over n episodes
   (Wilson's score interval), for a suite's rows.
+* :func:`paired_difference` and :func:`sign_test`: two policies on the same episodes, compared
+  pair by pair (``python -m train.compare``): the mean difference with a bootstrap interval over
+  episodes, and the exact sign test (McNemar's exact test on the discordant outcomes).
 """
 
 from __future__ import annotations
@@ -107,3 +110,52 @@ def wilson_interval(successes: int, episodes: int, z: float = 1.959964) -> tuple
     low = 0.0 if k == 0 else max(0.0, centre - half)  # exact ends where rounding would miss them
     high = 1.0 if k == n else min(1.0, centre + half)
     return low, high
+
+
+def paired_difference(
+    a: np.ndarray | list, b: np.ndarray | list, reps: int = 2000, confidence: float = 0.95, seed: int = 0
+) -> dict[str, float]:
+    """Episode-by-episode ``b - a`` of one metric over pairs of the same scenarios.
+
+    Returns the mean difference with its percentile bootstrap interval (pairs resampled with
+    replacement; one pair gives the point), the median difference, and the fractions of pairs
+    where ``b`` is below, equal to and above ``a``.
+
+    Raises:
+        ValueError: the arrays are empty, of different lengths, or not finite.
+    """
+    x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if x.ndim != 1 or x.shape != y.shape or x.size == 0:
+        raise ValueError(f"a and b must be non-empty 1-D arrays of one length (the pairs), got {x.shape} and {y.shape}")
+    if not (np.isfinite(x).all() and np.isfinite(y).all()):
+        raise ValueError("paired values must be finite (keep only the pairs where both are defined)")
+    reps = check.integer(reps, "reps", check.Interval(1, 10_000_000))
+    confidence = check.real(confidence, "confidence", check.Interval(0.0, 1.0, low_open=True, high_open=True))
+    d = y - x
+    means = d[np.random.default_rng(seed).integers(0, d.size, size=(reps, d.size))].mean(axis=1)
+    tail = 100.0 * (1.0 - confidence) / 2.0
+    low, high = np.percentile(means, [tail, 100.0 - tail])
+    return {
+        "pairs": int(d.size),
+        "mean_a": float(x.mean()),
+        "mean_b": float(y.mean()),
+        "mean": float(d.mean()),
+        "ci_low": float(low),
+        "ci_high": float(high),
+        "median": float(np.median(d)),
+        "below": float(np.mean(d < 0)),
+        "equal": float(np.mean(d == 0)),
+        "above": float(np.mean(d > 0)),
+    }
+
+
+def sign_test(wins: int, losses: int) -> float:
+    """Exact two-sided p-value that ``wins`` and ``losses`` come from a fair coin (ties left out).
+
+    On success flags of paired episodes, wins and losses are the discordant pairs (one policy
+    succeeds, the other fails): this is McNemar's exact test. No discordant pair gives 1.
+    """
+    w = check.integer(wins, "wins", check.Interval(0, math.inf))
+    n = w + check.integer(losses, "losses", check.Interval(0, math.inf))
+    tail = sum(math.comb(n, i) for i in range(min(w, n - w) + 1)) / 2.0**n
+    return min(1.0, 2.0 * tail)
