@@ -14,8 +14,8 @@ hyperparams:
   ent_coef: 0.01
   policy_kwargs:
     net_arch:
-    - 128
-    - 128
+    - 256
+    - 256
 args:
   env_id: MCA-LimitCycle-Supervisor-v0
   total_timesteps: null
@@ -25,8 +25,8 @@ args:
   env_kwargs: '{"config": {"reward": {"switch": -0.5}, "randomization": {"dense_probability":
     0.5, "robot_radius": [0.1, 0.35], "radius_factor": [0.7, 1.3], "arena": [8.0,
     11.0], "start_goal_distance": [4.0, 7.0]}}}'
-  hyperparams: /work/sweeps/ppo-supervisor-broad/trials/p00_recipe_s2/hyperparams.yml
-  runs_dir: /work/sweeps/ppo-supervisor-broad/trials/p00_recipe_s2/runs
+  hyperparams: /work/main/train/hyperparams/ppo.yml
+  runs_dir: /work/suprepro/runs
   eval_freq: 50000
   eval_episodes: 100
   checkpoint_freq: 50000
@@ -37,11 +37,12 @@ args:
     noise: 0.1
     dagger_rounds: 0
     critic_warmup_steps: 20000
-    coef: 0.3
+    coef: 1.0
     fit_after_random: false
     switch_weight: 10.0
     lag: 0.5
-  recipe: null
+    num_envs: 1
+  recipe: ppo-supervisor
   progress: false
   device: cpu
   torch_threads: 1
@@ -54,5 +55,5 @@ warm_start:
   transitions: 400000
   episodes: 2106
   success_rate: 0.9724596391263058
-  fit_loss: 0.17774132862687111
-warm_start_seconds: 238.02940225601196
+  fit_loss: 0.1295748881995678
+warm_start_seconds: 156.92402291297913

@@ -190,9 +190,9 @@ ppo-broad-time05:
 ppo:
   <<: *broad_demos2400k
 
-# The shipped supervisor: ppo-supervisor-broad with seed 2, chosen on held-apart seeds by the rule
-# of docs/experiments/2026-12-15-broad-distribution.md.
-ppo-supervisor: &supervisor_broad
+# The supervisor on the broad distribution (docs/experiments/2026-12-15-broad-distribution.md);
+# shipped, with seed 2, until 2026-12-17.
+ppo-supervisor-broad: &supervisor_broad
   options: &supervisor_broad_options
     env_id: MCA-LimitCycle-Supervisor-v0
     env_kwargs:
@@ -214,10 +214,6 @@ ppo-supervisor: &supervisor_broad
       critic_warmup_steps: 20000
       coef: 0.3
   hyperparameters: *supervisor
-
-# The experiment's name for the same recipe (train.sweep sets the seeds).
-ppo-supervisor-broad:
-  <<: *supervisor_broad
 
 # ppo-supervisor-broad trained five times longer (1M PPO steps); --seed sets the seed
 # (docs/experiments/2026-12-15-longer-training.md).
@@ -272,7 +268,7 @@ ppo-supervisor-net256:
 # and the cloning term of 1.0; --seed sets the seed
 # (docs/experiments/2026-12-17-supervisor-wider-network-and-cloning.md).
 ppo-supervisor-net256-coef1:
-  options:
+  options: &supervisor_net256_coef1_options
     <<: *supervisor_broad_options
     warm_start:
       steps: 400000
@@ -283,10 +279,18 @@ ppo-supervisor-net256-coef1:
       switch_weight: 10.0
       critic_warmup_steps: 20000
       coef: 1.0
-  hyperparameters:
+  hyperparameters: &supervisor_net256_coef1_hp
     <<: *supervisor
     policy_kwargs:
       net_arch: [256, 256]
+
+# The shipped supervisor: ppo-supervisor-net256-coef1 with seed 2, chosen among thirteen supervisors
+# on 2,000 unused episodes by the rule of docs/experiments/2026-12-17-supervisor-selection-on-a-larger-set.md.
+ppo-supervisor:
+  options:
+    <<: *supervisor_net256_coef1_options
+    seed: 2
+  hyperparameters: *supervisor_net256_coef1_hp
 
 # The supervisor recipe shipped before 2026-12-15 (default generator only), trained with an older env.
 ppo-supervisor-default:
