@@ -2,11 +2,20 @@
 
     python -m benchmarks.ppo_throughput                    # flat task, 16,384 steps per kind
     python -m benchmarks.ppo_throughput --kinds batched dummy --steps 32768
+    python -m benchmarks.ppo_throughput --kinds batched --batched-envs 256 --adam for-loop fused --rounds 3
 
 Each kind trains the shipped recipe's PPO (``train/hyperparams/ppo.yml``) from scratch with
 rollouts of ``--rollout`` env-steps per update: ``batched`` (``mca_gym.make_sb3_vec_env``) with
 ``--batched-envs`` worlds, ``dummy`` and ``subproc`` with the recipe's n_envs. torch runs ``--torch-threads`` threads
 (train.ppo's default is one: a run is then bit-for-bit reproducible). Wall time covers ``learn`` only.
+
+``--adam`` picks torch's Adam implementation: ``for-loop`` (torch's default on CPU, and what SB3
+and the shipped recipes use: about ten small kernels per parameter tensor per step) or ``fused``
+(``torch.optim.Adam(fused=True)``, SB3's ``policy_kwargs={"optimizer_kwargs": {"fused": True}}``:
+one kernel per step). Both compute Adam's update; fused rounds differently in the last bits (up to
+3e-8 on the weights after 50 steps), so a recipe's bit-for-bit reproduction holds with the
+implementation it was trained with. Each round measures every kind and implementation once, back
+to back, so their ratios hold on a noisy machine.
 """
 
 from __future__ import annotations
@@ -20,16 +29,19 @@ from stable_baselines3 import PPO
 
 import mca_gym  # noqa: F401
 
+ADAM = {"for-loop": {"foreach": False}, "fused": {"fused": True}}
+"""Keyword arguments of ``torch.optim.Adam`` per ``--adam`` choice."""
 
-def rate(kind: str, env_id: str, n_envs: int, rollout: int, steps: int, seed: int) -> float:
-    """Env-steps/s of PPO.learn over ``steps`` with ``n_envs`` envs of ``kind``."""
+
+def rate(kind: str, env_id: str, n_envs: int, rollout: int, steps: int, seed: int, adam: str = "for-loop") -> float:
+    """Env-steps/s of PPO.learn over ``steps`` with ``n_envs`` envs of ``kind`` and Adam's ``adam`` implementation."""
     hp = load_hyperparams(HYPERPARAMS, env_id)
     venv = make_vec_env(env_id, n_envs, seed, kind, {})
     kwargs = {k: schedule(hp[k]) for k in _PPO_KEYS if k in hp}
     kwargs["n_steps"] = rollout // n_envs
-    model = PPO(
-        hp.get("policy", "MlpPolicy"), venv, seed=seed, device="cpu", policy_kwargs=hp.get("policy_kwargs"), **kwargs
-    )
+    policy_kwargs = dict(hp.get("policy_kwargs") or {})
+    policy_kwargs["optimizer_kwargs"] = {**policy_kwargs.get("optimizer_kwargs", {}), **ADAM[adam]}
+    model = PPO(hp.get("policy", "MlpPolicy"), venv, seed=seed, device="cpu", policy_kwargs=policy_kwargs, **kwargs)
     start = time.perf_counter()
     model.learn(steps)
     elapsed = time.perf_counter() - start
@@ -46,20 +58,25 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=16_384, help="env-steps of training per kind")
     parser.add_argument("--seed", type=int, default=0, help="seed of PPO and the envs")
     parser.add_argument("--torch-threads", type=int, default=1, help="CPU threads of torch (train.ppo --torch-threads)")
+    parser.add_argument("--adam", nargs="+", default=["for-loop"], choices=list(ADAM), help="Adam implementations")
+    parser.add_argument("--rounds", type=int, default=1, help="rounds over every kind and implementation, back to back")
     args = parser.parse_args()
-    if args.torch_threads < 1:
-        raise SystemExit(f"--torch-threads must be >= 1, got {args.torch_threads}")
+    if args.torch_threads < 1 or args.rounds < 1:
+        raise SystemExit(f"--torch-threads and --rounds must be >= 1, got {args.torch_threads} and {args.rounds}")
     torch.set_num_threads(args.torch_threads)
     recipe_envs = int(load_hyperparams(HYPERPARAMS, args.env_id).get("n_envs", 1))
     print(
         f"PPO on {args.env_id}: {args.steps} env-steps per kind, {args.rollout} env-steps per update, "
         f"{args.torch_threads} torch thread(s)"
     )
-    print("| vec env | envs | env-steps/s |")
-    print("|---|---|---|")
-    for kind in args.kinds:
-        n = args.batched_envs if kind == "batched" else recipe_envs
-        print(f"| {kind} | {n} | {rate(kind, args.env_id, n, args.rollout, args.steps, args.seed):,.0f} |")
+    print("| round | vec env | envs | Adam | env-steps/s |")
+    print("|---|---|---|---|---|")
+    for round_ in range(1, args.rounds + 1):
+        for kind in args.kinds:
+            n = args.batched_envs if kind == "batched" else recipe_envs
+            for adam in args.adam:
+                value = rate(kind, args.env_id, n, args.rollout, args.steps, args.seed, adam)
+                print(f"| {round_} | {kind} | {n} | {adam} | {value:,.0f} |", flush=True)
 
 
 if __name__ == "__main__":
