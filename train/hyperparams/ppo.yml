@@ -185,6 +185,17 @@ ppo-broad-time05:
     <<: *flat
     n_timesteps: !!float 1e6
 
+# ppo-broad-demos2400k with a discount of 0.995 instead of 0.99; --seed sets the seed
+# (docs/experiments/2026-12-17-discount-995.md).
+ppo-broad-gamma995:
+  options:
+    <<: *broad_long_options
+    warm_start: {steps: 2400000, epochs: 5, noise: 0.25, critic_warmup_steps: 20000, coef: 1.0, num_envs: 64}
+  hyperparameters:
+    <<: *flat
+    n_timesteps: !!float 1e6
+    gamma: 0.995
+
 # The shipped flat model: ppo-broad-demos2400k with seed 0, chosen on 2,000 unused episodes by the
 # rule of docs/experiments/2026-12-17-flat-selection-on-a-larger-set.md.
 ppo:
