@@ -116,3 +116,9 @@ def test_compare_refuses_different_suites(tmp_path):
         compare.main(compare.Args(files=(fa, fa), route_gap=0.0))
     with pytest.raises(ValueError, match="no column 'speed'"):
         compare.main(compare.Args(files=(fa, fa), metrics=("speed",)))
+    text = fa.read_text().splitlines()
+    text[2] = text[2].replace(",1.1,0", ",,0")  # episode 1 succeeded without a path ratio
+    fa.write_text("\n".join(text) + "\n")
+    same = _write(tmp_path / "d.csv", "ppo", [True] * 3, [1.1] * 3)
+    with pytest.raises(ValueError, match="A's path_ratio is '' in episode 1"):
+        compare.main(compare.Args(files=(fa, same)))

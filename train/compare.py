@@ -108,8 +108,7 @@ def compare(a: list[dict[str, str]], b: list[dict[str, str]], args: Args) -> dic
         if both.size == 0:
             result["metrics"][name] = None
             continue
-        x = np.array([float(a[i][name]) for i in both])
-        y = np.array([float(b[i][name]) for i in both])
+        x, y = _column(a, both, name, "A"), _column(b, both, name, "B")
         row = stats.paired_difference(x, y, args.reps, 0.95, args.seed)
         if name == "path_ratio":
             d = y - x
@@ -120,6 +119,30 @@ def compare(a: list[dict[str, str]], b: list[dict[str, str]], args: Args) -> dic
             }
         result["metrics"][name] = row
     return result
+
+
+def _column(rows: list[dict[str, str]], picks: np.ndarray, name: str, side: str) -> np.ndarray:
+    """Column ``name`` of the rows ``picks`` as floats.
+
+    Raises:
+        ValueError: a value is empty or not a number (the metric is undefined for that episode).
+    """
+    try:
+        return np.array([float(rows[i][name]) for i in picks])
+    except ValueError:
+        bad = next(rows[i] for i in picks if not _is_number(rows[i][name]))
+        raise ValueError(
+            f"{side}'s {name} is {bad[name]!r} in episode {bad['scenario_index']}, where both reached the goal: "
+            "compare a metric defined on every successful episode"
+        ) from None
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def _same_route(x: np.ndarray, y: np.ndarray, gap: float) -> list[float] | None:
