@@ -196,6 +196,16 @@ ppo-broad-gamma995:
     n_timesteps: !!float 1e6
     gamma: 0.995
 
+# ppo-broad-demos2400k with the cloning term during PPO weighted 0.3 instead of 1.0; --seed sets
+# the seed (docs/experiments/2026-12-17-flat-cloning-weight.md).
+ppo-broad-coef03:
+  options:
+    <<: *broad_long_options
+    warm_start: {steps: 2400000, epochs: 5, noise: 0.25, critic_warmup_steps: 20000, coef: 0.3, num_envs: 64}
+  hyperparameters:
+    <<: *flat
+    n_timesteps: !!float 1e6
+
 # The shipped flat model: ppo-broad-demos2400k with seed 0, chosen on 2,000 unused episodes by the
 # rule of docs/experiments/2026-12-17-flat-selection-on-a-larger-set.md.
 ppo:
