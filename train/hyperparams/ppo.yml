@@ -109,7 +109,7 @@ ppo-broad-long: &broad_long
     eval_episodes: 100
     checkpoint_freq: 50000
     warm_start: {steps: 150000, epochs: 20, noise: 0.25, critic_warmup_steps: 20000, coef: 1.0}
-  hyperparameters:
+  hyperparameters: &flat_1m
     <<: *flat
     n_timesteps: !!float 1e6
 
@@ -164,47 +164,37 @@ ppo-broad-demos600k: &broad_demos
 # batched core, and a quarter of the cloning epochs, so the warm start takes as many gradient steps
 # (docs/experiments/2026-12-17-demonstrations-in-many-worlds.md).
 ppo-broad-demos2400k: &broad_demos2400k
-  options:
+  options: &demos2400k_options
     <<: *broad_long_options
-    warm_start: {steps: 2400000, epochs: 5, noise: 0.25, critic_warmup_steps: 20000, coef: 1.0, num_envs: 64}
-  hyperparameters:
-    <<: *flat
-    n_timesteps: !!float 1e6
+    warm_start: &demos2400k_warm {steps: 2400000, epochs: 5, noise: 0.25, critic_warmup_steps: 20000, coef: 1.0, num_envs: 64}
+  hyperparameters: *flat_1m
 
 # ppo-broad-demos2400k with a time penalty of -0.05 per step instead of -0.03; --seed sets the seed
 # (docs/experiments/2026-12-17-time-penalty.md).
 ppo-broad-time05:
   options:
-    <<: *broad_long_options
+    <<: *demos2400k_options
     env_kwargs:
       config:
         reward: {time: -0.05}
         randomization: *broad
-    warm_start: {steps: 2400000, epochs: 5, noise: 0.25, critic_warmup_steps: 20000, coef: 1.0, num_envs: 64}
-  hyperparameters:
-    <<: *flat
-    n_timesteps: !!float 1e6
+  hyperparameters: *flat_1m
 
 # ppo-broad-demos2400k with a discount of 0.995 instead of 0.99; --seed sets the seed
 # (docs/experiments/2026-12-17-discount-995.md).
 ppo-broad-gamma995:
-  options:
-    <<: *broad_long_options
-    warm_start: {steps: 2400000, epochs: 5, noise: 0.25, critic_warmup_steps: 20000, coef: 1.0, num_envs: 64}
+  options: *demos2400k_options
   hyperparameters:
-    <<: *flat
-    n_timesteps: !!float 1e6
+    <<: *flat_1m
     gamma: 0.995
 
 # ppo-broad-demos2400k with the cloning term during PPO weighted 0.3 instead of 1.0; --seed sets
 # the seed (docs/experiments/2026-12-17-flat-cloning-weight.md).
 ppo-broad-coef03:
   options:
-    <<: *broad_long_options
-    warm_start: {steps: 2400000, epochs: 5, noise: 0.25, critic_warmup_steps: 20000, coef: 0.3, num_envs: 64}
-  hyperparameters:
-    <<: *flat
-    n_timesteps: !!float 1e6
+    <<: *demos2400k_options
+    warm_start: {<<: *demos2400k_warm, coef: 0.3}
+  hyperparameters: *flat_1m
 
 # The shipped flat model: ppo-broad-demos2400k with seed 0, chosen on 2,000 unused episodes by the
 # rule of docs/experiments/2026-12-17-flat-selection-on-a-larger-set.md.
@@ -225,7 +215,7 @@ ppo-supervisor-broad: &supervisor_broad
     eval_freq: 50000
     eval_episodes: 100
     checkpoint_freq: 50000
-    warm_start:
+    warm_start: &supervisor_warm
       steps: 400000
       epochs: 20
       noise: 0.1
@@ -249,15 +239,7 @@ ppo-supervisor-broad-long:
 ppo-supervisor-demos1600k:
   options:
     <<: *supervisor_broad_options
-    warm_start:
-      steps: 1600000
-      epochs: 20
-      noise: 0.1
-      lag: 0.5
-      fit_after_random: false
-      switch_weight: 10.0
-      critic_warmup_steps: 20000
-      coef: 0.3
+    warm_start: {<<: *supervisor_warm, steps: 1600000}
   hyperparameters: *supervisor
 
 # ppo-supervisor-broad with the cloning term during PPO weighted 1.0 instead of 0.3, as the flat
@@ -265,15 +247,7 @@ ppo-supervisor-demos1600k:
 ppo-supervisor-coef1:
   options:
     <<: *supervisor_broad_options
-    warm_start:
-      steps: 400000
-      epochs: 20
-      noise: 0.1
-      lag: 0.5
-      fit_after_random: false
-      switch_weight: 10.0
-      critic_warmup_steps: 20000
-      coef: 1.0
+    warm_start: {<<: *supervisor_warm, coef: 1.0}
   hyperparameters: *supervisor
 
 # ppo-supervisor-broad with a network of two 256-unit layers instead of 128; --seed sets the seed
@@ -291,15 +265,7 @@ ppo-supervisor-net256:
 ppo-supervisor-net256-coef1:
   options: &supervisor_net256_coef1_options
     <<: *supervisor_broad_options
-    warm_start:
-      steps: 400000
-      epochs: 20
-      noise: 0.1
-      lag: 0.5
-      fit_after_random: false
-      switch_weight: 10.0
-      critic_warmup_steps: 20000
-      coef: 1.0
+    warm_start: {<<: *supervisor_warm, coef: 1.0}
   hyperparameters: &supervisor_net256_coef1_hp
     <<: *supervisor
     policy_kwargs:
@@ -323,13 +289,5 @@ ppo-supervisor-default:
     eval_freq: 50000
     eval_episodes: 100
     checkpoint_freq: 50000
-    warm_start:
-      steps: 400000
-      epochs: 20
-      noise: 0.1
-      lag: 0.5
-      fit_after_random: false
-      switch_weight: 10.0
-      critic_warmup_steps: 20000
-      coef: 0.3
+    warm_start: *supervisor_warm
   hyperparameters: *supervisor
