@@ -129,12 +129,8 @@ def paired_difference(
         raise ValueError(f"a and b must be non-empty 1-D arrays of one length (the pairs), got {x.shape} and {y.shape}")
     if not (np.isfinite(x).all() and np.isfinite(y).all()):
         raise ValueError("paired values must be finite (keep only the pairs where both are defined)")
-    reps = check.integer(reps, "reps", check.Interval(1, 10_000_000))
-    confidence = check.real(confidence, "confidence", check.Interval(0.0, 1.0, low_open=True, high_open=True))
     d = y - x
-    means = d[np.random.default_rng(seed).integers(0, d.size, size=(reps, d.size))].mean(axis=1)
-    tail = 100.0 * (1.0 - confidence) / 2.0
-    low, high = np.percentile(means, [tail, 100.0 - tail])
+    low, high = stratified_bootstrap_ci(d, lambda s: float(s.mean()), reps, confidence, seed)  # one task: the pairs
     return {
         "pairs": int(d.size),
         "mean_a": float(x.mean()),

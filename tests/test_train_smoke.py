@@ -190,7 +190,7 @@ def test_unknown_recipe_is_named_with_the_recipes_there_are():
     import yaml
 
     table = yaml.safe_load(ppo.HYPERPARAMS.read_text())
-    recipes = sorted(k for k, v in table.items() if isinstance(v, dict) and "options" in v)
+    recipes = sorted(k for k, v in table.items() if ppo.is_recipe(v))
     assert {"ppo", "ppo-supervisor", "ppo-default", "ppo-supervisor-default"} <= set(recipes)
     assert "MCA-LimitCycle-v0" not in recipes  # env ids' entries are hyperparameters, not recipes
     with pytest.raises(ValueError, match=r"no recipe 'nope'; recipes: " + re.escape(str(recipes)) + "$"):

@@ -127,22 +127,16 @@ def _column(rows: list[dict[str, str]], picks: np.ndarray, name: str, side: str)
     Raises:
         ValueError: a value is empty or not a number (the metric is undefined for that episode).
     """
-    try:
-        return np.array([float(rows[i][name]) for i in picks])
-    except ValueError:
-        bad = next(rows[i] for i in picks if not _is_number(rows[i][name]))
-        raise ValueError(
-            f"{side}'s {name} is {bad[name]!r} in episode {bad['scenario_index']}, where both reached the goal: "
-            "compare a metric defined on every successful episode"
-        ) from None
-
-
-def _is_number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
+    values = []
+    for i in picks:
+        try:
+            values.append(float(rows[i][name]))
+        except ValueError:
+            raise ValueError(
+                f"{side}'s {name} is {rows[i][name]!r} in episode {rows[i]['scenario_index']}, where both reached "
+                "the goal: compare a metric defined on every successful episode"
+            ) from None
+    return np.array(values)
 
 
 def _same_route(x: np.ndarray, y: np.ndarray, gap: float) -> list[float] | None:
