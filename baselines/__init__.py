@@ -2,7 +2,8 @@
 
 ``make_policy(name, env)`` returns an object with SB3's ``predict(observation, state,
 episode_start, deterministic)``. Names: ``expert`` (limit-cycle MCA, Lyapunov attraction),
-``expert-pid`` (same, PID attraction), ``glc`` (gLC* plan on the known map, followed by the
+``expert-pid`` (same, PID attraction), ``expert-local`` (same, with the purely local side rule
+``direction_rule="visible-extent"`` instead of the shortest path through the sensed map), ``glc`` (gLC* plan on the known map, followed by the
 reactive controllers), ``ppo`` and ``ppo-supervisor`` (the shipped PPO models of
 ``baselines/models``; ``ppo:PATH`` and ``ppo-supervisor:PATH`` load a model zip of one's own),
 ``random`` (uniform actions, seeded), and the reactive classics ``dwa`` (Dynamic Window
@@ -18,6 +19,7 @@ from typing import Any
 import numpy as np
 from mca_gym.baselines.ppo import SHIPPED, load_ppo  # torch and SB3 are imported only when a model loads
 
+from mca_gym.controllers.supervisor import SupervisorConfig
 from mca_gym.policies import ExpertPolicy
 
 
@@ -51,6 +53,7 @@ class RandomPolicy:
 POLICIES: dict[str, Callable[[Any], Any]] = {
     "expert": lambda env: ExpertPolicy.for_env(env),
     "expert-pid": lambda env: ExpertPolicy.for_env(env, attraction="pid"),
+    "expert-local": lambda env: ExpertPolicy.for_env(env, config=SupervisorConfig(direction_rule="visible-extent")),
     "random": lambda env: RandomPolicy(getattr(env, "single_action_space", env.action_space), seed=0),
     "glc": lambda env: _glc(env),
     "ppo": lambda env: _shipped_ppo("ppo", env),

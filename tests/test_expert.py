@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 from mca_gym.controllers.memory import MCAMemory
+from mca_gym.controllers.mode import Mode
 from mca_gym.evaluation import run_episode
 from mca_gym.policies import ExpertPolicy, ExpertState
 
@@ -60,7 +61,7 @@ def test_expert_solves_the_default_env():
     results = [run_episode(env, policy, seed=seed).metrics for seed in range(100)]
     assert sum(m.collision for m in results) == 0
     assert sum(m.success for m in results) >= 98
-    # modes were reported to the env, so the switch counts are the expert's own
+    # the switch counts come from the policy's own modes (its state), through the evaluation loop
     assert all(m.switches >= 2 * (m.obstacles_avoided > 0) for m in results if m.success)
 
 
@@ -68,6 +69,24 @@ def test_pid_variant_acts(env):
     policy = ExpertPolicy.for_env(env, attraction="pid")
     record = run_episode(env, policy, seed=3)
     assert record.metrics.success
+
+
+def test_local_side_rule_policy_differs_only_in_the_side_it_takes():
+    from mca_gym.baselines import make_policy
+
+    env = gym.make("MCA-LimitCycle-v0")
+    local = make_policy("expert-local", env)
+    assert local.config.direction_rule == "visible-extent"
+    assert make_policy("expert", env).config.direction_rule == "shortest-side"
+    # suite episode 15: the shortest path passes the first cluster counter-clockwise; the local rule
+    # goes clockwise, later reverses (a blocked-side or stuck flip) and drives twice the optimum further
+    a, b = (run_episode(env, make_policy(name, env), seed=15) for name in ("expert", "expert-local"))
+    first = [next(Mode(m) for m in r.modes if m != Mode.ATTRACTION) for r in (a, b)]
+    assert first == [Mode.AVOID_CCW, Mode.AVOID_CW]
+    assert a.metrics.success and b.metrics.success and b.metrics.path_ratio > a.metrics.path_ratio + 1.0
+    lone = gym.make("MCA-LimitCycle-v0", scenario="report-one-obstacle")  # one obstacle: both rules are sign(y')
+    a, b = (run_episode(lone, make_policy(name, lone)).metrics for name in ("expert", "expert-local"))
+    assert a.path_length == b.path_length and a.switches == b.switches
 
 
 def test_named_report_scenarios_are_solved():

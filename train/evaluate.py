@@ -34,7 +34,7 @@ from mca_gym.io import atomic_write_json, atomic_write_text
 from mca_gym.metrics import summarize
 from mca_gym.scenarios import NAMED_SCENARIOS, Scenario, load_scenarios
 
-DEFAULT_POLICIES = ("expert", "expert-pid", "glc", "ppo", "ppo-supervisor", "dwa", "apf", "random")
+DEFAULT_POLICIES = ("expert", "expert-pid", "expert-local", "glc", "ppo", "ppo-supervisor", "dwa", "apf", "random")
 COLUMNS = [
     ("success_pct", "success %", "{:.1f}"),
     ("collision_pct", "collision %", "{:.1f}"),
