@@ -3,12 +3,12 @@
 ``make_policy(name, env)`` returns an object with SB3's ``predict(observation, state,
 episode_start, deterministic)``. Names: ``expert`` (limit-cycle MCA, Lyapunov attraction),
 ``expert-pid`` (same, PID attraction), ``expert-local`` (same, with the purely local side rule
-``direction_rule="visible-extent"`` instead of the shortest path through the sensed map), ``glc`` (gLC* plan on the known map, followed by the
-reactive controllers), ``ppo`` and ``ppo-supervisor`` (the shipped PPO models of
-``baselines/models``; ``ppo:PATH`` and ``ppo-supervisor:PATH`` load a model zip of one's own),
-``random`` (uniform actions, seeded), and the reactive classics ``dwa`` (Dynamic Window
-Approach, ``baselines.dwa``) and ``apf`` (potential fields with virtual-obstacle escape,
-``baselines.apf``).
+``direction_rule="visible-extent"`` instead of the shortest path through the sensed map),
+``glc`` (gLC* plan on the known map, followed by the reactive controllers), ``ppo`` and
+``ppo-supervisor`` (the shipped PPO models of ``baselines/models``; ``ppo:PATH`` and
+``ppo-supervisor:PATH`` load a model zip of one's own), ``random`` (uniform actions, seeded),
+and the reactive classics ``dwa`` (Dynamic Window Approach, ``baselines.dwa``) and ``apf``
+(potential fields with virtual-obstacle escape, ``baselines.apf``).
 """
 
 from __future__ import annotations
