@@ -12,6 +12,8 @@ import math
 import numpy as np
 from numba import njit
 
+from mca_gym.disjoint_sets import join, relate
+
 TOL = 1e-7
 """Geometric tolerance [m] of the exact planners: a point this close to a disc still counts as free, so a
 tangent touches its own circle at distance exactly R (``mca_gym.planning.shortest_path`` uses it too)."""
@@ -51,27 +53,6 @@ def connected(
 
 
 _jit = njit(cache=True, error_model="numpy")
-
-
-@_jit
-def _root(parent: np.ndarray, parity: np.ndarray, a: int) -> tuple[int, bool]:
-    """(root of a, parity of a relative to it) in a union-find that keeps a two-colouring."""
-    odd = False
-    while parent[a] != a:
-        odd ^= parity[a]
-        a = parent[a]
-    return a, odd
-
-
-@_jit
-def _relate(parent: np.ndarray, parity: np.ndarray, a: int, b: int, different: bool) -> bool:
-    """Record that a and b have different colours (or the same); False if that contradicts the relations so far."""
-    ra, pa = _root(parent, parity, a)
-    rb, pb = _root(parent, parity, b)
-    if ra == rb:
-        return (pa ^ pb) == different
-    parent[ra], parity[ra] = rb, pa ^ pb ^ different
-    return True
 
 
 @_jit
@@ -156,18 +137,15 @@ def connected_verdict(
     parent, parity = np.arange(n + 1), np.zeros(n + 1, dtype=np.bool_)
     forest = True
     for k in range(e):
-        ra, _ = _root(parent, parity, ends[k, 0])
-        rb, _ = _root(parent, parity, ends[k, 1])
-        if ra == rb:
+        if not join(parent, ends[k, 0], ends[k, 1]):
             forest = False
             break
-        parent[ra] = rb
     if forest:
         return 1  # no loop of obstacles at all
     parent[:] = np.arange(n + 1)
     for k in range(e):
         p = segments[k]
         odd = through[k] and _crosses(sx, sy, gx, gy, p[0], p[1], p[2], p[3])
-        if not _relate(parent, parity, ends[k, 0], ends[k, 1], odd):
+        if not relate(parent, parity, ends[k, 0], ends[k, 1], odd):
             return 0
     return 1

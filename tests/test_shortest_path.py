@@ -185,22 +185,22 @@ def test_connectivity_test_defers_discs_as_wide_as_the_arena():
 
 
 def test_disjoint_sets_two_colour_and_see_odd_cycles():
-    from mca_gym.disjoint_sets import DisjointSets
+    from mca_gym.disjoint_sets import relate
 
-    colours = DisjointSets(4)
-    assert colours.relate(0, 1, True) and colours.relate(1, 2, True)
-    assert colours.relate(0, 2, False)  # 0 and 2 share a colour: consistent
-    assert not colours.relate(2, 0, True)  # an odd cycle
-    assert colours.relate(3, 0, True) and not colours.relate(3, 2, False)
+    parent, parity = np.arange(4), np.zeros(4, dtype=bool)
+    assert relate(parent, parity, 0, 1, True) and relate(parent, parity, 1, 2, True)
+    assert relate(parent, parity, 0, 2, False)  # 0 and 2 share a colour: consistent
+    assert not relate(parent, parity, 2, 0, True)  # an odd cycle
+    assert relate(parent, parity, 3, 0, True) and not relate(parent, parity, 3, 2, False)
 
 
 def test_disjoint_sets_merge_and_see_cycles():
-    from mca_gym.disjoint_sets import DisjointSets
+    from mca_gym.disjoint_sets import join, root
 
-    sets = DisjointSets(4)
-    assert sets.join(0, 1) and sets.join(1, 2)
-    assert not sets.join(2, 0)  # closes the cycle 0-1-2
-    assert sets.root(0) == sets.root(2) != sets.root(3)
+    parent = np.arange(4)
+    assert join(parent, 0, 1) and join(parent, 1, 2)
+    assert not join(parent, 2, 0)  # closes the cycle 0-1-2
+    assert root(parent, 0) == root(parent, 2) != root(parent, 3)
 
 
 def test_search_queue_pops_distance_node_pairs_in_lexicographic_order():

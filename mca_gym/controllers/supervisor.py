@@ -78,6 +78,7 @@ from mca_gym.controllers.limit_cycle import (
 )
 from mca_gym.controllers.memory import MemoryArrays
 from mca_gym.controllers.mode import Mode
+from mca_gym.disjoint_sets import join, root
 
 _jit = njit(cache=True, error_model="numpy")
 
@@ -158,13 +159,6 @@ def rules_for(cfg: SupervisorConfig, dt: float, v_max: float, w_max: float, pid:
 
 
 @_jit
-def _root(parent: np.ndarray, a: int) -> int:
-    while parent[a] != a:
-        a = parent[a]
-    return a
-
-
-@_jit
 def _geometry(m: MemoryArrays, i: int, robot_radius: float, rules: Rules) -> None:
     """(R_c, R_I) of each remembered obstacle (spec 3.4) and the clusters; recomputed only when an obstacle is added."""
     n = m.count[i]
@@ -179,11 +173,9 @@ def _geometry(m: MemoryArrays, i: int, robot_radius: float, rules: Rules) -> Non
         for b in range(a + 1, n):
             gap = math.hypot(m.obstacles[i, a, 0] - m.obstacles[i, b, 0], m.obstacles[i, a, 1] - m.obstacles[i, b, 1])
             if gap < m.radii[i, a, 0] + m.radii[i, b, 0]:
-                ra, rb = _root(parent, a), _root(parent, b)
-                if ra != rb:
-                    parent[ra] = rb
+                join(parent, a, b)
     for a in range(n):
-        m.cluster[i, a] = _root(parent, a)
+        m.cluster[i, a] = root(parent, a)
     m.geometry[i], m.geometry_radius[i] = n, robot_radius
 
 
