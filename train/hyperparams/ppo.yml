@@ -196,6 +196,16 @@ ppo-broad-coef03:
     warm_start: {<<: *demos2400k_warm, coef: 0.3}
   hyperparameters: *flat_1m
 
+# ppo-broad-demos2400k with actor and critic of two hidden layers of 512 instead of 256; --seed sets
+# the seed (docs/experiments/2026-12-17-clone-fit-length.md, stage 2).
+ppo-broad-net512:
+  options: *demos2400k_options
+  hyperparameters:
+    <<: *flat_1m
+    policy_kwargs:
+      net_arch: [512, 512]
+      log_std_init: -0.5
+
 # The shipped flat model: ppo-broad-demos2400k with seed 0, chosen on 2,000 unused episodes by the
 # rule of docs/experiments/2026-12-17-flat-selection-on-a-larger-set.md.
 ppo:
