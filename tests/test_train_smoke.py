@@ -91,6 +91,32 @@ def test_warm_start_records_each_round(tmp_path, num_envs):
     assert all(np.isfinite(r["fit_loss"]) for r in rounds)
 
 
+def test_zero_timesteps_saves_the_clone_of_the_warm_start(tmp_path):
+    runs = [
+        _train(tmp_path / str(epochs), "MCA-LimitCycle-v0", vec_env="dummy", total_timesteps=0,
+               warm_start=WarmStart(steps=300, epochs=epochs, noise=0.1))
+        for epochs in (1, 3)
+    ]  # fmt: skip
+    manifest, statistics = read_manifest(runs[0] / "model.zip")
+    assert manifest["num_timesteps"] == 0 and statistics is not None  # the clone, with its VecNormalize statistics
+    assert not list((runs[0] / "checkpoints").glob("*.zip")) and not (runs[0] / "evaluations.npz").exists()
+    assert json.loads((runs[0] / "timing.json").read_text())["steps"] == 0
+    weights = [PPO.load(run / "model.zip", device="cpu").policy.state_dict() for run in runs]
+    critic = [k for k in weights[0] if "value" in k]
+    actor = [k for k in weights[0] if k.startswith(("mlp_extractor.policy_net", "action_net"))]
+    assert critic and actor
+    assert all(torch.equal(weights[0][k], weights[1][k]) for k in critic)  # the same seed; cloning fits the actor only
+    assert not all(torch.equal(weights[0][k], weights[1][k]) for k in actor)  # 1 epoch against 3
+
+
+def test_zero_timesteps_without_a_warm_start_is_refused_before_a_run_folder_exists(tmp_path):
+    with pytest.raises(SystemExit, match="trains nothing without a warm start"):
+        _train(tmp_path / "runs", "MCA-LimitCycle-v0", vec_env="dummy", total_timesteps=0)
+    with pytest.raises(SystemExit, match="must be >= 0"):
+        _train(tmp_path / "runs", "MCA-LimitCycle-v0", vec_env="dummy", total_timesteps=-1)
+    assert not any((tmp_path / "runs").glob("MCA-*"))
+
+
 @pytest.mark.parametrize("fields", [{"switch_weight": 5.0}, {"fit_after_random": False}, {"lag": 0.3}])
 def test_switch_options_are_refused_on_the_flat_task_before_a_run_folder_exists(tmp_path, fields):
     with pytest.raises(SystemExit, match="supervisor task only"):

@@ -73,7 +73,8 @@ class Args:
     env_id: str = "MCA-LimitCycle-v0"
     """Registered env id; also the key into the hyperparameter file."""
     total_timesteps: int | None = None
-    """Environment steps; default: the file's n_timesteps."""
+    """Environment steps of PPO; default: the file's n_timesteps. 0 with a warm start runs the warm
+    start only: model.zip is then the cloned policy."""
     seed: int = 0
     """Seed of PPO, of the training envs (seed + i) and of the evaluation envs."""
     n_envs: int | None = None
@@ -220,6 +221,10 @@ def check_args(args: Args) -> None:
             raise SystemExit(f"{flag} must be >= 1, got {value}")
     if args.checkpoint_freq < 1:
         raise SystemExit(f"--checkpoint-freq must be >= 1, got {args.checkpoint_freq}")
+    if args.total_timesteps is not None and args.total_timesteps < 0:
+        raise SystemExit(f"--total-timesteps must be >= 0, got {args.total_timesteps}")
+    if args.total_timesteps == 0 and not args.warm_start.steps and args.resume is None:
+        raise SystemExit("--total-timesteps 0 trains nothing without a warm start; set --warm-start.steps")
     try:  # the env options are checked completely (mca_gym.validation) before a run folder exists
         probe = gym.make(args.env_id, **parse_env_kwargs(args.env_kwargs))
     except (ValueError, TypeError, gym.error.Error) as err:
@@ -242,7 +247,7 @@ def main(args: Args) -> Path:
     hp = load_hyperparams(args.hyperparams, args.recipe or args.env_id)
     env_kwargs = parse_env_kwargs(args.env_kwargs)
     n_envs = args.n_envs or int(hp.get("n_envs", 1))
-    total = args.total_timesteps or int(float(hp["n_timesteps"]))
+    total = int(float(hp["n_timesteps"])) if args.total_timesteps is None else args.total_timesteps
     if checkpoint is None:
         run = args.runs_dir / f"{args.env_id}__{args.seed}__{int(time.time())}"
         run.mkdir(parents=True, exist_ok=False)
