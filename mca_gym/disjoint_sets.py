@@ -1,9 +1,9 @@
 """Disjoint sets (union-find) over nodes 0..n-1 in arrays, compiled.
 
-They give the supervisor's clusters of touching discs and the scenario generator's two-colouring
-of a contact graph. A forest is ``parent`` (node -> parent, roots point to themselves) and, for the two-colouring,
-``parity`` (whether a node's colour differs from its parent's). No path compression: n is a few
-dozen.
+They give the supervisor's clusters of touching discs and the scenario generator's
+two-colouring of a contact graph. A forest is ``parent`` (node -> parent, roots point to
+themselves) and, for the two-colouring, ``parity`` (whether a node's colour differs from its
+parent's). No path compression: n is a few dozen.
 """
 
 from __future__ import annotations

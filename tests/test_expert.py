@@ -71,7 +71,7 @@ def test_pid_variant_acts(env):
     assert record.metrics.success
 
 
-def test_local_side_rule_policy_differs_only_in_the_side_it_takes():
+def test_expert_local_decides_sides_by_the_local_rule():
     from mca_gym.baselines import make_policy
 
     env = gym.make("MCA-LimitCycle-v0")
