@@ -85,6 +85,7 @@ def test_compare_pairs_outcomes_and_routes(tmp_path):
     assert ratio["routes"]["b_longer"] == [1, pytest.approx(0.20)]
     assert ratio["routes"]["b_shorter"] == [1, pytest.approx(-0.07)]
     assert ratio["routes"]["same_route"] == [2, pytest.approx(1.065), pytest.approx(1.055)]
+    assert ratio["routes"]["episodes"] == {"b_longer": [1], "b_shorter": [4]}  # scenario indices
     assert result["metrics"]["switches"]["mean"] == pytest.approx(np.mean([0, -1, -2, -4]))
 
 
@@ -98,6 +99,7 @@ def test_compare_reads_two_policies_from_one_file(tmp_path, capsys):
     result = compare.main(compare.Args(files=(one,), policy_a="expert", policy_b="ppo", reps=100, out=out))
     assert result["metrics"]["path_ratio"]["median"] == pytest.approx(0.0)
     assert out.read_text() == capsys.readouterr().out
+    assert "B longer, scenario indices: 1." in out.read_text() and "B shorter, scenario indices: 0." in out.read_text()
     with pytest.raises(ValueError, match="holds 2 policies"):
         compare.read_episodes(one, None)
     with pytest.raises(ValueError, match="no rows of policy 'dwa'"):

@@ -9,8 +9,9 @@ only B or both reach the goal, and McNemar's exact test on the pairs where they 
 (``mca_gym.stats.sign_test``). Each metric: over the pairs where both reach the goal, the mean of
 B - A with its 95% bootstrap interval over pairs, the median, and how often B is below A
 (``mca_gym.stats.paired_difference``). For the path ratio, pairs that differ by more than
-``--route-gap`` are counted apart: there the two took different routes (the other side of an
-obstacle), not the same route driven differently.
+``--route-gap`` are counted apart, with their scenario indices: there the two took different
+routes (the other side of an obstacle), not the same route driven differently. ``train.evaluate
+--policy A B --seed S+i --episodes 1 --out DIR`` draws episode i of a suite seeded from S.
 """
 
 from __future__ import annotations
@@ -111,11 +112,13 @@ def compare(a: list[dict[str, str]], b: list[dict[str, str]], args: Args) -> dic
         x, y = _column(a, both, name, "A"), _column(b, both, name, "B")
         row = stats.paired_difference(x, y, args.reps, 0.95, args.seed)
         if name == "path_ratio":
-            d = y - x
+            d, index = y - x, np.array([int(a[i]["scenario_index"]) for i in both])
+            longer, shorter = d > args.route_gap, d < -args.route_gap
             row["routes"] = {
-                "b_longer": [int((d > args.route_gap).sum()), float(d[d > args.route_gap].sum())],
-                "b_shorter": [int((d < -args.route_gap).sum()), float(d[d < -args.route_gap].sum())],
+                "b_longer": [int(longer.sum()), float(d[longer].sum())],
+                "b_shorter": [int(shorter.sum()), float(d[shorter].sum())],
                 "same_route": _same_route(x, y, args.route_gap),
+                "episodes": {"b_longer": index[longer].tolist(), "b_shorter": index[shorter].tolist()},
             }
         result["metrics"][name] = row
     return result
@@ -178,6 +181,9 @@ def markdown(result: dict[str, Any], name_a: str, name_b: str, gap: float) -> st
             f"B shorter in {ns} (sum {ss:+.3f})."
             + (f" The other {same[0]} pairs: A {same[1]:.4f}, B {same[2]:.4f}." if same else ""),
         ]
+        for side, label in (("b_longer", "B longer"), ("b_shorter", "B shorter")):
+            if routes["episodes"][side]:
+                lines.append(f"{label}, scenario indices: {', '.join(map(str, routes['episodes'][side]))}.")
     return "\n".join(lines) + "\n"
 
 
