@@ -2,20 +2,21 @@
 
     python -m benchmarks.ppo_throughput                    # flat task, 16,384 steps per kind
     python -m benchmarks.ppo_throughput --kinds batched dummy --steps 32768
-    python -m benchmarks.ppo_throughput --kinds batched --batched-envs 256 --adam for-loop fused --rounds 3
+    python -m benchmarks.ppo_throughput --kinds batched --batched-envs 256 --adam for-loop foreach fused --rounds 3
 
 Each kind trains the shipped recipe's PPO (``train/hyperparams/ppo.yml``) from scratch with
 rollouts of ``--rollout`` env-steps per update: ``batched`` (``mca_gym.make_sb3_vec_env``) with
 ``--batched-envs`` worlds, ``dummy`` and ``subproc`` with the recipe's n_envs. torch runs ``--torch-threads`` threads
 (train.ppo's default is one: a run is then bit-for-bit reproducible). Wall time covers ``learn`` only.
 
-``--adam`` picks torch's Adam implementation: ``for-loop`` (torch's default on CPU, and what SB3
-and the shipped recipes use: about ten small kernels per parameter tensor per step) or ``fused``
-(``torch.optim.Adam(fused=True)``, SB3's ``policy_kwargs={"optimizer_kwargs": {"fused": True}}``:
-one kernel per step). Both compute Adam's update; fused rounds differently in the last bits (up to
-3e-8 on the weights after 50 steps), so a recipe's bit-for-bit reproduction holds with the
-implementation it was trained with. Each round measures every kind and implementation once, back
-to back, so their ratios hold on a noisy machine.
+``--adam`` picks torch's Adam implementation: ``foreach`` (the multi-tensor one, what train.ppo
+uses: ``mca_gym.train.cloning.ADAM_KWARGS``), ``for-loop`` (torch's default on CPU and SB3's:
+about ten small kernels per parameter tensor per step; on CPU the same weights as ``foreach`` to
+the bit) or ``fused`` (``torch.optim.Adam(fused=True)``, SB3's
+``policy_kwargs={"optimizer_kwargs": {"fused": True}}``: one kernel per step). Fused rounds
+differently in the last bits (up to 3e-8 on the weights after 50 steps), so a recipe's bit-for-bit
+reproduction holds with the implementations that share its arithmetic. Each round measures every
+kind and implementation once, back to back, so their ratios hold on a noisy machine.
 """
 
 from __future__ import annotations
@@ -29,11 +30,11 @@ from stable_baselines3 import PPO
 
 import mca_gym  # noqa: F401
 
-ADAM = {"for-loop": {"foreach": False}, "fused": {"fused": True}}
+ADAM = {"for-loop": {"foreach": False}, "foreach": {"foreach": True}, "fused": {"fused": True}}
 """Keyword arguments of ``torch.optim.Adam`` per ``--adam`` choice."""
 
 
-def rate(kind: str, env_id: str, n_envs: int, rollout: int, steps: int, seed: int, adam: str = "for-loop") -> float:
+def rate(kind: str, env_id: str, n_envs: int, rollout: int, steps: int, seed: int, adam: str = "foreach") -> float:
     """Env-steps/s of PPO.learn over ``steps`` with ``n_envs`` envs of ``kind`` and Adam's ``adam`` implementation."""
     hp = load_hyperparams(HYPERPARAMS, env_id)
     venv = make_vec_env(env_id, n_envs, seed, kind, {})
@@ -58,7 +59,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=16_384, help="env-steps of training per kind")
     parser.add_argument("--seed", type=int, default=0, help="seed of PPO and the envs")
     parser.add_argument("--torch-threads", type=int, default=1, help="CPU threads of torch (train.ppo --torch-threads)")
-    parser.add_argument("--adam", nargs="+", default=["for-loop"], choices=list(ADAM), help="Adam implementations")
+    parser.add_argument("--adam", nargs="+", default=["foreach"], choices=list(ADAM), help="Adam implementations")
     parser.add_argument("--rounds", type=int, default=1, help="rounds over every kind and implementation, back to back")
     args = parser.parse_args()
     if args.torch_threads < 1 or args.rounds < 1:

@@ -62,8 +62,36 @@ def test_the_same_seed_trains_the_same_weights(tmp_path):
         )
         for name in ("a", "b")
     ]
-    first, second = (PPO.load(run / "model.zip", device="cpu").policy.state_dict() for run in runs)
+    models = [PPO.load(run / "model.zip", device="cpu") for run in runs]
+    first, second = (model.policy.state_dict() for model in models)
     assert all(torch.equal(first[k], second[k]) for k in first)
+    assert models[0].policy.optimizer.defaults["foreach"] is True  # train.ppo's Adam (ADAM_KWARGS)
+
+
+def test_multi_tensor_adam_gives_the_for_loop_weights_to_the_bit():
+    """train.ppo's Adam (ADAM_KWARGS) against torch's default on CPU: the flat recipe's tensor shapes,
+    gradients over seven orders of magnitude, 200 steps at the recipe's and the warm start's rates."""
+    from mca_gym.train.cloning import ADAM_KWARGS
+
+    shapes = [(256, 58), (256,), (256, 256), (256,), (2, 256), (2,), (1, 256), (1,), (2,), (17, 3)]
+    rng = np.random.default_rng(0)
+    start = [torch.tensor(rng.standard_normal(s), dtype=torch.float32) for s in shapes]
+    for lr in (1e-4, 1e-3):
+        params = {name: [torch.nn.Parameter(t.clone()) for t in start] for name in ("default", "train")}
+        optimizers = {
+            "default": torch.optim.Adam(params["default"], lr=lr, foreach=False),
+            "train": torch.optim.Adam(params["train"], lr=lr, **ADAM_KWARGS),
+        }
+        for _ in range(200):
+            grads = [
+                torch.tensor(rng.standard_normal(s) * 10.0 ** rng.uniform(-6, 1), dtype=torch.float32) for s in shapes
+            ]
+            for name, optimizer in optimizers.items():
+                for p, g in zip(params[name], grads, strict=True):
+                    p.grad = g.clone()
+                optimizer.step()
+        assert all(torch.equal(a, b) for a, b in zip(params["default"], params["train"], strict=True))
+        assert not all(torch.equal(a, b) for a, b in zip(start, params["train"], strict=True))  # it did train
 
 
 def test_resume_continues_the_run_to_its_total(tmp_path):

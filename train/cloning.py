@@ -17,6 +17,14 @@ from stable_baselines3.common.callbacks import BaseCallback
 if TYPE_CHECKING:
     from mca_gym.train.imitation import Demonstrations
 
+ADAM_KWARGS: dict[str, Any] = {"foreach": True}
+"""Keyword arguments of every ``torch.optim.Adam`` in training (PPO's and the warm start's fit).
+
+torch's multi-tensor implementation: on CPU it does the default for-loop's arithmetic, element for
+element and in the same order, so the weights are the same to the bit (a test holds the two
+together), in fewer Python calls per step. (The fused kernel is faster still but rounds differently.)
+"""
+
 
 def normalizer_of(model: Any | None) -> Any | None:
     """The model's VecNormalize wrapper, or None (no model, or unnormalised observations)."""
@@ -45,7 +53,7 @@ def fit(model: Any, data: Demonstrations, epochs: int, seed: int, new: int) -> f
     obs, labels, weights = data.training_set()
     obs = scaled(normalizer, obs)
     policy = model.policy
-    optimizer = torch.optim.Adam(policy.parameters(), lr=1e-3)
+    optimizer = torch.optim.Adam(policy.parameters(), lr=1e-3, **ADAM_KWARGS)
     obs_t = torch.as_tensor(obs, device=policy.device)
     labels_t = torch.as_tensor(labels, device=policy.device)
     weights_t = torch.as_tensor(weights, device=policy.device)

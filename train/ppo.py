@@ -36,7 +36,7 @@ import yaml
 from mca_gym.baselines.ppo import read_manifest
 from mca_gym.train.callbacks import Checkpoint, Evaluation, FrozenActor, Milestone, RolloutOutcomes, read_history
 from mca_gym.train.cli import parse_env_kwargs, run
-from mca_gym.train.cloning import CloningRegulariser
+from mca_gym.train.cloning import ADAM_KWARGS, CloningRegulariser
 from mca_gym.train.imitation import WarmStart, warm_start
 from mca_gym.train.runs import load_demonstrations, open_run, save_demonstrations, save_run
 from stable_baselines3 import PPO
@@ -264,6 +264,8 @@ def main(args: Args) -> Path:
         if normalize:
             venv = VecNormalize(venv, norm_obs=True, norm_reward=False)
         ppo_kwargs = {k: schedule(hp[k]) for k in _PPO_KEYS if k in hp}
+        policy_kwargs = dict(hp.get("policy_kwargs") or {})
+        policy_kwargs["optimizer_kwargs"] = {**ADAM_KWARGS, **policy_kwargs.get("optimizer_kwargs", {})}
         model = PPO(
             hp.get("policy", "MlpPolicy"),
             venv,
@@ -271,7 +273,7 @@ def main(args: Args) -> Path:
             device=args.device,
             verbose=0,
             tensorboard_log=str(run / "tb"),
-            policy_kwargs=hp.get("policy_kwargs"),
+            policy_kwargs=policy_kwargs,
             **ppo_kwargs,
         )
     if normalize:  # evaluation shares the training statistics, without updating them
