@@ -19,11 +19,13 @@ from stable_baselines3 import PPO  # noqa: E402
 from mca_gym.evaluation import run_episode  # noqa: E402
 
 
-def _train(tmp_path, env_id, **overrides):
-    """The shipped hyperparameters, but rollouts of 512 steps per env so 2,048 steps are 2 updates."""
+def _train(tmp_path, env_id, hyperparameters=None, **overrides):
+    """The shipped hyperparameters (``hyperparameters`` replace single entries), but rollouts of 512
+    steps per env so 2,048 steps are 2 updates."""
     tmp_path.mkdir(parents=True, exist_ok=True)
     hyperparams = tmp_path / "ppo.yml"
-    hyperparams.write_text(yaml.safe_dump({env_id: {**ppo.load_hyperparams(ppo.HYPERPARAMS, env_id), "n_steps": 512}}))
+    entry = {**ppo.load_hyperparams(ppo.HYPERPARAMS, env_id), "n_steps": 512, **(hyperparameters or {})}
+    hyperparams.write_text(yaml.safe_dump({env_id: entry}))
     settings = {"total_timesteps": 2048, "n_envs": 2, "eval_freq": 1024, "eval_episodes": 2, "checkpoint_freq": 1024}
     args = ppo.Args(
         env_id=env_id, hyperparams=hyperparams, runs_dir=tmp_path, progress=False, **{**settings, **overrides}
@@ -152,21 +154,43 @@ def test_switch_options_are_refused_on_the_flat_task_before_a_run_folder_exists(
     assert not any((tmp_path / "runs").glob("MCA-*"))
 
 
-def test_frozen_actor_trains_only_the_critic(tmp_path):
+SET_ENCODER = {"features_extractor_class": "ObstacleSetExtractor", "features_extractor_kwargs": {"hidden": 8}}
+
+
+@pytest.mark.parametrize(
+    "policy_kwargs",
+    [{}, {**SET_ENCODER, "share_features_extractor": False}, {**SET_ENCODER, "share_features_extractor": True}],
+    ids=["mlp", "own-extractors", "shared-extractor"],
+)
+def test_frozen_actor_trains_only_the_critic(tmp_path, policy_kwargs):
+    """Whatever the actor's output depends on (its layers, its or the shared feature extractor) stays."""
+    base = ppo.load_hyperparams(ppo.HYPERPARAMS, "MCA-LimitCycle-v0")["policy_kwargs"]
     # three updates: checkpoints after the first and the second (the last one runs at learning rate 0)
     run = _train(
         tmp_path,
         "MCA-LimitCycle-v0",
+        hyperparameters={"policy_kwargs": {**base, **policy_kwargs}},
         vec_env="dummy",
         warm_start=WarmStart(critic_warmup_steps=10_000),
         total_timesteps=3072,
     )
     first = PPO.load(run / "checkpoints" / "model_1024.zip").policy.state_dict()
     last = PPO.load(run / "checkpoints" / "model_2048.zip").policy.state_dict()
-    actor = [k for k in first if k.startswith(("action_net", "mlp_extractor.policy_net", "log_std"))]
-    critic = [k for k in first if k.startswith(("value_net", "mlp_extractor.value_net"))]
+    actor_parts = ("action_net", "mlp_extractor.policy_net", "log_std", "pi_features_extractor")
+    critic_parts = ("value_net", "mlp_extractor.value_net", "vf_features_extractor")
+    if policy_kwargs.get("share_features_extractor"):
+        actor_parts += ("features_extractor",)
+    actor = [k for k in first if k.startswith(actor_parts)]
+    critic = [k for k in first if k.startswith(critic_parts)]
     assert actor and all(torch.equal(first[k], last[k]) for k in actor)
     assert critic and not all(torch.equal(first[k], last[k]) for k in critic)
+    if policy_kwargs and not policy_kwargs["share_features_extractor"]:  # the critic's own extractor trained
+        assert not all(torch.equal(first[k], last[k]) for k in critic if k.startswith("vf_features_extractor"))
+
+
+def test_a_feature_extractor_the_project_does_not_have_is_refused():
+    with pytest.raises(SystemExit, match="'Nope' is not one of"):
+        ppo.policy_kwargs_of({"policy_kwargs": {"features_extractor_class": "Nope"}})
 
 
 def test_missing_model_file_is_a_clear_error(tmp_path):

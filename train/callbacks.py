@@ -211,8 +211,14 @@ class FrozenActor(BaseCallback):
         self.steps = steps
 
     def _actor_parameters(self) -> list[Any]:
+        """What the actor's output depends on: its layers, its feature extractor (shared or not), log_std."""
         policy = self.model.policy
         params = [*policy.mlp_extractor.policy_net.parameters(), *policy.action_net.parameters()]
+        params += (
+            policy.features_extractor.parameters()
+            if policy.share_features_extractor
+            else policy.pi_features_extractor.parameters()
+        )
         if isinstance(getattr(policy, "log_std", None), torch.nn.Parameter):
             params.append(policy.log_std)
         return params

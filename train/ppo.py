@@ -37,6 +37,7 @@ from mca_gym.baselines.ppo import read_manifest
 from mca_gym.train.callbacks import Checkpoint, Evaluation, FrozenActor, Milestone, RolloutOutcomes, read_history
 from mca_gym.train.cli import parse_env_kwargs, run
 from mca_gym.train.cloning import ADAM_KWARGS, CloningRegulariser
+from mca_gym.train.extractors import EXTRACTORS
 from mca_gym.train.imitation import WarmStart, warm_start
 from mca_gym.train.runs import load_demonstrations, open_run, save_demonstrations, save_run
 from stable_baselines3 import PPO
@@ -125,6 +126,25 @@ def load_hyperparams(path: Path, name: str) -> dict[str, Any]:
         raise SystemExit(f"{path} has no entry for {name!r}; entries: {sorted(table)}")
     entry = table[name]
     return dict(entry["hyperparameters"] if is_recipe(entry) else entry)
+
+
+def policy_kwargs_of(hp: dict[str, Any]) -> dict[str, Any]:
+    """SB3 ``policy_kwargs`` of a hyperparameter entry, with a feature extractor's name resolved.
+
+    The name is looked up in ``mca_gym.train.extractors.EXTRACTORS``; Adam's implementation
+    (``ADAM_KWARGS``) is added.
+
+    Raises:
+        SystemExit: the entry names a feature extractor the project does not have.
+    """
+    kwargs = dict(hp.get("policy_kwargs") or {})
+    name = kwargs.get("features_extractor_class")
+    if isinstance(name, str):
+        if name not in EXTRACTORS:
+            raise SystemExit(f"policy_kwargs.features_extractor_class {name!r} is not one of {sorted(EXTRACTORS)}")
+        kwargs["features_extractor_class"] = EXTRACTORS[name]
+    kwargs["optimizer_kwargs"] = {**ADAM_KWARGS, **kwargs.get("optimizer_kwargs", {})}
+    return kwargs
 
 
 def recipe_args(path: Path, name: str) -> Args:
@@ -264,8 +284,7 @@ def main(args: Args) -> Path:
         if normalize:
             venv = VecNormalize(venv, norm_obs=True, norm_reward=False)
         ppo_kwargs = {k: schedule(hp[k]) for k in _PPO_KEYS if k in hp}
-        policy_kwargs = dict(hp.get("policy_kwargs") or {})
-        policy_kwargs["optimizer_kwargs"] = {**ADAM_KWARGS, **policy_kwargs.get("optimizer_kwargs", {})}
+        policy_kwargs = policy_kwargs_of(hp)
         model = PPO(
             hp.get("policy", "MlpPolicy"),
             venv,
