@@ -188,6 +188,23 @@ def test_frozen_actor_trains_only_the_critic(tmp_path, policy_kwargs):
         assert not all(torch.equal(first[k], last[k]) for k in critic if k.startswith("vf_features_extractor"))
 
 
+def test_a_recipe_may_name_the_mixture_policy(tmp_path):
+    """Warm start, cloning term and PPO on MixturePolicy; the saved model is one and loads as one."""
+    from mca_gym.train.mixture import MixturePolicy
+
+    run = _train(
+        tmp_path,
+        "MCA-LimitCycle-v0",
+        hyperparameters={"policy": "MixturePolicy", "policy_kwargs": {"net_arch": [32, 32], "n_components": 2}},
+        vec_env="dummy",
+        warm_start=WarmStart(steps=300, epochs=1, coef=0.5),
+    )
+    policy = load_ppo(run / "model.zip")
+    assert isinstance(policy.model.policy, MixturePolicy) and policy.model.policy.log_std.shape == (2, 2)
+    record = run_episode(gym.make("MCA-LimitCycle-v0"), policy, seed=0)
+    assert record.metrics.steps > 0
+
+
 def test_a_feature_extractor_the_project_does_not_have_is_refused():
     with pytest.raises(SystemExit, match="'Nope' is not one of"):
         ppo.policy_kwargs_of({"policy_kwargs": {"features_extractor_class": "Nope"}})

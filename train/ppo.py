@@ -39,6 +39,7 @@ from mca_gym.train.cli import parse_env_kwargs, run
 from mca_gym.train.cloning import ADAM_KWARGS, CloningRegulariser
 from mca_gym.train.extractors import EXTRACTORS
 from mca_gym.train.imitation import WarmStart, warm_start
+from mca_gym.train.mixture import POLICIES
 from mca_gym.train.runs import load_demonstrations, open_run, save_demonstrations, save_run
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import CallbackList
@@ -285,8 +286,9 @@ def main(args: Args) -> Path:
             venv = VecNormalize(venv, norm_obs=True, norm_reward=False)
         ppo_kwargs = {k: schedule(hp[k]) for k in _PPO_KEYS if k in hp}
         policy_kwargs = policy_kwargs_of(hp)
+        policy = hp.get("policy", "MlpPolicy")  # SB3's names, or the project's (mca_gym.train.mixture)
         model = PPO(
-            hp.get("policy", "MlpPolicy"),
+            POLICIES.get(policy, policy),
             venv,
             seed=args.seed,
             device=args.device,
