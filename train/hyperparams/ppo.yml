@@ -208,8 +208,8 @@ ppo-broad-net512:
 
 # ppo-broad-demos2400k with the obstacle slots encoded as a set (mca_gym.train.extractors:
 # ObstacleSetExtractor; actor and critic each with their own) and without VecNormalize, whose
-# per-entry statistics would scale each slot differently; --seed sets the seed
-# (docs/experiments/2026-12-17-obstacle-set-encoder.md, stage 2).
+# per-entry statistics would scale each slot differently; --seed sets the seed. Its clones were
+# fitted and failed stage 1, so this run was not made (docs/experiments/2026-12-17-obstacle-set-encoder.md).
 ppo-broad-set:
   options: *demos2400k_options
   hyperparameters:
