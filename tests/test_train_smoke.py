@@ -205,9 +205,19 @@ def test_a_recipe_may_name_the_mixture_policy(tmp_path):
     assert record.metrics.steps > 0
 
 
-def test_a_feature_extractor_the_project_does_not_have_is_refused():
-    with pytest.raises(SystemExit, match="'Nope' is not one of"):
-        ppo.policy_kwargs_of({"policy_kwargs": {"features_extractor_class": "Nope"}})
+@pytest.mark.parametrize(
+    ("hyperparameters", "match"),
+    [
+        ({"policy_kwargs": {"features_extractor_class": "Nope"}}, "'Nope' is not one of"),
+        ({"policy": "NopePolicy"}, "policy 'NopePolicy' is not one of"),
+    ],
+)
+def test_a_policy_or_extractor_the_project_does_not_have_is_refused_before_a_run_folder_exists(
+    tmp_path, hyperparameters, match
+):
+    with pytest.raises(SystemExit, match=match):
+        _train(tmp_path / "runs", "MCA-LimitCycle-v0", hyperparameters=hyperparameters, vec_env="dummy")
+    assert not any((tmp_path / "runs").glob("MCA-*"))
 
 
 def test_missing_model_file_is_a_clear_error(tmp_path):

@@ -50,6 +50,8 @@ import mca_gym  # (registers the env ids)
 from mca_gym.io import atomic_write_json, atomic_write_text
 
 HYPERPARAMS = Path(__file__).parent / "hyperparams" / "ppo.yml"
+SB3_POLICIES = ("MlpPolicy", "CnnPolicy", "MultiInputPolicy")
+"""The policy names SB3's PPO knows."""
 RECIPE_KEYS = {"options", "hyperparameters"}
 """The keys that make an entry of the hyperparameter file a recipe rather than an env id's."""
 EVAL_SEED_OFFSET = 1_000_000
@@ -129,15 +131,19 @@ def load_hyperparams(path: Path, name: str) -> dict[str, Any]:
     return dict(entry["hyperparameters"] if is_recipe(entry) else entry)
 
 
-def policy_kwargs_of(hp: dict[str, Any]) -> dict[str, Any]:
-    """SB3 ``policy_kwargs`` of a hyperparameter entry, with a feature extractor's name resolved.
+def policy_of(hp: dict[str, Any]) -> tuple[str | type, dict[str, Any]]:
+    """SB3's ``policy`` and ``policy_kwargs`` of a hyperparameter entry, the project's names resolved.
 
-    The name is looked up in ``mca_gym.train.extractors.EXTRACTORS``; Adam's implementation
-    (``ADAM_KWARGS``) is added.
+    ``policy`` is one of SB3's names or of ``mca_gym.train.mixture.POLICIES``;
+    ``policy_kwargs.features_extractor_class`` may name one of
+    ``mca_gym.train.extractors.EXTRACTORS``. Adam's implementation (``ADAM_KWARGS``) is added.
 
     Raises:
-        SystemExit: the entry names a feature extractor the project does not have.
+        SystemExit: a policy or feature extractor the project does not have.
     """
+    policy = hp.get("policy", "MlpPolicy")
+    if policy not in (*SB3_POLICIES, *POLICIES):
+        raise SystemExit(f"policy {policy!r} is not one of {[*SB3_POLICIES, *sorted(POLICIES)]}")
     kwargs = dict(hp.get("policy_kwargs") or {})
     name = kwargs.get("features_extractor_class")
     if isinstance(name, str):
@@ -145,7 +151,7 @@ def policy_kwargs_of(hp: dict[str, Any]) -> dict[str, Any]:
             raise SystemExit(f"policy_kwargs.features_extractor_class {name!r} is not one of {sorted(EXTRACTORS)}")
         kwargs["features_extractor_class"] = EXTRACTORS[name]
     kwargs["optimizer_kwargs"] = {**ADAM_KWARGS, **kwargs.get("optimizer_kwargs", {})}
-    return kwargs
+    return POLICIES.get(policy, policy), kwargs
 
 
 def recipe_args(path: Path, name: str) -> Args:
@@ -266,6 +272,7 @@ def main(args: Args) -> Path:
     check_args(args)
     torch.set_num_threads(args.torch_threads)
     hp = load_hyperparams(args.hyperparams, args.recipe or args.env_id)
+    policy, policy_kwargs = policy_of(hp)  # refused here, before a run folder exists
     env_kwargs = parse_env_kwargs(args.env_kwargs)
     n_envs = args.n_envs or int(hp.get("n_envs", 1))
     total = int(float(hp["n_timesteps"])) if args.total_timesteps is None else args.total_timesteps
@@ -285,10 +292,8 @@ def main(args: Args) -> Path:
         if normalize:
             venv = VecNormalize(venv, norm_obs=True, norm_reward=False)
         ppo_kwargs = {k: schedule(hp[k]) for k in _PPO_KEYS if k in hp}
-        policy_kwargs = policy_kwargs_of(hp)
-        policy = hp.get("policy", "MlpPolicy")  # SB3's names, or the project's (mca_gym.train.mixture)
         model = PPO(
-            POLICIES.get(policy, policy),
+            policy,
             venv,
             seed=args.seed,
             device=args.device,
