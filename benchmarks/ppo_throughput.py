@@ -25,12 +25,13 @@ import argparse
 import time
 
 import torch
+from mca_gym.train.cloning import ADAM_KWARGS
 from mca_gym.train.ppo import _PPO_KEYS, HYPERPARAMS, load_hyperparams, make_vec_env, schedule
 from stable_baselines3 import PPO
 
 import mca_gym  # noqa: F401
 
-ADAM = {"for-loop": {"foreach": False}, "foreach": {"foreach": True}, "fused": {"fused": True}}
+ADAM = {"for-loop": {"foreach": False}, "foreach": ADAM_KWARGS, "fused": {"fused": True}}
 """Keyword arguments of ``torch.optim.Adam`` per ``--adam`` choice."""
 
 

@@ -7,11 +7,12 @@ import pytest
 pytest.importorskip("stable_baselines3")
 
 import torch  # noqa: E402
-from mca_gym.train.extractors import SLOTS_START, ObstacleSetExtractor  # noqa: E402
+from mca_gym.train.extractors import ObstacleSetExtractor  # noqa: E402
 
-import mca_gym  # noqa: E402, F401
+import mca_gym  # noqa: E402
 
 K = 5
+SLOTS = mca_gym.observation_layout(gym.make("MCA-LimitCycle-v0")).slices["obstacles"]
 
 
 def _extractor_and_observations(filled: int):
@@ -20,7 +21,7 @@ def _extractor_and_observations(filled: int):
     extractor = ObstacleSetExtractor(env.observation_space, n_obstacles=K, hidden=16)
     rng = np.random.default_rng(0)
     obs = rng.uniform(-1, 1, (32, env.observation_space.shape[0])).astype(np.float32)
-    slots = obs[:, SLOTS_START : SLOTS_START + 4 * K].reshape(32, K, 4)
+    slots = obs[:, SLOTS].reshape(32, K, 4)
     slots[:, :, 3] = np.arange(K) < filled  # the first `filled` slots hold an obstacle
     return extractor, env.observation_space.shape[0], obs
 
@@ -28,7 +29,7 @@ def _extractor_and_observations(filled: int):
 def test_the_features_do_not_depend_on_the_order_of_the_slots():
     extractor, _, obs = _extractor_and_observations(filled=K)
     permuted = obs.copy()
-    slots = permuted[:, SLOTS_START : SLOTS_START + 4 * K].reshape(32, K, 4)
+    slots = permuted[:, SLOTS].reshape(32, K, 4)
     slots[:] = slots[:, [3, 0, 4, 1, 2]]
     assert not np.array_equal(obs, permuted)
     a, b = (extractor(torch.as_tensor(o)) for o in (obs, permuted))
@@ -38,12 +39,12 @@ def test_the_features_do_not_depend_on_the_order_of_the_slots():
 def test_empty_slots_are_ignored_and_the_other_fields_pass_through():
     extractor, size, obs = _extractor_and_observations(filled=2)
     padded = obs.copy()
-    slots = padded[:, SLOTS_START : SLOTS_START + 4 * K].reshape(32, K, 4)
+    slots = padded[:, SLOTS].reshape(32, K, 4)
     slots[:, 2:, :3] = 0.7  # what an empty slot holds must not matter
     a, b = (extractor(torch.as_tensor(o)) for o in (obs, padded))
     assert torch.equal(a, b)
     assert a.shape == (32, size - 4 * K + 2 * 16) == (32, extractor.features_dim)
-    rest = np.concatenate([obs[:, :SLOTS_START], obs[:, SLOTS_START + 4 * K :]], axis=1)
+    rest = np.concatenate([obs[:, : SLOTS.start], obs[:, SLOTS.stop :]], axis=1)
     assert torch.equal(a[:, : rest.shape[1]], torch.as_tensor(rest))
 
 

@@ -18,10 +18,11 @@ import torch
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
+from mca_gym.config import RobotConfig, SensorConfig
+from mca_gym.sensors import ObservationLayout
+
 SLOT_FEATURES = 4
-"""Entries per obstacle slot: x, y, r, mask (``docs/env.md``, observation table)."""
-SLOTS_START = 6
-"""Index of the first obstacle slot: after goal distance, goal bearing (2), v, w, robot radius."""
+"""Entries per obstacle slot: x, y, r, mask, as ``ObservationLayout.decode`` reads them."""
 
 
 class ObstacleSetExtractor(BaseFeaturesExtractor):
@@ -44,11 +45,12 @@ class ObstacleSetExtractor(BaseFeaturesExtractor):
         if n_obstacles < 1 or hidden < 1:
             raise ValueError(f"n_obstacles and hidden must be >= 1, got {n_obstacles} and {hidden}")
         size = observation_space.shape[0]
-        self._end = SLOTS_START + SLOT_FEATURES * n_obstacles
+        slots = ObservationLayout(SensorConfig(n_obstacles=n_obstacles), RobotConfig()).slices["obstacles"]
+        self._start, self._end = slots.start, slots.stop  # where the layout puts k slots, whatever the rest
         if size < self._end:
             raise ValueError(
                 f"an observation of {size} entries has no room for {n_obstacles} obstacle slots "
-                f"(entries {SLOTS_START}-{self._end - 1}); pass the env's SensorConfig.n_obstacles"
+                f"(entries {self._start}-{self._end - 1}); pass the env's SensorConfig.n_obstacles"
             )
         super().__init__(observation_space, features_dim=size - SLOT_FEATURES * n_obstacles + 2 * hidden)
         self.n_obstacles = n_obstacles
@@ -56,12 +58,12 @@ class ObstacleSetExtractor(BaseFeaturesExtractor):
 
     def forward(self, observations: torch.Tensor) -> torch.Tensor:
         """(B, D) observations -> (B, features_dim): other fields, then masked sum and max of the slots."""
-        slots = observations[:, SLOTS_START : self._end].reshape(-1, self.n_obstacles, SLOT_FEATURES)
+        slots = observations[:, self._start : self._end].reshape(-1, self.n_obstacles, SLOT_FEATURES)
         present = slots[..., 3:4] > 0.5  # (B, k, 1); zero-padded slots have mask 0
         encoded = self.slot_net(slots)
         summed = torch.where(present, encoded, 0.0).sum(dim=1)
         largest = torch.where(present, encoded, -1.0).amax(dim=1)  # tanh's floor when no slot is filled
-        return torch.cat([observations[:, :SLOTS_START], observations[:, self._end :], summed, largest], dim=1)
+        return torch.cat([observations[:, : self._start], observations[:, self._end :], summed, largest], dim=1)
 
 
 EXTRACTORS: dict[str, type[BaseFeaturesExtractor]] = {"ObstacleSetExtractor": ObstacleSetExtractor}

@@ -122,5 +122,5 @@ class MixturePolicy(ActorCriticPolicy):
         return {**super()._get_constructor_parameters(), "n_components": self.n_components}
 
 
-POLICIES: dict[str, type[ActorCriticPolicy]] = {"MixturePolicy": MixturePolicy}
+POLICY_CLASSES: dict[str, type[ActorCriticPolicy]] = {"MixturePolicy": MixturePolicy}
 """Policy classes a recipe may name in its ``policy`` entry, beside SB3's own names."""

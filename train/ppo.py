@@ -39,7 +39,7 @@ from mca_gym.train.cli import parse_env_kwargs, run
 from mca_gym.train.cloning import ADAM_KWARGS, CloningRegulariser
 from mca_gym.train.extractors import EXTRACTORS
 from mca_gym.train.imitation import WarmStart, warm_start
-from mca_gym.train.mixture import POLICIES
+from mca_gym.train.mixture import POLICY_CLASSES
 from mca_gym.train.runs import load_demonstrations, open_run, save_demonstrations, save_run
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import CallbackList
@@ -134,7 +134,7 @@ def load_hyperparams(path: Path, name: str) -> dict[str, Any]:
 def policy_of(hp: dict[str, Any]) -> tuple[str | type, dict[str, Any]]:
     """SB3's ``policy`` and ``policy_kwargs`` of a hyperparameter entry, the project's names resolved.
 
-    ``policy`` is one of SB3's names or of ``mca_gym.train.mixture.POLICIES``;
+    ``policy`` is one of SB3's names or of ``mca_gym.train.mixture.POLICY_CLASSES``;
     ``policy_kwargs.features_extractor_class`` may name one of
     ``mca_gym.train.extractors.EXTRACTORS``. Adam's implementation (``ADAM_KWARGS``) is added.
 
@@ -142,8 +142,8 @@ def policy_of(hp: dict[str, Any]) -> tuple[str | type, dict[str, Any]]:
         SystemExit: a policy or feature extractor the project does not have.
     """
     policy = hp.get("policy", "MlpPolicy")
-    if policy not in (*SB3_POLICIES, *POLICIES):
-        raise SystemExit(f"policy {policy!r} is not one of {[*SB3_POLICIES, *sorted(POLICIES)]}")
+    if policy not in (*SB3_POLICIES, *POLICY_CLASSES):
+        raise SystemExit(f"policy {policy!r} is not one of {[*SB3_POLICIES, *sorted(POLICY_CLASSES)]}")
     kwargs = dict(hp.get("policy_kwargs") or {})
     name = kwargs.get("features_extractor_class")
     if isinstance(name, str):
@@ -151,7 +151,7 @@ def policy_of(hp: dict[str, Any]) -> tuple[str | type, dict[str, Any]]:
             raise SystemExit(f"policy_kwargs.features_extractor_class {name!r} is not one of {sorted(EXTRACTORS)}")
         kwargs["features_extractor_class"] = EXTRACTORS[name]
     kwargs["optimizer_kwargs"] = {**ADAM_KWARGS, **kwargs.get("optimizer_kwargs", {})}
-    return POLICIES.get(policy, policy), kwargs
+    return POLICY_CLASSES.get(policy, policy), kwargs
 
 
 def recipe_args(path: Path, name: str) -> Args:
