@@ -6,7 +6,8 @@ episode_start, deterministic)``. Names: ``expert`` (limit-cycle MCA, Lyapunov at
 ``direction_rule="visible-extent"`` instead of the shortest path through the sensed map),
 ``glc`` (gLC* plan on the known map, followed by the reactive controllers), ``ppo`` and
 ``ppo-supervisor`` (the shipped PPO models of ``baselines/models``; ``ppo:PATH`` and
-``ppo-supervisor:PATH`` load a model zip of one's own), ``random`` (uniform actions, seeded),
+``ppo-supervisor:PATH`` load a model zip of one's own; ``ppo-ensemble:A,B,C`` and
+``ppo-supervisor-ensemble:A,B,...`` combine several, ``baselines.ensemble``), ``random`` (uniform actions, seeded),
 and the reactive classics ``dwa`` (Dynamic Window Approach, ``baselines.dwa``) and ``apf``
 (potential fields with virtual-obstacle escape, ``baselines.apf``).
 """
@@ -81,19 +82,27 @@ def _shipped_ppo(name: str, env: Any) -> Any:
     return load_ppo(SHIPPED[name], env=env)  # needs the train extra (torch, SB3)
 
 
-SUPERVISOR_POLICIES = {"ppo-supervisor"}
+ENSEMBLES = {"ppo-ensemble", "ppo-supervisor-ensemble"}
+"""Prefixes of ensembles of one's own model zips, flat or supervisor: ``ppo-ensemble:A.zip,B.zip,C.zip``."""
+
+SUPERVISOR_POLICIES = {"ppo-supervisor", "ppo-supervisor-ensemble"}
 """Policies that pick a controller (Discrete(3)) and so run on the supervisor variant of an id."""
 
 
 def _split(name: str) -> tuple[str, str | None]:
-    """``"ppo:runs/x/model.zip"`` -> ("ppo", "runs/x/model.zip"); a plain name has no path."""
+    """``"ppo:runs/x/model.zip"`` -> ("ppo", "runs/x/model.zip"); a plain name has no path.
+
+    An ensemble's path is its comma-separated list of model zips.
+    """
     base, sep, path = name.partition(":")
-    return (base, path) if sep and base in SHIPPED else (name, None)
+    return (base, path) if sep and (base in SHIPPED or base in ENSEMBLES) else (name, None)
 
 
 def is_policy(name: str) -> bool:
     """A registered name, or ``ppo:PATH`` / ``ppo-supervisor:PATH`` (a model zip of one's own)."""
     base, path = _split(name)
+    if base in ENSEMBLES:
+        return bool(path)
     return base in POLICIES and (path is None or bool(path))
 
 
@@ -118,6 +127,12 @@ def register_policy(name: str, factory: Callable[[Any], Any]) -> None:
 def make_policy(name: str, env: Any) -> Any:
     """Build the named policy for ``env``; ``ppo:PATH`` loads the PPO model zip at PATH."""
     base, path = _split(name)
+    if base in ENSEMBLES:
+        from mca_gym.baselines.ensemble import load_ensemble
+
+        if not path:
+            raise ValueError(f"policy {name!r} names no models; write {base}:A.zip,B.zip,C.zip")
+        return load_ensemble(path.split(","), env=env)
     if path:
         return load_ppo(path, env=env)
     if name not in POLICIES:
@@ -126,6 +141,7 @@ def make_policy(name: str, env: Any) -> Any:
 
 
 __all__ = [
+    "ENSEMBLES",
     "POLICIES",
     "SUPERVISOR_POLICIES",
     "RandomPolicy",
