@@ -107,6 +107,19 @@ def test_a_model_path_is_a_policy(tmp_path):
         evaluate.evaluate(evaluate.Args(policy=(f"ppo:{tmp_path}/missing.zip",), episodes=1, progress=False))
 
 
+def test_a_missing_model_is_refused_before_any_episode_runs(tmp_path, monkeypatch):
+    """The second policy's broken file stops the command before the first policy's episodes run."""
+    pytest.importorskip("stable_baselines3")
+    ran = []
+    monkeypatch.setattr(evaluate, "run_episodes", lambda *a, **k: ran.append(a) or [])
+    with pytest.raises(FileNotFoundError, match="train one with"):
+        evaluate.evaluate(evaluate.Args(policy=("expert", f"ppo:{tmp_path}/missing.zip"), episodes=1, progress=False))
+    missing = f"ppo-ensemble:{tmp_path}/a.zip,{tmp_path}/b.zip,{tmp_path}/c.zip"
+    with pytest.raises(FileNotFoundError, match="train one with"):
+        evaluate.evaluate(evaluate.Args(policy=("expert", missing), episodes=1, progress=False))
+    assert ran == []
+
+
 def test_help_is_typed():
     out = subprocess.run([sys.executable, "-m", "train.evaluate", "--help"], capture_output=True, text=True, check=True)
     for flag in ("--episodes", "--policy", "--save-trajectories", "--env-kwargs"):

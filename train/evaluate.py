@@ -60,8 +60,9 @@ class Args:
     """Evaluate policies on the default suite and the named report scenarios."""
 
     policy: tuple[str, ...] = DEFAULT_POLICIES
-    """Registered policy names (``baselines.POLICIES``), or ``ppo:PATH`` / ``ppo-supervisor:PATH``
-    for a model zip of your own (a train.ppo run's model.zip or checkpoint)."""
+    """Registered policy names (``baselines.POLICIES``), ``ppo:PATH`` / ``ppo-supervisor:PATH`` for a
+    model zip of your own (a train.ppo run's model.zip or checkpoint), or ``ppo-ensemble:A,B,C`` /
+    ``ppo-supervisor-ensemble:A,B,...`` for several zips voting as one (``baselines.ensemble``)."""
     env_id: str = "MCA-LimitCycle-v0"
     """Registered env id of the suite."""
     episodes: int = 200
@@ -100,7 +101,8 @@ def evaluate(args: Args) -> dict[str, Any]:
     if unknown:
         raise SystemExit(
             f"unknown policy {unknown}; available: {sorted(baselines.POLICIES)}, or ppo:PATH / "
-            "ppo-supervisor:PATH for a model zip written by train.ppo"
+            "ppo-supervisor:PATH for a model zip written by train.ppo, or ppo-ensemble:A,B,C / "
+            "ppo-supervisor-ensemble:A,B,... for several"
         )
     if args.torch_threads < 1:
         raise SystemExit(f"--torch-threads must be >= 1, got {args.torch_threads}")
@@ -120,16 +122,18 @@ def evaluate(args: Args) -> dict[str, Any]:
     n = len(fixed) if fixed is not None else args.episodes
     records: dict[str, list[EpisodeRecord]] = {}
     suite: dict[str, dict[str, float]] = {}
-    bar = tqdm(total=n * len(args.policy), desc="episodes", disable=not args.progress, leave=False)
     seeds = [args.seed + i for i in range(n)]
-    for name in args.policy:
+    built = {}
+    for name in args.policy:  # every model loads and is checked against its task before any episode runs
         envs = gym.make_vec(
             baselines.env_id_for(name, args.env_id),
             num_envs=min(args.num_envs, n),
             autoreset_mode="Disabled",
             **env_kwargs,
         )
-        policy = baselines.make_policy(name, envs)
+        built[name] = envs, baselines.make_policy(name, envs)
+    bar = tqdm(total=n * len(args.policy), desc="episodes", disable=not args.progress, leave=False)
+    for name, (envs, policy) in built.items():
         _set_torch_threads(args.torch_threads)
         records[name] = run_episodes(envs, policy, seeds, fixed, progress=bar)
         suite[name] = summarize([r.metrics for r in records[name]], [r.wall_time for r in records[name]])
