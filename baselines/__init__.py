@@ -4,6 +4,7 @@
 episode_start, deterministic)``. Names: ``expert`` (limit-cycle MCA, Lyapunov attraction),
 ``expert-pid`` (same, PID attraction), ``expert-local`` (same, with the purely local side rule
 ``direction_rule="visible-extent"`` instead of the shortest path through the sensed map),
+``expert-afresh`` (same, deciding each cluster's side afresh at every step, ``hold_direction=False``),
 ``glc`` (gLC* plan on the known map, followed by the reactive controllers), ``ppo`` and
 ``ppo-supervisor`` (the shipped PPO models of ``baselines/models``; ``ppo:PATH`` and
 ``ppo-supervisor:PATH`` load a model zip of one's own; ``ppo-ensemble:A,B,C`` and
@@ -55,6 +56,7 @@ POLICIES: dict[str, Callable[[Any], Any]] = {
     "expert": lambda env: ExpertPolicy.for_env(env),
     "expert-pid": lambda env: ExpertPolicy.for_env(env, attraction="pid"),
     "expert-local": lambda env: ExpertPolicy.for_env(env, config=SupervisorConfig(direction_rule="visible-extent")),
+    "expert-afresh": lambda env: ExpertPolicy.for_env(env, config=SupervisorConfig(hold_direction=False)),
     "random": lambda env: RandomPolicy(getattr(env, "single_action_space", env.action_space), seed=0),
     "glc": lambda env: _glc(env),
     "ppo": lambda env: _shipped_ppo("ppo", env),

@@ -89,6 +89,34 @@ def test_expert_local_decides_sides_by_the_local_rule():
     assert a.path_length == b.path_length and a.switches == b.switches
 
 
+def test_expert_afresh_decides_the_side_at_every_avoiding_step(monkeypatch):
+    """hold_direction=False re-runs rule 4's query every step it avoids; the held expert runs it once per cluster."""
+    from mca_gym.baselines import make_policy
+
+    from mca_gym.controllers.mca import MCA
+    from mca_gym.controllers.supervisor import SupervisorConfig
+
+    with pytest.raises(ValueError, match="hold_direction must be a bool"):
+        SupervisorConfig(hold_direction=1)
+    queries = []
+    original = MCA._shortest_side
+    monkeypatch.setattr(MCA, "_shortest_side", lambda self, *a: queries.append(1) or original(self, *a))
+    env = gym.make("MCA-LimitCycle-v0")
+    counts, records = [], []
+    for name in ("expert", "expert-afresh"):
+        policy = make_policy(name, env)
+        assert policy.config.hold_direction == (name == "expert")
+        queries.clear()
+        records.append(run_episode(env, policy, seed=15))
+        counts.append(len(queries))
+    held, afresh = records
+    avoiding = sum(m != Mode.ATTRACTION for m in afresh.modes)
+    assert counts == [1, avoiding]  # suite episode 15 avoids one cluster
+    assert held.metrics.success and afresh.metrics.success
+    first = [next(Mode(m) for m in r.modes if m != Mode.ATTRACTION) for r in records]
+    assert first[0] == first[1]  # the first decision is made from the same sensed state
+
+
 def test_named_report_scenarios_are_solved():
     for name in ("report-one-obstacle", "report-two-obstacles", "glc-five-obstacles"):
         env = gym.make("MCA-LimitCycle-v0", scenario=name)

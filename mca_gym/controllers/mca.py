@@ -80,6 +80,8 @@ class MCA:
         n_slots, n_beams = obs["obstacle_mask"].shape[1], obs["lidar"].shape[1]
         memory.reserve(n_slots, n_beams)
         m = memory.arrays
+        if not self.config.hold_direction:
+            m.direction[rows] = 0  # rule 4 decides every cluster's side afresh
         commands, goals, chosen = np.zeros((len(rows), 2)), np.zeros((len(rows), 2)), np.zeros(len(rows), np.int64)
         _step(
             rows, m, obs["obstacles"], obs["obstacle_mask"], obs["goal"], obs["v"], obs["w"], obs["lidar"],

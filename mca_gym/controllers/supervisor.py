@@ -27,7 +27,9 @@ Works in any fixed frame (the expert uses its odometry frame). Each rule names i
    that a local sign cannot, which is where the report says the reactive paths fail.
    ``"visible-extent"`` is the purely local alternative: the side where the cluster extends less
    from the goal line seen from the robot (sign(y') for one circle); it is also the fallback
-   when the sensed map shows no way through.
+   when the sensed map shows no way through. ``hold_direction=False`` (an ablation, the policy
+   ``expert-afresh``) forgets every decided direction before each step, so the side is decided
+   afresh from what is sensed then (and the single flips of rules 7-8 last one step).
 5. **Phases** (spec 3.5): approach with R_c while x' <= 0; once past (x' > 0) R_c grows at
    ``escape_rate``, but not while another safety disc is within ``lookahead``: there a growing
    circle pushes the robot into its neighbours' discs (the pockets of a cluster), and rule 6
@@ -107,6 +109,8 @@ class SupervisorConfig:
     """Rule 4: ``"shortest-side"`` or ``"visible-extent"`` (the purely local rule)."""
     match_tolerance: float = 0.05
     """An observed obstacle within this distance [m] and radius of a remembered one is the same."""
+    hold_direction: bool = True
+    """Rule 4: keep a cluster's direction once decided (the spec); False decides it afresh every step."""
 
     def __post_init__(self) -> None:
         distances = ("exit_hysteresis", "switch_hysteresis", "stuck_progress", "lookahead", "match_tolerance")
