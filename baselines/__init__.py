@@ -101,7 +101,7 @@ def _split(name: str) -> tuple[str, str | None]:
 
 
 def is_policy(name: str) -> bool:
-    """A registered name, or ``ppo:PATH`` / ``ppo-supervisor:PATH`` (a model zip of one's own)."""
+    """A registered name, ``ppo:PATH`` / ``ppo-supervisor:PATH`` (a model zip of one's own), or an ensemble of zips."""
     base, path = _split(name)
     if base in ENSEMBLES:
         return bool(path)
