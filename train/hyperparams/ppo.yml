@@ -310,6 +310,14 @@ ppo-supervisor-net256-coef1:
     policy_kwargs:
       net_arch: [256, 256]
 
+# ppo-supervisor-net256-coef1 with lags of 0.8 in its demonstrations (mean 4 steps instead of 1);
+# --seed sets the seed (docs/experiments/2026-12-17-supervisor-longer-lags.md).
+ppo-supervisor-lag08:
+  options:
+    <<: *supervisor_net256_coef1_options
+    warm_start: {<<: *supervisor_warm, coef: 1.0, lag: 0.8}
+  hyperparameters: *supervisor_net256_coef1_hp
+
 # The shipped supervisor: ppo-supervisor-net256-coef1 with seed 2, chosen among thirteen supervisors
 # on 2,000 unused episodes by the rule of docs/experiments/2026-12-17-supervisor-selection-on-a-larger-set.md.
 ppo-supervisor:
