@@ -318,9 +318,20 @@ ppo-supervisor-lag08:
     warm_start: {<<: *supervisor_warm, coef: 1.0, lag: 0.8}
   hyperparameters: *supervisor_net256_coef1_hp
 
-# The shipped supervisor: ppo-supervisor-net256-coef1 with seed 2, chosen among thirteen supervisors
-# on 2,000 unused episodes by the rule of docs/experiments/2026-12-17-supervisor-selection-on-a-larger-set.md.
+# The shipped supervisor: ppo-supervisor-lag08 with seed 1, the best of its three seeds on the
+# held-apart episodes, then better than the supervisor shipped before it on 2,000 unused episodes
+# (docs/experiments/2026-12-17-supervisor-longer-lags.md).
 ppo-supervisor:
+  options:
+    <<: *supervisor_net256_coef1_options
+    warm_start: {<<: *supervisor_warm, coef: 1.0, lag: 0.8}
+    seed: 1
+  hyperparameters: *supervisor_net256_coef1_hp
+
+# The supervisor shipped from 2026-12-17 until the longer lags: ppo-supervisor-net256-coef1 with
+# seed 2, chosen among thirteen supervisors on 2,000 unused episodes by the rule of
+# docs/experiments/2026-12-17-supervisor-selection-on-a-larger-set.md.
+ppo-supervisor-net256-coef1-seed2:
   options:
     <<: *supervisor_net256_coef1_options
     seed: 2
