@@ -19,14 +19,14 @@ hyperparams:
 args:
   env_id: MCA-LimitCycle-Supervisor-v0
   total_timesteps: null
-  seed: 2
+  seed: 1
   n_envs: null
   vec_env: batched
   env_kwargs: '{"config": {"reward": {"switch": -0.5}, "randomization": {"dense_probability":
     0.5, "robot_radius": [0.1, 0.35], "radius_factor": [0.7, 1.3], "arena": [8.0,
     11.0], "start_goal_distance": [4.0, 7.0]}}}'
   hyperparams: /work/main/train/hyperparams/ppo.yml
-  runs_dir: /work/suprepro/runs
+  runs_dir: /work/slag2/runs
   eval_freq: 50000
   eval_episodes: 100
   checkpoint_freq: 50000
@@ -40,9 +40,9 @@ args:
     coef: 1.0
     fit_after_random: false
     switch_weight: 10.0
-    lag: 0.5
+    lag: 0.8
     num_envs: 1
-  recipe: ppo-supervisor
+  recipe: ppo-supervisor-lag08
   progress: false
   device: cpu
   torch_threads: 1
@@ -53,7 +53,7 @@ warm_start:
 - round: 0
   driver: expert
   transitions: 400000
-  episodes: 2106
-  success_rate: 0.9724596391263058
-  fit_loss: 0.1295748881995678
-warm_start_seconds: 156.92402291297913
+  episodes: 2337
+  success_rate: 0.8155755241762944
+  fit_loss: 0.1231303095817566
+warm_start_seconds: 281.3097665309906
