@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from mca_gym.baselines.ppo import PPOPolicy, load_ppo
+from mca_gym.baselines.ppo import PPOPolicy, load_ppo, spaces_match
 
 
 class EnsemblePolicy:
@@ -42,7 +42,7 @@ class EnsemblePolicy:
         for k, member in enumerate(members[1:], start=1):
             for name in ("observation_space", "action_space"):
                 ours, theirs = getattr(first, name), getattr(member.model, name)
-                if ours.shape != theirs.shape or type(ours) is not type(theirs):
+                if not spaces_match(ours, theirs):
                     raise ValueError(
                         f"ensemble member {k} has {name} {theirs}, member 0 has {ours}: "
                         "every member must be trained on the same task"
@@ -78,11 +78,9 @@ def _probabilities(member: PPOPolicy, obs: np.ndarray) -> np.ndarray:
     """(N, n) action probabilities of a Discrete-action PPO member on raw observations (N, D)."""
     import torch
 
-    if member.normalizer is not None:
-        obs = member.normalizer.normalize_obs(obs).astype(np.float32)
     policy = member.model.policy
     with torch.no_grad():
-        tensor, _ = policy.obs_to_tensor(obs)
+        tensor, _ = policy.obs_to_tensor(member.scaled(obs))
         return policy.get_distribution(tensor).distribution.probs.cpu().numpy()
 
 

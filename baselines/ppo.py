@@ -43,12 +43,20 @@ class PPOPolicy:
         self.model = model
         self.normalizer = normalizer
 
-    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+    def scaled(self, observation) -> np.ndarray:
+        """The observation as the model was trained to see it (float32, normalised if it was)."""
         obs = np.asarray(observation, dtype=np.float32)
-        if self.normalizer is not None:
-            obs = self.normalizer.normalize_obs(obs).astype(np.float32)
+        return obs if self.normalizer is None else self.normalizer.normalize_obs(obs).astype(np.float32)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        obs = self.scaled(observation)
         action, state = self.model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
         return action, state
+
+
+def spaces_match(ours: Any, theirs: Any) -> bool:
+    """Two gymnasium spaces of the same kind and shape (a model fits an env, or another model)."""
+    return ours.shape == theirs.shape and type(ours) is type(theirs)
 
 
 def save_ppo(model: Any, path: str | Path, manifest: dict[str, Any] | None = None) -> Path:
@@ -145,7 +153,7 @@ def load_ppo(path: str | Path, device: str = "cpu", env: Any | None = None) -> P
     if env is not None:
         for name in ("observation_space", "action_space"):
             ours, theirs = getattr(model, name), getattr(env, f"single_{name}", getattr(env, name))
-            if ours.shape != theirs.shape or type(ours) is not type(theirs):
+            if not spaces_match(ours, theirs):
                 raise ValueError(
                     f"PPO model {path} was trained with {name} {ours}, but the env has {theirs}; "
                     "evaluate it on the task it was trained on, or retrain it with python -m train.ppo"

@@ -23,7 +23,6 @@ class Fixed:
     def __init__(self, actions, action_space=BOX, observation_space=OBS):
         self.actions = np.asarray(actions, dtype=np.float32)
         self.model = SimpleNamespace(action_space=action_space, observation_space=observation_space)
-        self.normalizer = None
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         return self.actions[: len(np.atleast_2d(observation))], state
