@@ -64,4 +64,5 @@ def test_route_terms_sum_to_the_route_distance_covered():
         x, y, _ = env.unwrapped.pose
         assert info["is_success"]
         assert total == pytest.approx(route.distance(*s.start[:2]) - route.distance(x, y), abs=1e-9)
-        assert total > s.shortest_path_length() - 0.5  # the goal region's radius short of the whole route
+        goal_radius = env.unwrapped.config.goal_radius  # the route from the start, less what is left
+        assert s.shortest_path_length() - goal_radius <= total <= s.shortest_path_length() * BOUND
