@@ -89,10 +89,6 @@ class RewardConfig:
     robot's disc to the nearest obstacle surface (0 by default: the shipped tasks have no such term)."""
     proximity_distance: float = 0.2
     """Clearance [m] from which ``proximity`` applies (the limit cycles' default safety margin)."""
-    route: float = 0.0
-    """Per metre gained of the route distance, the length of the shortest collision-free route to the
-    goal (``mca_gym.route``) [1/m]: the ``progress`` term with the route in place of the straight
-    line (0 by default: the shipped tasks have no such term)."""
 
     def __post_init__(self) -> None:
         check.fields(self, {"proximity_distance": check.SCALE})  # weights: any finite value, of either sign

@@ -12,7 +12,7 @@ from numba import njit
 
 from mca_gym.config import RewardConfig
 
-TERMS: tuple[str, ...] = ("progress", "time", "collision", "goal", "proximity", "route")
+TERMS: tuple[str, ...] = ("progress", "time", "collision", "goal", "proximity")
 """Names of the task's reward terms (``info["reward_terms"]``), in summation order."""
 
 
@@ -30,18 +30,15 @@ def step_terms(
     goal: float,
     proximity: float,
     proximity_distance: float,
-    route: float,
     previous: float,
     distance: float,
     failed: bool,
     success: bool,
     clearance: float,
-    route_previous: float,
-    route_distance: float,
-) -> tuple[float, float, float, float, float, float]:
+) -> tuple[float, float, float, float, float]:
     """The terms of one step, in the order of :data:`TERMS`.
 
-    The first seven arguments are :func:`weights_of` the env's ``RewardConfig``.
+    The first six arguments are :func:`weights_of` the env's ``RewardConfig``.
 
     Args:
         progress: weight per metre of goal distance gained.
@@ -50,16 +47,12 @@ def step_terms(
         goal: reward of the step that reaches the goal.
         proximity: weight of the proximity factor.
         proximity_distance: clearance [m] at which the proximity factor reaches 0.
-        route: weight per metre of route distance gained.
         previous: goal distance before the step [m].
         distance: goal distance after it [m].
         failed: the step touched an obstacle or left the arena.
         success: the step reached the goal.
         clearance: distance from the robot's disc to the nearest obstacle surface after it [m]
             (the ``min_clearance`` metric's per-step quantity; the arena edge does not count).
-        route_previous: route distance before the step [m] (:mod:`mca_gym.route`; 0 when the
-            weight is 0, which leaves it uncomputed).
-        route_distance: route distance after it [m].
     """
     return (
         progress * (previous - distance),
@@ -67,12 +60,11 @@ def step_terms(
         collision if failed else 0.0,
         goal if success else 0.0,
         proximity * proximity_factor(clearance, proximity_distance),
-        route * (route_previous - route_distance),
     )
 
 
-def weights_of(weights: RewardConfig) -> tuple[float, float, float, float, float, float, float]:
-    """The first seven arguments of :func:`step_terms` (the weights, proximity distance sixth)."""
+def weights_of(weights: RewardConfig) -> tuple[float, float, float, float, float, float]:
+    """The first six arguments of :func:`step_terms`: progress, time, collision, goal, proximity, proximity distance."""
     return (
         float(weights.progress),
         float(weights.time),
@@ -80,20 +72,12 @@ def weights_of(weights: RewardConfig) -> tuple[float, float, float, float, float
         float(weights.goal),
         float(weights.proximity),
         float(weights.proximity_distance),
-        float(weights.route),
     )
 
 
 def task_terms(
-    weights: tuple[float, ...],
-    previous: float,
-    distance: float,
-    failed: bool,
-    success: bool,
-    clearance: float,
-    route_previous: float = 0.0,
-    route_distance: float = 0.0,
+    weights: tuple[float, ...], previous: float, distance: float, failed: bool, success: bool, clearance: float
 ) -> dict[str, float]:
     """:func:`step_terms` by name (the single env's ``info["reward_terms"]``); ``weights``: :func:`weights_of`."""
-    values = step_terms(*weights, previous, distance, failed, success, clearance, route_previous, route_distance)
-    return dict(zip(TERMS, values, strict=True))
+    progress, time, collision, goal, proximity = step_terms(*weights, previous, distance, failed, success, clearance)
+    return {"progress": progress, "time": time, "collision": collision, "goal": goal, "proximity": proximity}

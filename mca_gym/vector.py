@@ -41,7 +41,6 @@ from mca_gym.config import MAX_EPISODE_STEPS, EnvConfig, make_env_config
 from mca_gym.metrics import BatchTracker, ControllerTracker, EpisodeMetrics, episode_metrics
 from mca_gym.randomization import check_generation, draw_scenario
 from mca_gym.rewards import TERMS, weights_of
-from mca_gym.route import SAMPLES, Route, route_distances
 from mca_gym.scenarios import Scenario, resolve_scenario
 from mca_gym.sensors import BatchSensors
 from mca_gym.vector_info import end_info, merge, step_info
@@ -104,8 +103,6 @@ class MCAVectorEnv(VectorEnv):
         self._goal, self._bounds, self._robot_radius = np.zeros((n, 2)), np.zeros((n, 4)), np.ones(n)
         self._centres, self._radii, self._valid = np.zeros((n, 0, 2)), np.zeros((n, 0)), np.zeros((n, 0), bool)
         self._distance = np.zeros(n)
-        self._route = _RouteRows(n) if self.config.reward.route != 0.0 else None
-        """Route distances per world (``mca_gym.route``), kept only when the route term has a weight."""
         self._clearance = np.full(n, np.inf)
         """Gap [m] from each robot's disc to its nearest obstacle surface, at the last observation."""
         self._tracker = BatchTracker(n, self.config.robot.w_max)
@@ -295,8 +292,6 @@ class MCAVectorEnv(VectorEnv):
             if s.obstacles:
                 m, arr = len(s.obstacles), s.obstacle_array
                 self._centres[i, :m], self._radii[i, :m], self._valid[i, :m] = arr[:, :2], arr[:, 2], True
-        if self._route is not None:
-            self._route.place(chosen, self._valid.shape[1])
 
     def _start_controllers(self, mask: np.ndarray) -> None:
         """Forget the controller memory of the sub-envs of ``mask`` (the supervisor task has one)."""
@@ -324,13 +319,11 @@ class MCAVectorEnv(VectorEnv):
             active,
         )  # fmt: skip
         previous = self._distance.copy()
-        route_previous = np.zeros(self.num_envs) if self._route is None else self._route.distance.copy()
         self._observe(observe)
         terms = np.empty((len(TERMS), self.num_envs))
         terminated, reward = settle(
             active, collided, inside, travelled, self._w, previous, self._distance, self._clearance, cfg.goal_radius,
-            route_previous, route_previous if self._route is None else self._route.distance, self._weights,
-            t.w_threshold, (t.steps, t.path_length, t.steering_reversals, t.last_sign),
+            self._weights, t.w_threshold, (t.steps, t.path_length, t.steering_reversals, t.last_sign),
             (t.success, t.collision, t.out_of_bounds), terms,
         )  # fmt: skip
         return self._obs, dict(zip(TERMS, terms, strict=True)), reward, terminated
@@ -344,8 +337,6 @@ class MCAVectorEnv(VectorEnv):
         )  # fmt: skip
         clearance = self._tracker.observe_clearance(mask, surface, self._robot_radius)
         self._clearance = np.where(mask, clearance, self._clearance)
-        if self._route is not None:
-            self._route.observe(mask, self._pose)
 
     def _zero_terms(self) -> dict[str, np.ndarray]:
         return {name: np.zeros(self.num_envs) for name in self._reward_names}
@@ -361,33 +352,3 @@ class MCAVectorEnv(VectorEnv):
     def _controller_info(self, mask: np.ndarray) -> dict[str, Any]:
         """Info of the controllers the action ran (the supervisor task's ``mode``, ``switches``, ...)."""
         return {}
-
-
-class _RouteRows:
-    """Each world's route graph (``mca_gym.route.route_graph``) and route distance, in padded rows."""
-
-    def __init__(self, n: int) -> None:
-        self.centres, self.radii = np.zeros((n, 0, 2)), np.zeros((n, 0))
-        self.counts, self.sizes = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
-        self.nodes, self.to_goal = np.zeros((n, 1, 2)), np.zeros((n, 1))
-        self.distance = np.zeros(n)
-        """Route distance [m] of each world at its last observation."""
-
-    def place(self, chosen: dict[int, Scenario], width: int) -> None:
-        """Build the route graphs of the new episodes' scenarios; rows are padded to ``width`` obstacles."""
-        if width > self.radii.shape[1]:
-            self.centres = np.pad(self.centres, ((0, 0), (0, width - self.radii.shape[1]), (0, 0)))
-            self.radii = np.pad(self.radii, ((0, 0), (0, width - self.radii.shape[1])))
-            self.nodes = np.pad(self.nodes, ((0, 0), (0, 1 + width * SAMPLES - self.nodes.shape[1]), (0, 0)))
-            self.to_goal = np.pad(self.to_goal, ((0, 0), (0, 1 + width * SAMPLES - self.to_goal.shape[1])))
-        for i, s in chosen.items():
-            route = Route(s.obstacle_array, s.robot_radius, s.goal, s.bounds)
-            k, m = route.count, route.size
-            self.counts[i], self.sizes[i] = k, m
-            self.centres[i, :k], self.radii[i, :k] = route.centres, route.radii
-            self.nodes[i, :m], self.to_goal[i, :m] = route.nodes[:m], route.to_goal[:m]
-
-    def observe(self, mask: np.ndarray, pose: np.ndarray) -> None:
-        """Route distances of the worlds of ``mask`` at their poses (N, 3)."""
-        route_distances(mask, pose, self.centres, self.radii, self.counts, self.nodes, self.to_goal, self.sizes,
-                        self.distance)  # fmt: skip

@@ -27,26 +27,22 @@ def test_proximity_factor_is_zero_far_one_at_contact_and_linear_between():
 
 
 def test_terms_are_the_weights_times_the_facts_of_the_step():
-    weights = RewardConfig(
-        progress=2.0, time=-0.05, collision=-7.0, goal=9.0, proximity=-0.3, proximity_distance=0.4, route=0.5
-    )
-    terms = task_terms(weights_of(weights), 3.0, 2.5, True, False, 0.1, 4.0, 3.0)
+    weights = RewardConfig(progress=2.0, time=-0.05, collision=-7.0, goal=9.0, proximity=-0.3, proximity_distance=0.4)
+    terms = task_terms(weights_of(weights), 3.0, 2.5, True, False, 0.1)
     assert tuple(terms) == TERMS
-    assert terms == {
-        "progress": 2.0 * 0.5, "time": -0.05, "collision": -7.0, "goal": 0.0, "proximity": -0.3 * 0.75, "route": 0.5,
-    }  # fmt: skip
-    assert task_terms(weights_of(weights), 3.0, 3.5, False, True, 1.0, 4.0, 4.5) == {
-        "progress": -1.0, "time": -0.05, "collision": 0.0, "goal": 9.0, "proximity": -0.0, "route": -0.25,
+    assert terms == {"progress": 2.0 * 0.5, "time": -0.05, "collision": -7.0, "goal": 0.0, "proximity": -0.3 * 0.75}
+    assert task_terms(weights_of(weights), 3.0, 3.5, False, True, 1.0) == {
+        "progress": -1.0, "time": -0.05, "collision": 0.0, "goal": 9.0, "proximity": -0.0,
     }  # fmt: skip
 
 
-def test_registered_ids_have_no_proximity_or_route_term():
+def test_registered_ids_have_no_proximity_term():
     env = gym.make("MCA-LimitCycle-Dense-v0")
     env.reset(seed=3)
     rng = np.random.default_rng(3)
     for _ in range(300):
         _, reward, terminated, truncated, info = env.step(rng.uniform(-1, 1, 2).astype(np.float32))
-        assert info["reward_terms"]["proximity"] == 0.0 and info["reward_terms"]["route"] == 0.0
+        assert info["reward_terms"]["proximity"] == 0.0
         if terminated or truncated:
             env.reset()
 

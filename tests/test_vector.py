@@ -20,10 +20,10 @@ from mca_gym.vector import MCAVectorEnv
 from mca_gym.vector_supervisor import MCASupervisorVectorEnv
 
 
-def _lockstep(env_id, n, seed, steps, actions_for, **kwargs):
-    """Step a vector env and n single envs (``kwargs`` to both) with the same actions; returns outcome counts."""
-    vec = gym.make_vec(env_id, num_envs=n, **kwargs)
-    singles = [gym.make(env_id, **kwargs) for _ in range(n)]
+def _lockstep(env_id, n, seed, steps, actions_for):
+    """Step a vector env and n single envs with the same actions; returns outcome counts."""
+    vec = gym.make_vec(env_id, num_envs=n)
+    singles = [gym.make(env_id) for _ in range(n)]
     obs_v, _ = vec.reset(seed=seed)
     obs_s = np.stack([e.reset(seed=seed + i)[0] for i, e in enumerate(singles)])
     np.testing.assert_array_equal(obs_v, obs_s)
@@ -44,8 +44,6 @@ def _lockstep(env_id, n, seed, steps, actions_for, **kwargs):
                     assert info_v["_episode"][i] and info_v["episode"]["l"][i] == info_v["episode_metrics"]["steps"][i]
             np.testing.assert_allclose(obs_v[i], obs, atol=1e-5, err_msg=f"step {t} env {i}")
             assert rew_v[i] == pytest.approx(reward, abs=1e-9)
-            if not pending[i]:
-                assert info_v["reward_terms"]["route"][i] == info["reward_terms"]["route"]  # bit for bit
             assert (term_v[i], trunc_v[i]) == (terminated, truncated), f"step {t} env {i}"
             pending[i] = terminated or truncated
     return outcomes
@@ -66,12 +64,6 @@ def _random_actions(n, seed, forward_bias=True):
 def test_random_actions_give_the_single_envs_episodes():
     outcomes = _lockstep("MCA-LimitCycle-v0", 16, 100, 900, _random_actions(16, 0))
     assert outcomes["collision"] > 5 and outcomes["out_of_bounds"] > 0  # both endings were exercised
-
-
-def test_route_term_gives_the_single_envs_episodes():
-    config = {"reward": {"progress": 0.0, "route": 1.0}}
-    outcomes = _lockstep("MCA-LimitCycle-Dense-v0", 8, 300, 500, _random_actions(8, 4), config=config)
-    assert outcomes["collision"] > 2  # episodes ended, and new ones began with their own route graphs
 
 
 def test_slow_random_actions_reach_the_time_limit():
@@ -280,19 +272,17 @@ def test_settle_is_the_single_env_step_per_world_and_leaves_the_inactive_ones():
     active, collided, inside = rng.random(n) < 0.8, rng.random(n) < 0.1, rng.random(n) < 0.9
     travelled, w = rng.uniform(0, 0.05, n), rng.uniform(-2, 2, n)
     previous, distance, clearance = rng.uniform(0, 2, n), rng.uniform(0, 2, n), rng.uniform(-0.1, 1, n)
-    route_previous, route = rng.uniform(0, 3, n), rng.uniform(0, 3, n)
-    weights = weights_of(RewardConfig(proximity=-0.3, route=0.7))
+    weights = weights_of(RewardConfig(proximity=-0.3))
     counts = (rng.integers(0, 50, n), rng.uniform(0, 5, n), rng.integers(0, 5, n), rng.integers(-1, 2, n))
     flags = tuple(rng.random(n) < 0.5 for _ in range(3))
     before = [c.copy() for c in counts], [f.copy() for f in flags]
-    terms = np.full((7, n), np.nan)
+    terms = np.full((6, n), np.nan)
     terminated, reward = settle(
-        active, collided, inside, travelled, w, previous, distance, clearance, 0.25, route_previous, route, weights,
-        0.2, counts, flags, terms,
-    )  # fmt: skip
+        active, collided, inside, travelled, w, previous, distance, clearance, 0.25, weights, 0.2, counts, flags, terms
+    )
     for k in range(n):
         if not active[k]:
-            assert (terms[:6, k] == 0.0).all() and reward[k] == 0.0 and not terminated[k]
+            assert (terms[:5, k] == 0.0).all() and reward[k] == 0.0 and not terminated[k]
             assert all(c[k] == b[k] for c, b in zip(counts, before[0], strict=True))
             assert all(f[k] == b[k] for f, b in zip(flags, before[1], strict=True))
             continue
@@ -303,14 +293,11 @@ def test_settle_is_the_single_env_step_per_world_and_leaves_the_inactive_ones():
         out = bool(not collided[k] and not inside[k])
         success = bool(not (collided[k] or out) and distance[k] <= 0.25)
         assert (flags[0][k], flags[1][k], flags[2][k]) == (success, collided[k], out)
-        failed = bool(collided[k] or out)
-        expected = step_terms(
-            *weights, previous[k], distance[k], failed, success, clearance[k], route_previous[k], route[k]
-        )
-        assert tuple(terms[:6, k]) == expected  # bit for bit
-        assert reward[k] == ((((expected[0] + expected[1]) + expected[2]) + expected[3]) + expected[4]) + expected[5]
+        expected = step_terms(*weights, previous[k], distance[k], bool(collided[k] or out), success, clearance[k])
+        assert tuple(terms[:5, k]) == expected  # bit for bit
+        assert reward[k] == (((expected[0] + expected[1]) + expected[2]) + expected[3]) + expected[4]
         assert terminated[k] == (success or collided[k] or out)
-    assert np.isnan(terms[6]).all()  # rows past the task's six are the caller's
+    assert np.isnan(terms[5]).all()  # rows past the task's five are the caller's
 
 
 def test_chord_and_sensors_match_the_scalar_forms():

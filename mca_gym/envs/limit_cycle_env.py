@@ -17,7 +17,6 @@ from mca_gym.metrics import ControllerTracker, EpisodeMetrics, EpisodeTracker
 from mca_gym.randomization import check_generation, draw_scenario
 from mca_gym.rewards import TERMS, task_terms, weights_of
 from mca_gym.robot import limit_command
-from mca_gym.route import Route
 from mca_gym.scenarios import Scenario, resolve_scenario
 from mca_gym.sensors import ObservationLayout, Sensors
 from mca_gym.world import World
@@ -61,9 +60,8 @@ class MCALimitCycleEnv(gym.Env):
     Sum of the named terms in ``info["reward_terms"]`` (weights in ``RewardConfig``):
     ``progress`` = 1.0 x (previous - current goal distance [m]); ``time`` = -0.01 per step;
     ``collision`` = -10 on touching an obstacle or leaving the arena; ``goal`` = +10 on success;
-    ``proximity`` = 0 x max(0, 1 - clearance / 0.2 m) per step; ``route`` = 0 x (previous - current
-    route distance [m], the shortest collision-free route to the goal, ``mca_gym.route``). The last
-    two are weights for reward shaping (``mca_gym.rewards``), 0 in every registered id.
+    ``proximity`` = 0 x max(0, 1 - clearance / 0.2 m) per step (``mca_gym.rewards``; a weight for
+    reward shaping, 0 in every registered id).
     The reward depends on the state and the action only, never on who drives.
 
     ## Starting State
@@ -242,11 +240,6 @@ class MCALimitCycleEnv(gym.Env):
         self._tracker = EpisodeTracker(self.config.dt, robot.w_max, scenario.robot_radius, robot.v_max, robot.a_max)
         self._v = self._w = 0.0
         self._trajectory = [scenario.start[:2]]
-        self._route = None
-        self._route_distance = 0.0
-        if self._weights[6] != 0.0:  # the route term's weight: only then is the route computed
-            self._route = Route(scenario.obstacle_array, scenario.robot_radius, scenario.goal, scenario.bounds)
-            self._route_distance = self._route.distance(*scenario.start[:2])
 
     def _advance(self, v_cmd: float, w_cmd: float) -> tuple[np.ndarray, dict[str, float], bool]:
         """Apply a command [m/s, rad/s], step the world; returns (obs, reward terms, terminated)."""
@@ -258,18 +251,13 @@ class MCALimitCycleEnv(gym.Env):
         tracker = self._tracker
         tracker.step(travelled, self._w)
         self._trajectory.append(pose[:2])
-        previous, route_previous = self._distance, self._route_distance
+        previous = self._distance
         obs = self._observe(pose)
-        if self._route is not None:
-            self._route_distance = self._route.distance(pose[0], pose[1])
         tracker.collision = collided
         tracker.out_of_bounds = not collided and not self._world.inside_bounds(pose[0], pose[1])
         tracker.success = not (collided or tracker.out_of_bounds) and self._distance <= cfg.goal_radius
         failed = collided or tracker.out_of_bounds
-        terms = task_terms(
-            self._weights, previous, self._distance, failed, tracker.success, self._clearance, route_previous,
-            self._route_distance,
-        )  # fmt: skip
+        terms = task_terms(self._weights, previous, self._distance, failed, tracker.success, self._clearance)
         return obs, terms, tracker.success or failed
 
     def _observe(self, pose: tuple[float, float, float]) -> np.ndarray:
