@@ -180,18 +180,6 @@ ppo-broad-time05:
         randomization: *broad
   hyperparameters: *flat_1m
 
-# ppo-broad-demos2400k with the progress term paid along the shortest collision-free route instead
-# of the straight line (reward.route 1.0, progress 0); --seed sets the seed
-# (docs/experiments/2026-12-17-route-progress.md).
-ppo-broad-route:
-  options:
-    <<: *demos2400k_options
-    env_kwargs:
-      config:
-        reward: {time: -0.03, progress: 0.0, route: 1.0}
-        randomization: *broad
-  hyperparameters: *flat_1m
-
 # ppo-broad-demos2400k with a discount of 0.995 instead of 0.99; --seed sets the seed
 # (docs/experiments/2026-12-17-discount-995.md).
 ppo-broad-gamma995:
