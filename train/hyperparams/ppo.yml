@@ -313,7 +313,7 @@ ppo-supervisor-net256-coef1:
 # ppo-supervisor-net256-coef1 with lags of 0.8 in its demonstrations (mean 4 steps instead of 1);
 # --seed sets the seed (docs/experiments/2026-12-17-supervisor-longer-lags.md).
 ppo-supervisor-lag08:
-  options:
+  options: &supervisor_lag08_options
     <<: *supervisor_net256_coef1_options
     warm_start: {<<: *supervisor_warm, coef: 1.0, lag: 0.8}
   hyperparameters: *supervisor_net256_coef1_hp
@@ -323,8 +323,7 @@ ppo-supervisor-lag08:
 # (docs/experiments/2026-12-17-supervisor-longer-lags.md).
 ppo-supervisor:
   options:
-    <<: *supervisor_net256_coef1_options
-    warm_start: {<<: *supervisor_warm, coef: 1.0, lag: 0.8}
+    <<: *supervisor_lag08_options
     seed: 1
   hyperparameters: *supervisor_net256_coef1_hp
 
