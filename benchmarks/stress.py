@@ -1,0 +1,123 @@
+"""Policies on maps beyond the shipped models' training distribution, each paired with the expert.
+
+    python -m benchmarks.stress                                    # expert, ppo, ppo-supervisor; 1,000 maps a set
+    python -m benchmarks.stress --sets crowded large-robot --policy expert glc dwa --episodes 200
+
+Each set is ``MCA-LimitCycle-v0`` with one generator setting pushed past the range the shipped
+models' recipes train on (``ppo-broad`` in ``train/hyperparams/ppo.yml``: 3-12 obstacles, radii
+0.21-1.3 m, robot radius 0.1-0.35 m, a path with 0.3 m of clearance). The sets are fixed here,
+so a number is comparable across versions; they are reported and never used to choose.
+
+Episode i of a set is ``reset(seed=seed + i)`` under the set's generator, the same map for every
+policy (``ppo-supervisor`` on the supervisor id, which draws the same maps). Per set and policy:
+success with its 95% Wilson interval, the failures by kind, the path ratio over the exact optimum
+(successes), switches per episode ("-" for a policy without controllers), and against the expert
+the episodes only one of the two finishes, with McNemar's exact p (``mca_gym.stats.sign_test``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from dataclasses import dataclass
+from typing import Any
+
+from mca_gym.train.evaluate import Args, evaluate
+
+from mca_gym import stats
+from mca_gym.controllers.mode import Mode
+
+
+@dataclass(frozen=True)
+class StressSet:
+    """One map family beyond the training distribution: what it changes, as ``gym.make`` kwargs."""
+
+    description: str
+    env_kwargs: dict[str, Any]
+
+
+STRESS_SETS: dict[str, StressSet] = {
+    "crowded": StressSet(
+        "13-16 obstacles, half of them placed against another, in the 10 m arena (training: at most 12)",
+        {"config": {"generator": {"n_obstacles": [13, 16], "cluster_probability": 0.5}}},
+    ),
+    "large-obstacles": StressSet(
+        "3-6 obstacles of radius 1.0-1.6 m (training: at most 1.3 m)",
+        {"config": {"generator": {"radius": [1.0, 1.6], "n_obstacles": [3, 6]}}},
+    ),
+    "large-robot": StressSet(
+        "robot radius 0.45 m on the default maps (training: 0.1-0.35 m)",
+        {"config": {"generator": {"robot_radius": 0.45}}},
+    ),
+    "tight-gaps": StressSet(
+        "dense maps whose guaranteed path keeps only 0.1 m beyond the robot radius from every obstacle "
+        "(the generator's 0.3 m; the limit cycles' safety margin is 0.2 m)",
+        {"config": {"density": "dense", "generator": {"path_clearance": 0.1}}},
+    ),
+}
+"""Name -> the set's generator change; the env id is ``MCA-LimitCycle-v0``."""
+
+REFERENCE = "expert"
+"""The policy every other is paired with."""
+
+
+def run_set(name: str, policies: list[str], episodes: int, seed: int, num_envs: int) -> dict[str, Any]:
+    """``train.evaluate`` of ``policies`` (the expert first) on ``episodes`` maps of set ``name``."""
+    ordered = [REFERENCE] + [p for p in policies if p != REFERENCE]
+    args = Args(
+        policy=tuple(ordered),
+        episodes=episodes,
+        seed=seed,
+        named=False,
+        progress=False,
+        num_envs=num_envs,
+        env_kwargs=json.dumps(STRESS_SETS[name].env_kwargs),
+    )
+    return evaluate(args)
+
+
+def table(result: dict[str, Any]) -> str:
+    """One markdown row per policy: success [CI], failures, path ratio, switches, pairing with the expert."""
+    rows = [
+        "| policy | success % [95% CI] | collision % | out % | timeout % | path ratio | switches "
+        "| only expert / only it (p) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    reference = [r.metrics.success for r in result["records"][REFERENCE]]
+    for name, row in result["suite"].items():
+        won = [r.metrics.success for r in result["records"][name]]
+        n = len(won)
+        low, high = stats.wilson_interval(sum(won), n)
+        paired = "-"
+        if name != REFERENCE:
+            only_ref = sum(a and not b for a, b in zip(reference, won, strict=True))
+            only_it = sum(b and not a for a, b in zip(reference, won, strict=True))
+            paired = f"{only_ref} / {only_it} ({stats.sign_test(only_ref, only_it):.2g})"
+        has_modes = any((r.modes != int(Mode.UNKNOWN)).any() for r in result["records"][name])
+        switches = f"{row['switches_mean']:.2f}" if has_modes else "-"
+        rows.append(
+            f"| {name} | {row['success_pct']:.1f} [{100 * low:.1f}, {100 * high:.1f}] | {row['collision_pct']:.1f} | "
+            f"{row['out_of_bounds_pct']:.1f} | {row['timeout_pct']:.1f} | {row['path_ratio_mean']:.3f} | "
+            f"{switches} | {paired} |"
+        )
+    return "\n".join(rows)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--sets", nargs="+", default=list(STRESS_SETS), choices=list(STRESS_SETS), help="stress sets")
+    parser.add_argument(
+        "--policy", nargs="+", default=["ppo", "ppo-supervisor"], help="policies besides the expert (registered names)"
+    )
+    parser.add_argument("--episodes", type=int, default=1000, help="maps per set (seeds --seed ..)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of each set's first map")
+    parser.add_argument("--num-envs", type=int, default=50, help="worlds stepped at once (train.evaluate --num-envs)")
+    args = parser.parse_args()
+    for name in args.sets:
+        result = run_set(name, args.policy, args.episodes, args.seed, args.num_envs)
+        print(f"## {name}: {STRESS_SETS[name].description}; seeds {args.seed}..{args.seed + args.episodes - 1}\n")
+        print(table(result) + "\n", flush=True)
+
+
+if __name__ == "__main__":
+    main()
