@@ -32,13 +32,23 @@ def test_large_robot_maps_carry_the_radius() -> None:
     assert {s.robot_radius for s in _maps("large-robot")} == {0.45}
 
 
-def test_tight_gap_maps_are_dense() -> None:
+def test_tight_gap_maps_are_dense_with_the_narrower_guarantee() -> None:
+    env = gym.make("MCA-LimitCycle-v0", **STRESS_SETS["tight-gaps"].env_kwargs)
+    assert env.unwrapped.config.generator.path_clearance == 0.1  # the generator's default is 0.3 m
     assert min(len(s.obstacles) for s in _maps("tight-gaps")) >= 8
 
 
 @pytest.mark.parametrize("name", sorted(STRESS_SETS))
+def test_flat_and_supervisor_ids_draw_the_same_maps(name: str) -> None:
+    supervisor = gym.make("MCA-LimitCycle-Supervisor-v0", **STRESS_SETS[name].env_kwargs)
+    for seed, flat in enumerate(_maps(name, 5)):
+        supervisor.reset(seed=seed)
+        assert supervisor.unwrapped.scenario == flat
+
+
+@pytest.mark.parametrize("name", sorted(STRESS_SETS))
 def test_every_set_is_a_valid_config(name: str) -> None:
-    env = gym.make("MCA-LimitCycle-Supervisor-v0", **STRESS_SETS[name].env_kwargs)  # both ids accept it
+    env = gym.make("MCA-LimitCycle-Supervisor-v0", **STRESS_SETS[name].env_kwargs)
     obs, _ = env.reset(seed=0)
     assert env.observation_space.contains(obs)
 
