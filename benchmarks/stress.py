@@ -25,7 +25,6 @@ from typing import Any
 from mca_gym.train.evaluate import Args, evaluate
 
 from mca_gym import stats
-from mca_gym.controllers.mode import Mode
 
 
 @dataclass(frozen=True)
@@ -93,8 +92,7 @@ def table(result: dict[str, Any]) -> str:
             only_ref = sum(a and not b for a, b in zip(reference, won, strict=True))
             only_it = sum(b and not a for a, b in zip(reference, won, strict=True))
             paired = f"{only_ref} / {only_it} ({stats.sign_test(only_ref, only_it):.2g})"
-        has_modes = any((r.modes != int(Mode.UNKNOWN)).any() for r in result["records"][name])
-        switches = f"{row['switches_mean']:.2f}" if has_modes else "-"
+        switches = "-" if name in result["without_modes"] else f"{row['switches_mean']:.2f}"
         rows.append(
             f"| {name} | {row['success_pct']:.1f} [{100 * low:.1f}, {100 * high:.1f}] | {row['collision_pct']:.1f} | "
             f"{row['out_of_bounds_pct']:.1f} | {row['timeout_pct']:.1f} | {row['path_ratio_mean']:.3f} | "

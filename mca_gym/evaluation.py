@@ -54,6 +54,11 @@ class EpisodeRecord:
     """Applied angular speed per step [rad/s]."""
 
 
+def has_controller_facts(records: Sequence[EpisodeRecord]) -> bool:
+    """Whether a policy's episodes carry its controllers' modes; without them its switch counts are undefined, not 0."""
+    return any(bool(np.any(r.modes != int(Mode.UNKNOWN))) for r in records)
+
+
 def controller_facts(state: Any, info: dict[str, Any], n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """(modes, lyapunov, avoided), each (n,), of the step just taken; None for a policy without modes."""
     if "mode" in info:  # the supervisor task: the action is the mode, the env ran the controller

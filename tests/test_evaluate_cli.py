@@ -66,6 +66,23 @@ def test_same_scenarios_for_every_policy():
         assert result["records"]["expert"][i].scenario == result["records"]["random"][i].scenario
 
 
+def test_switch_columns_are_undefined_for_a_policy_without_controllers():
+    result = evaluate.evaluate(evaluate.Args(policy=("expert", "random"), episodes=2, progress=False))
+    assert result["without_modes"] == ["random"]
+    table = evaluate.markdown_table(result["suite"], result["without_modes"]).splitlines()
+    header = [c.strip() for c in table[0].strip("|").split("|")]
+    cells = {row.split("|")[1].strip(): [c.strip() for c in row.strip("|").split("|")] for row in table[2:]}
+    for column in ("switches", "sw/obstacle"):
+        k = header.index(column)
+        assert cells["random"][k] == "-"
+        assert float(cells["expert"][k]) > 0
+    named = evaluate.named_table(result["named"], result["without_modes"]).splitlines()[2:]
+    k = 6  # the switches column of the named table
+    for row in named:
+        cells = [c.strip() for c in row.strip("|").split("|")]
+        assert (cells[k] == "-") == (cells[1] == "random")
+
+
 def test_scenarios_file_runs_in_order(tmp_path):
     f = tmp_path / "maps.json"
     f.write_text(json.dumps(["report-one-obstacle", {"obstacles": [[5, 5, 0.5]], "start": [1, 5, 0], "goal": [9, 5]}]))

@@ -19,6 +19,7 @@ import io
 import math
 import re
 import sys
+from collections.abc import Collection
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -29,7 +30,7 @@ from tqdm import tqdm
 
 import mca_gym  # noqa: F401  (registers the env ids)
 from mca_gym import baselines
-from mca_gym.evaluation import EpisodeRecord, run_episode, run_episodes
+from mca_gym.evaluation import EpisodeRecord, has_controller_facts, run_episode, run_episodes
 from mca_gym.io import atomic_write_json, atomic_write_text
 from mca_gym.metrics import summarize
 from mca_gym.scenarios import NAMED_SCENARIOS, Scenario, load_scenarios
@@ -96,7 +97,11 @@ class Args:
 
 
 def evaluate(args: Args) -> dict[str, Any]:
-    """Run the benchmark; returns {"suite": {policy: row}, "named": [...], "records": {...}}."""
+    """Run the benchmark; returns {"suite": {policy: row}, "named": [...], "records": {...}, "without_modes": [...]}.
+
+    ``without_modes``: the policies whose episodes carry no controller modes (flat actions), for
+    which the switch counts are undefined rather than 0.
+    """
     unknown = [p for p in args.policy if not baselines.is_policy(p)]
     if unknown:
         raise SystemExit(
@@ -145,22 +150,29 @@ def evaluate(args: Args) -> dict[str, Any]:
                 named_env = gym.make(baselines.env_id_for(name, args.env_id), scenario=scenario_name, **env_kwargs)
                 m = run_episode(named_env, baselines.make_policy(name, named_env)).metrics
                 named.append({"scenario": scenario_name, "policy": name, **m.to_dict()})
-    return {"suite": suite, "named": named, "records": records}
+    without_modes = [name for name, recs in records.items() if not has_controller_facts(recs)]
+    return {"suite": suite, "named": named, "records": records, "without_modes": without_modes}
 
 
-def markdown_table(suite: dict[str, dict[str, float]]) -> str:
-    """The benchmark table, one row per policy."""
+SWITCH_COLUMNS = ("switches_mean", "switches_per_obstacle_mean")
+"""Columns undefined for a policy without controllers: shown as "-"."""
+
+
+def markdown_table(suite: dict[str, dict[str, float]], without_modes: Collection[str] = ()) -> str:
+    """The benchmark table, one row per policy; "-" in the switch columns of ``without_modes``."""
     head = "| policy | episodes | " + " | ".join(label for _, label, _ in COLUMNS) + " |"
     rule = "|" + "---|" * (len(COLUMNS) + 2)
     rows = [head, rule]
     for name, row in suite.items():
-        cells = [_fmt(fmt, row[key]) for key, _, fmt in COLUMNS]
+        cells = [
+            "-" if name in without_modes and key in SWITCH_COLUMNS else _fmt(fmt, row[key]) for key, _, fmt in COLUMNS
+        ]
         rows.append(f"| {name} | {int(row['episodes'])} | " + " | ".join(cells) + " |")
     return "\n".join(rows)
 
 
-def named_table(named: list[dict[str, Any]]) -> str:
-    """The named report scenarios, one row per (scenario, policy)."""
+def named_table(named: list[dict[str, Any]], without_modes: Collection[str] = ()) -> str:
+    """The named report scenarios, one row per (scenario, policy); "-" for the switches of ``without_modes``."""
     rows = [
         "| scenario | policy | success | path length [m] | optimal [m] | ratio | switches | min clear [m] |",
         "|---|---|---|---|---|---|---|---|",
@@ -168,7 +180,8 @@ def named_table(named: list[dict[str, Any]]) -> str:
     for r in named:
         rows.append(
             f"| {r['scenario']} | {r['policy']} | {r['success']} | {_fmt('{:.2f}', r['path_length'])} | "
-            f"{_fmt('{:.2f}', r['optimal_length'])} | {_fmt('{:.3f}', r['path_ratio'])} | {r['switches']} | "
+            f"{_fmt('{:.2f}', r['optimal_length'])} | {_fmt('{:.3f}', r['path_ratio'])} | "
+            f"{'-' if r['policy'] in without_modes else r['switches']} | "
             f"{_fmt('{:.3f}', r['min_clearance'])} |"
         )
     return "\n".join(rows)
@@ -180,9 +193,9 @@ def main(args: Args) -> None:
     suite_name = (
         str(args.scenarios) if args.scenarios else f"{args.env_id}, seeds {args.seed}..{args.seed + args.episodes - 1}"
     )
-    text = f"## Suite: {suite_name}\n\n{markdown_table(result['suite'])}\n"
+    text = f"## Suite: {suite_name}\n\n{markdown_table(result['suite'], result['without_modes'])}\n"
     if result["named"]:
-        text += f"\n## Named report scenarios\n\n{named_table(result['named'])}\n"
+        text += f"\n## Named report scenarios\n\n{named_table(result['named'], result['without_modes'])}\n"
     print(text)
     episode_rows = _episode_rows(result["records"], args.save_trajectories)
     if args.episodes_json:
