@@ -89,8 +89,7 @@ def table(result: dict[str, Any]) -> str:
         low, high = stats.wilson_interval(sum(won), n)
         paired = "-"
         if name != REFERENCE:
-            only_ref = sum(a and not b for a, b in zip(reference, won, strict=True))
-            only_it = sum(b and not a for a, b in zip(reference, won, strict=True))
+            only_ref, only_it = stats.discordant(reference, won)
             paired = f"{only_ref} / {only_it} ({stats.sign_test(only_ref, only_it):.2g})"
         switches = "-" if name in result["without_modes"] else f"{row['switches_mean']:.2f}"
         rows.append(

@@ -155,3 +155,17 @@ def sign_test(wins: int, losses: int) -> float:
     n = w + check.integer(losses, "losses", check.Interval(0, math.inf))
     tail = sum(math.comb(n, i) for i in range(min(w, n - w) + 1)) / 2.0**n
     return min(1.0, 2.0 * tail)
+
+
+def discordant(won_a: np.ndarray | list, won_b: np.ndarray | list) -> tuple[int, int]:
+    """(pairs only A wins, pairs only B wins) of two policies' success flags on the same episodes.
+
+    Their :func:`sign_test` is McNemar's exact test.
+
+    Raises:
+        ValueError: the two lists differ in length (not the same episodes).
+    """
+    a, b = np.asarray(won_a, dtype=bool), np.asarray(won_b, dtype=bool)
+    if a.shape != b.shape or a.ndim != 1:
+        raise ValueError(f"success flags of the same episodes needed, got {a.shape} and {b.shape}")
+    return int((a & ~b).sum()), int((b & ~a).sum())

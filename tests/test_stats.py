@@ -77,3 +77,9 @@ def test_wilson_bounds_are_where_the_score_test_rejects(k, n):
 def test_wilson_refuses_impossible_counts():
     with pytest.raises(ValueError, match="successes"):
         stats.wilson_interval(11, 10)
+
+
+def test_discordant_counts_the_pairs_only_one_policy_wins():
+    assert stats.discordant([True, True, False, False, True], [True, False, True, False, False]) == (2, 1)
+    with pytest.raises(ValueError, match="same episodes"):
+        stats.discordant([True], [True, False])

@@ -94,7 +94,7 @@ def compare(a: list[dict[str, str]], b: list[dict[str, str]], args: Args) -> dic
     pair(a, b)
     won_a = np.array([r["success"] == "True" for r in a])
     won_b = np.array([r["success"] == "True" for r in b])
-    only_a, only_b = int((won_a & ~won_b).sum()), int((won_b & ~won_a).sum())
+    only_a, only_b = stats.discordant(won_a, won_b)
     result: dict[str, Any] = {
         "episodes": len(a),
         "outcomes": {o: [sum(r[o] == "True" for r in a), sum(r[o] == "True" for r in b)] for o in OUTCOMES},
