@@ -205,16 +205,16 @@ def test_disjoint_sets_merge_and_see_cycles():
 
 def test_search_queue_pops_distance_node_pairs_in_lexicographic_order():
     """Dijkstra's queue: (distance, node) pairs leave in sorted order, ties broken by node, as heapq's tuples."""
-    from mca_gym.planning.shortest_path import _pop, _push
+    from mca_gym.planning.tangent_graph import pop, push
 
     rng = np.random.default_rng(4)
     pairs = {(float(rng.integers(0, 6)) / 4.0, int(node)) for node in rng.permutation(60)}  # many equal distances
     keys, nodes = np.empty(len(pairs)), np.empty(len(pairs), dtype=np.int64)
     size = 0
     for key, node in pairs:
-        size = _push(keys, nodes, size, key, node)
+        size = push(keys, nodes, size, key, node)
     popped = []
     while size:
         popped.append((float(keys[0]), int(nodes[0])))
-        size = _pop(keys, nodes, size)
+        size = pop(keys, nodes, size)
     assert popped == sorted(pairs)
