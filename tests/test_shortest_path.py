@@ -218,3 +218,47 @@ def test_search_queue_pops_distance_node_pairs_in_lexicographic_order():
         popped.append((float(keys[0]), int(nodes[0])))
         size = pop(keys, nodes, size)
     assert popped == sorted(pairs)
+
+
+def test_polyline_samples_arcs_as_numpy_linspace():
+    """The compiled sampler gives the bits of ``a0 + np.linspace(0, span, n)[1:]`` (spans of any sign, and 0)."""
+    from mca_gym.planning.tangent_graph import polyline
+
+    centres, radii = np.array([[1.0, 2.0], [-3.0, 0.5]]), np.array([0.7, 1.3])
+    points = np.array([[0.0, 0.0], [5.0, 5.0]])
+    circle, angle = np.array([0, -1, 1, 1]), np.array([0.3, 0.0, 5.9, 2.0])
+    span, target = np.array([1.234, 0.0, -2.5, 0.0]), np.array([-1, 1, -1, -1])
+    expected = [points[0]]
+    for i, a0, delta, node in zip(circle, angle, span, target, strict=True):
+        if i < 0:
+            expected.append(points[node])
+            continue
+        n = max(2, int(math.ceil(abs(delta) * radii[i] / 0.05)) + 1)
+        ang = a0 + np.linspace(0.0, delta, n)[1:]
+        expected.extend(centres[i] + radii[i] * np.stack([np.cos(ang), np.sin(ang)], axis=1))
+    np.testing.assert_array_equal(polyline(points, centres, radii, circle, angle, span, target, 0.05), expected)
+
+
+def test_circle_nodes_order_each_circle_by_angle_and_leave_ties_to_numpy():
+    """Groups of distinct angles come sorted; a group with a shared angle is reported and left in node order."""
+    from mca_gym.planning.tangent_graph import build_segments, circle_nodes
+
+    rng = np.random.default_rng(7)
+    centres, radii = rng.uniform(0.0, 8.0, (6, 2)), rng.uniform(0.2, 0.8, 6)
+    points, circle_of, *_ = build_segments(
+        np.array([-1.0, -1.0]), np.array([9.0, 9.0]), centres, radii, False, (0.0,) * 4
+    )
+    on, circle, angles, tied = circle_nodes(points, circle_of, centres)
+    assert len(tied) == 0 and len(on) == np.count_nonzero(circle_of >= 0)
+    assert np.all(np.diff(circle) >= 0) and np.all(circle_of[on] == circle)
+    assert all(np.all(np.diff(angles[circle == c]) > 0) for c in range(6))
+    # three equal circles in a row: the outer tangents of (0, 1) and (0, 2) touch circle 0 at one point
+    centres, radii = np.array([[0.0, 0.0], [2.0, 0.0], [4.0, 0.0]]), np.full(3, 0.5)
+    points, circle_of, *_ = build_segments(
+        np.array([-2.0, 0.1]), np.array([6.0, 0.1]), centres, radii, False, (0.0,) * 4
+    )
+    on, circle, angles, tied = circle_nodes(points, circle_of, centres)
+    assert len(tied) > 0
+    for lo, hi in tied.tolist():
+        assert np.all(np.diff(on[lo:hi]) > 0)  # node order, for NumPy's sort
+        assert len(np.unique(angles[lo:hi])) < hi - lo
