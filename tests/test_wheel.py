@@ -26,12 +26,13 @@ def wheel(tmp_path_factory):
     return path
 
 
-def test_the_wheel_holds_the_models_and_no_generic_top_level_name(wheel):
+def test_the_wheel_holds_the_models_the_licence_and_no_generic_top_level_name(wheel):
     names = zipfile.ZipFile(wheel).namelist()
     tops = {n.split("/")[0] for n in names if not n.split("/")[0].endswith(".dist-info")}
     assert tops == {"mca_gym"}
     for data in ("baselines/models/ppo_flat.zip", "baselines/models/ppo_supervisor.zip", "train/hyperparams/ppo.yml"):
         assert f"mca_gym/{data}" in names
+    assert any(n.endswith(".dist-info/licenses/LICENSE") or n.endswith(".dist-info/LICENSE") for n in names)
 
 
 def test_the_benchmark_runs_from_a_fresh_venv_in_a_folder_with_its_own_train_py(wheel, tmp_path):
