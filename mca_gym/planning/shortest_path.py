@@ -12,7 +12,8 @@ visibility graph is exact:
   arc enters another circle (overlapping obstacles) or leaves the bounds.
 
 Dijkstra on that graph returns the optimum. Walls never bend a geodesic here: the arena is
-convex, so a segment between two points inside it stays inside.
+convex, so a segment between two points inside it stays inside. The graph is built, searched and
+sampled by the compiled kernels of :mod:`mca_gym.planning.tangent_graph`.
 """
 
 from __future__ import annotations
@@ -72,7 +73,7 @@ def shortest_path(
         return ShortestPath(float(np.linalg.norm(goal - start)), np.stack([start, goal]))
     points, circle_of, u, v, length = tangent_graph.build_segments(start, goal, centres, radii, bounded, box)
     on, circle, angles, tied = tangent_graph.circle_nodes(points, circle_of, centres)
-    for lo, hi in tied.tolist():
+    for lo, hi in tied.tolist():  # a circle whose nodes share an angle: NumPy's default sort orders them
         by_angle = lo + angles[lo:hi].argsort()
         on[lo:hi], angles[lo:hi] = on[by_angle], angles[by_angle]
     distance, *path = tangent_graph.solve(len(points), on, circle, angles, u, v, length, centres, radii, bounded, box)
