@@ -2,7 +2,7 @@
 
 A segment starts from a configuration and follows the limit-cycle field of one obstacle with
 ideal heading tracking at the planning speed, until it crosses the obstacle's x' = 0 line. Many
-mu values are simulated at once, vectorised over mu.
+mu values are simulated in one call of a compiled (numba) kernel.
 """
 
 from __future__ import annotations
@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from mca_gym.controllers.limit_cycle import CLOCKWISE, COUNTER_CLOCKWISE
 from mca_gym.planning.config import GLCConfig
@@ -67,21 +68,16 @@ class PlanningScene:
 
     def visible(self, pts: np.ndarray) -> np.ndarray:
         """For points (K, 2): is the straight segment to the target free of every safety circle?"""
-        if not len(self.unsafe):
-            return np.ones(len(pts), dtype=bool)
-        ab = self.target - pts  # (K, 2)
-        denom = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
-        rel = self.centres[None, :, :] - pts[:, None, :]  # (K, N, 2)
-        t = np.clip(np.einsum("knj,kj->kn", rel, ab) / denom[:, None], 0.0, 1.0)
-        nearest = pts[:, None, :] + t[..., None] * ab[:, None, :]
-        gap = np.hypot(nearest[..., 0] - self.centres[None, :, 0], nearest[..., 1] - self.centres[None, :, 1])
-        return np.all(gap >= self.unsafe[None, :], axis=1)
+        tx, ty = float(self.target[0]), float(self.target[1])
+        return np.array(
+            [_visible(float(px), float(py), tx, ty, self.centres, self.unsafe) for px, py in pts], dtype=bool
+        )
 
     def simulate(self, config: tuple[float, float, float], j: int, s: int, mus: np.ndarray) -> list[Segment]:
         """Elementary limit-cycle segments around obstacle j for each mu (spec 5.2); cost inf if infeasible."""
         cfg = self.cfg
         k = len(mus)
-        ox, oy = self.centres[j]
+        ox, oy = (float(v) for v in self.centres[j])
         r_c = float(self.r_c[j])
         alpha = math.atan2(self.target[1] - oy, self.target[0] - ox)
         ca, sa = math.cos(alpha), math.sin(alpha)
@@ -89,53 +85,12 @@ class PlanningScene:
         start_distance = math.hypot(config[0] - ox, config[1] - oy)
         max_steps = int((start_distance + 2.0 * math.pi * r_c + 2.0) / step) + 1
         extra = int(0.5 * math.pi * r_c / step) + 1
-        x = np.full(k, config[0])
-        y = np.full(k, config[1])
-        trace = [np.stack([x, y], axis=1)]
-        alive = np.ones(k, dtype=bool)
-        done_at = np.full(k, -1)
-        visible_at = np.full(k, -1)
-        hits: list[set[int]] = [set() for _ in range(k)]
-        failed = np.zeros(k, dtype=bool)
-        prev_xp = ca * (x - ox) + sa * (y - oy)
-        for n in range(1, max_steps + 1):
-            xs, ys = x - ox, y - oy
-            q = r_c * r_c - xs * xs - ys * ys
-            fx = s * ys + mus * xs * q
-            fy = -s * xs + mus * ys * q
-            norm = np.maximum(np.hypot(fx, fy), 1e-12)
-            x = np.where(alive, x + step * fx / norm, x)
-            y = np.where(alive, y + step * fy / norm, y)
-            pts = np.stack([x, y], axis=1)
-            trace.append(pts)
-            if len(self.unsafe):
-                d = np.hypot(x[:, None] - self.centres[None, :, 0], y[:, None] - self.centres[None, :, 1])
-                inside = (d < self.unsafe[None, :]) & alive[:, None]
-                for i in np.flatnonzero(inside.any(axis=1)):
-                    hits[i].update(np.flatnonzero(inside[i]).tolist())
-                    alive[i] = False
-                    failed[i] = done_at[i] < 0
-            x0, y0, x1, y1 = self.inner_bounds
-            outside = alive & ((x < x0) | (x > x1) | (y < y0) | (y > y1))  # too close to the arena's edge
-            failed |= outside & (done_at < 0)
-            alive &= ~outside
-            if cfg.shortcuts:
-                look = alive & (visible_at < 0)
-                if look.any():
-                    seen = np.zeros(k, dtype=bool)
-                    seen[look] = self.visible(pts[look])
-                    visible_at[seen] = n
-            xp = ca * (x - ox) + sa * (y - oy)
-            crossed = alive & (done_at < 0) & (prev_xp <= 0.0) & (xp > 0.0)
-            done_at[crossed] = n
-            prev_xp = xp
-            # Past its end a segment only runs on (shortcuts) until the target shows, for at most
-            # a quarter circle: the visible leaf can lie just beyond the x' = 0 line.
-            over = (done_at >= 0) & ((visible_at >= 0) | (not cfg.shortcuts) | (n - done_at > extra))
-            alive &= ~over
-            if not alive.any():
-                break
-        trace_arr = np.stack(trace, axis=1)  # (K, steps + 1, 2)
+        trace_arr, done_at, visible_at, failed, hit = _simulate(
+            float(config[0]), float(config[1]), (ox, oy, r_c, ca, sa), int(s), np.asarray(mus, dtype=float),
+            step, max_steps, extra, self.centres, self.unsafe, self.inner_bounds, bool(cfg.shortcuts),
+            (float(self.target[0]), float(self.target[1])),
+        )  # fmt: skip
+        hits = [set(np.flatnonzero(row).tolist()) for row in hit]
         out: list[Segment] = []
         pt_y = s * r_c  # tangent point (0, +R_c) for cw, (0, -R_c) for ccw, in the obstacle frame
         for i in range(k):
@@ -278,3 +233,96 @@ def optimal_segment(
         return None, evaluated
     best = next(seg for mu, seg in evaluated if mu == best_mu)
     return (best_mu, best), evaluated
+
+
+@njit(cache=True, error_model="numpy")
+def _visible(px: float, py: float, tx: float, ty: float, centres: np.ndarray, unsafe: np.ndarray) -> bool:
+    """Whether the straight segment (px, py) -> target (tx, ty) keeps out of every circle ``unsafe`` [m]."""
+    abx, aby = tx - px, ty - py
+    denom = abx * abx + aby * aby
+    denom = 1e-300 if denom < 1e-300 else denom
+    for j in range(len(unsafe)):
+        cx, cy = centres[j, 0], centres[j, 1]
+        t = ((cx - px) * abx + (cy - py) * aby) / denom
+        t = 0.0 if t < 0.0 else 1.0 if t > 1.0 else t
+        if not math.hypot(px + t * abx - cx, py + t * aby - cy) >= unsafe[j]:
+            return False
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def _simulate(
+    x0: float,
+    y0: float,
+    frame: tuple[float, float, float, float, float],
+    s: int,
+    mus: np.ndarray,
+    step: float,
+    max_steps: int,
+    extra: int,
+    centres: np.ndarray,
+    unsafe: np.ndarray,
+    bounds: tuple[float, float, float, float],
+    shortcuts: bool,
+    target: tuple[float, float],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Run the segments of every mu from (x0, y0) [m] around the obstacle of ``frame`` (ox, oy, R_c, cos, sin of alpha).
+
+    Each step moves every live run ``step`` [m] along the normalised limit-cycle field of
+    direction ``s``. A run dies on entering a circle ``unsafe`` (its hits are recorded; a failure
+    unless it had already ended), on leaving ``bounds`` (a failure unless ended), and once ended
+    (crossed x' = 0) when its target is seen, or without ``shortcuts``, or ``extra`` steps on.
+
+    Returns (trace (K, steps + 1, 2) [m], the step each run ended or -1, the step its target
+    became visible or -1, whether it failed, (K, N) the circles it entered).
+    """
+    ox, oy, r_c, ca, sa = frame
+    bx0, by0, bx1, by1 = bounds
+    k, n_obs = len(mus), len(unsafe)
+    trace = np.empty((k, max_steps + 1, 2))
+    x, y = np.full(k, x0), np.full(k, y0)
+    trace[:, 0, 0], trace[:, 0, 1] = x0, y0
+    alive = np.ones(k, dtype=np.bool_)
+    done_at, visible_at = np.full(k, -1, dtype=np.int64), np.full(k, -1, dtype=np.int64)
+    failed, hit = np.zeros(k, dtype=np.bool_), np.zeros((k, n_obs), dtype=np.bool_)
+    prev_xp = ca * (x - ox) + sa * (y - oy)
+    last = 0
+    for n in range(1, max_steps + 1):
+        last = n
+        any_alive = False
+        for i in range(k):
+            xs, ys = x[i] - ox, y[i] - oy
+            q = r_c * r_c - xs * xs - ys * ys
+            fx = s * ys + mus[i] * xs * q
+            fy = -s * xs + mus[i] * ys * q
+            norm = math.hypot(fx, fy)
+            norm = 1e-12 if norm < 1e-12 else norm
+            if alive[i]:
+                x[i], y[i] = x[i] + step * fx / norm, y[i] + step * fy / norm
+            trace[i, n, 0], trace[i, n, 1] = x[i], y[i]
+            if alive[i]:
+                entered = False
+                for j in range(n_obs):
+                    if math.hypot(x[i] - centres[j, 0], y[i] - centres[j, 1]) < unsafe[j]:
+                        hit[i, j] = entered = True
+                if entered:
+                    alive[i] = False
+                    failed[i] = done_at[i] < 0
+            if alive[i] and (x[i] < bx0 or x[i] > bx1 or y[i] < by0 or y[i] > by1):  # too close to the edge
+                failed[i] |= done_at[i] < 0
+                alive[i] = False
+            if shortcuts and alive[i] and visible_at[i] < 0:
+                if _visible(x[i], y[i], target[0], target[1], centres, unsafe):
+                    visible_at[i] = n
+            xp = ca * (x[i] - ox) + sa * (y[i] - oy)
+            if alive[i] and done_at[i] < 0 and prev_xp[i] <= 0.0 and xp > 0.0:
+                done_at[i] = n
+            prev_xp[i] = xp
+            # Past its end a segment only runs on (shortcuts) until the target shows, for at most
+            # a quarter circle: the visible leaf can lie just beyond the x' = 0 line.
+            if done_at[i] >= 0 and (visible_at[i] >= 0 or not shortcuts or n - done_at[i] > extra):
+                alive[i] = False
+            any_alive |= alive[i]
+        if not any_alive:
+            break
+    return trace[:, : last + 1], done_at, visible_at, failed, hit
