@@ -105,3 +105,30 @@ def test_glc_policy_follows_the_plan_in_the_env():
         record = run_episode(env, policy, seed=seed)
         assert record.metrics.success and not record.metrics.collision
         assert set(np.unique(record.modes)) <= {0, 1, 2}
+
+
+@pytest.mark.parametrize("s", [CLOCKWISE, COUNTER_CLOCKWISE])
+def test_a_segment_steps_along_the_limit_cycle_field_onto_its_orbit(s):
+    """Each step moves speed * dt along the field; the run turns in the sense s and settles on R_c."""
+    scenario = Scenario(obstacles=((5.0, 5.0, 0.8),), start=(2.0, 5.2, 0.0), goal=(9.0, 5.0))
+    scene = PlanningScene(scenario, GLCConfig(shortcuts=False))
+    (seg,) = scene.simulate((2.0, 5.2, 0.0), 0, s, np.array([8.0 / float(scene.r_c[0]) ** 2]))
+    cfg = scene.cfg
+    steps = np.diff(seg.path, axis=0)
+    np.testing.assert_allclose(np.hypot(steps[:, 0], steps[:, 1]), cfg.speed * cfg.dt, rtol=1e-12)
+    rel = seg.path[:-1] - scene.centres[0]
+    cross = rel[:, 0] * steps[:, 1] - rel[:, 1] * steps[:, 0]  # > 0: counter-clockwise about the obstacle
+    radius = np.hypot(rel[:, 0], rel[:, 1])
+    near = radius < 1.5 * scene.r_c[0]
+    assert near.any() and np.all(np.sign(cross[near]) == -s)
+    assert abs(radius[-1] - scene.r_c[0]) < 0.05 * scene.r_c[0]
+    assert np.all(radius[near] >= scene.unsafe[0]) and not seg.hits
+
+
+def test_a_segment_into_a_circle_records_the_hit_and_fails():
+    # a second obstacle sits on the orbit of the first: the run enters it
+    scenario = Scenario(obstacles=((5.0, 5.0, 0.8), (5.0, 6.25, 0.4)), start=(2.0, 5.0, 0.0), goal=(9.0, 5.0))
+    scene = PlanningScene(scenario, GLCConfig(shortcuts=False))
+    (seg,) = scene.simulate((2.0, 5.0, 0.0), 0, CLOCKWISE, np.array([8.0 / float(scene.r_c[0]) ** 2]))
+    assert seg.hits == {1} and not math.isfinite(seg.cost)
+    assert len(seg.path) == 1  # an infeasible segment keeps only its start
