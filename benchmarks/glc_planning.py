@@ -2,8 +2,9 @@
 
     python -m benchmarks.glc_planning            # report map x 20, 100 random 8-obstacle maps
 
-Reports the median and max planning time, the nodes expanded, the maps without a plan, and the
-plan length over the exact shortest path with the same clearance (R_R + M_s).
+Reports (after one untimed plan, which loads the compiled kernels) the median and max planning
+time, the nodes expanded, the maps without a plan, and the plan length over the exact shortest
+path with the same clearance (R_R + M_s).
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ def main() -> None:
     cfg = GLCConfig(shortcuts=not args.no_shortcuts)
 
     report = NAMED_SCENARIOS["glc-five-obstacles"]
+    glc_star(report, cfg)  # untimed: the compiled kernels load on first use
     runs = [glc_star(report, cfg) for _ in range(20)]
     exact = shortest_path(
         report.start[:2], report.goal, report.obstacle_array, report.robot_radius + cfg.safety_margin, report.bounds
