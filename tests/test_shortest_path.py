@@ -2,6 +2,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from mca_gym import sample_scenario
 from mca_gym.planning.shortest_path import shortest_path
@@ -262,3 +264,42 @@ def test_circle_nodes_order_each_circle_by_angle_and_leave_ties_to_numpy():
     for lo, hi in tied.tolist():
         assert np.all(np.diff(on[lo:hi]) > 0)  # node order, for NumPy's sort
         assert len(np.unique(angles[lo:hi])) < hi - lo
+
+
+_coordinate = st.floats(0.0, 10.0, allow_nan=False)
+_circles = st.lists(st.tuples(_coordinate, _coordinate, st.floats(0.1, 1.5)), max_size=10)
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    circles=_circles,
+    start=st.tuples(_coordinate, _coordinate),
+    goal=st.tuples(_coordinate, _coordinate),
+    clearance=st.floats(0.0, 0.3),
+    bounded=st.booleans(),
+)
+def test_the_optimum_is_free_symmetric_and_never_lengthened_by_removing_a_circle(
+    circles, start, goal, clearance, bounded
+):
+    """Invariants of an exact shortest path, whatever the map: checked on the path, not against another solver."""
+    obstacles = np.array(circles, dtype=float).reshape(-1, 3)
+    bounds = (0.0, 0.0, 10.0, 10.0) if bounded else None
+    path = shortest_path(start, goal, obstacles, clearance, bounds)
+    back = shortest_path(goal, start, obstacles, clearance, bounds)
+    assert path.feasible == back.feasible
+    if not path.feasible:
+        return
+    straight = math.dist(start, goal)
+    assert path.length >= straight - 1e-9
+    assert back.length == pytest.approx(path.length, rel=1e-9, abs=1e-9)
+    pts = path.points
+    np.testing.assert_allclose(pts[0], start, atol=1e-12)
+    np.testing.assert_allclose(pts[-1], goal, atol=1e-9)
+    if len(obstacles):  # every vertex (segment ends, arc samples) keeps the clearance
+        gaps = np.hypot(pts[:, None, 0] - obstacles[None, :, 0], pts[:, None, 1] - obstacles[None, :, 1])
+        assert np.all(gaps >= obstacles[None, :, 2] + clearance - 1e-6)
+    chords = float(np.sum(np.hypot(*np.diff(pts, axis=0).T)))  # arcs sampled by chords: a little shorter
+    assert path.length * (1.0 - 1e-3) - 1e-9 <= chords <= path.length + 1e-9
+    if len(obstacles):
+        fewer = shortest_path(start, goal, obstacles[:-1], clearance, bounds)
+        assert fewer.feasible and fewer.length <= path.length + 1e-9
