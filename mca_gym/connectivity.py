@@ -72,15 +72,27 @@ def _crosses(sx: float, sy: float, gx: float, gy: float, px: float, py: float, q
 
 
 @_jit
-def _free(
-    px: float, py: float, centres: np.ndarray, radii: np.ndarray, x0: float, y0: float, x1: float, y1: float
-) -> bool:
-    """Whether p lies outside every disc and inside the bounds, within ``TOL`` [m]."""
+def outside_discs(px: float, py: float, centres: np.ndarray, radii: np.ndarray) -> bool:
+    """Whether p lies outside every disc (centres (N, 2), radii (N,)), within ``TOL`` [m]."""
     for i in range(len(radii)):
         dx, dy = px - centres[i, 0], py - centres[i, 1]
         if not (math.sqrt(dx * dx + dy * dy) >= radii[i] - TOL):
             return False
+    return True
+
+
+@_jit
+def in_box(px: float, py: float, x0: float, y0: float, x1: float, y1: float) -> bool:
+    """Whether p lies inside the bounds [x0, x1] x [y0, y1], within ``TOL`` [m]."""
     return px >= x0 - TOL and px <= x1 + TOL and py >= y0 - TOL and py <= y1 + TOL
+
+
+@_jit
+def _free(
+    px: float, py: float, centres: np.ndarray, radii: np.ndarray, x0: float, y0: float, x1: float, y1: float
+) -> bool:
+    """Whether p lies outside every disc and inside the bounds, within ``TOL`` [m]."""
+    return outside_discs(px, py, centres, radii) and in_box(px, py, x0, y0, x1, y1)
 
 
 @_jit

@@ -19,7 +19,7 @@ import math
 import numpy as np
 from numba import njit
 
-from mca_gym.connectivity import TOL
+from mca_gym.connectivity import TOL, in_box, outside_discs
 
 TWO_PI = 2.0 * math.pi
 EXTREMES = np.array([0.0, 0.5 * math.pi, math.pi, 1.5 * math.pi])
@@ -29,12 +29,8 @@ EXTREMES = np.array([0.0, 0.5 * math.pi, math.pi, 1.5 * math.pi])
 @njit(cache=True)
 def point_free(px: float, py: float, centres: np.ndarray, radii: np.ndarray, bounded: bool, bounds: tuple) -> bool:
     """Whether (px, py) lies outside every circle and, if ``bounded``, inside the bounds, within ``TOL`` [m]."""
-    for j in range(len(radii)):
-        dx, dy = px - centres[j, 0], py - centres[j, 1]
-        if not np.sqrt(dx * dx + dy * dy) >= radii[j] - TOL:
-            return False
     x0, y0, x1, y1 = bounds
-    return not bounded or (x0 - TOL <= px <= x1 + TOL and y0 - TOL <= py <= y1 + TOL)
+    return outside_discs(px, py, centres, radii) and (not bounded or in_box(px, py, x0, y0, x1, y1))
 
 
 @njit(cache=True)
@@ -138,6 +134,26 @@ def _node(circle: int, slot: int) -> int:
     return 0 if circle == -1 else 1 if circle == -2 else slot
 
 
+@njit(cache=True)
+def _group(keys: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """A stable counting sort of the items with a key in [0, n) (negative keys are left out).
+
+    Returns (the items' indices grouped by key, in index order within a group; (n + 1,) offsets:
+    group g is ``order[offsets[g]:offsets[g + 1]]``).
+    """
+    offsets = np.zeros(n + 1, dtype=np.int64)
+    for k in range(len(keys)):
+        if keys[k] >= 0:
+            offsets[keys[k] + 1] += 1
+    offsets = np.cumsum(offsets)
+    order, fill = np.empty(offsets[-1], dtype=np.int64), offsets[:-1].copy()
+    for k in range(len(keys)):
+        if keys[k] >= 0:
+            order[fill[keys[k]]] = k
+            fill[keys[k]] += 1
+    return order, offsets
+
+
 @njit(cache=True, error_model="numpy")
 def circle_nodes(
     points: np.ndarray, circle_of: np.ndarray, centres: np.ndarray
@@ -150,17 +166,7 @@ def circle_nodes(
     always seen); every other group is sorted here (distinct angles have one order).
     """
     n = len(centres)
-    count = np.zeros(n + 1, dtype=np.int64)
-    for k in range(len(circle_of)):
-        if circle_of[k] >= 0:
-            count[circle_of[k] + 1] += 1
-    first = np.cumsum(count)
-    fill = first[:-1].copy()
-    on = np.empty(first[-1], dtype=np.int64)
-    for k in range(len(circle_of)):  # a stable sort by circle
-        if circle_of[k] >= 0:
-            on[fill[circle_of[k]]] = k
-            fill[circle_of[k]] += 1
+    on, first = _group(circle_of, n)
     circle, angles = circle_of[on], np.empty(len(on))
     for k in range(len(on)):
         c = circle[k]
@@ -235,14 +241,7 @@ def solve(
             arc_circle[e] = arc_circle[e + 1] = c
             angle[e], span[e], angle[e + 1], span[e + 1] = a0, d, a0 + d, -d
             e += 2
-    offsets = np.zeros(n_nodes + 1, dtype=np.int64)  # CSR by source, each node's edges in listed order
-    for k in range(n_edges):
-        offsets[source[k] + 1] += 1
-    offsets = np.cumsum(offsets)
-    order, fill = np.empty(n_edges, dtype=np.int64), offsets[:-1].copy()
-    for k in range(n_edges):
-        order[fill[source[k]]] = k
-        fill[source[k]] += 1
+    order, offsets = _group(source, n_nodes)  # CSR by source, each node's edges in listed order
     distance, via = dijkstra(offsets, target[order], weight[order])
     count, node = 0, 1
     while math.isfinite(distance) and via[node] >= 0:
