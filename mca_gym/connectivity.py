@@ -13,6 +13,7 @@ import numpy as np
 from numba import njit
 
 from mca_gym.disjoint_sets import join, relate
+from mca_gym.rows import put
 
 TOL = 1e-7
 """Geometric tolerance [m] of the exact planners: a point this close to a disc still counts as free, so a
@@ -125,8 +126,8 @@ def connected_verdict(
     for a in range(n):
         for b in range(a + 1, n):
             if math.hypot(centres[a, 0] - centres[b, 0], centres[a, 1] - centres[b, 1]) <= radii[a] + radii[b]:
-                ends[e] = a, b
-                segments[e] = centres[a, 0], centres[a, 1], centres[b, 0], centres[b, 1]
+                put(ends, e, (a, b))
+                put(segments, e, (centres[a, 0], centres[a, 1], centres[b, 0], centres[b, 1]))
                 through[e] = True
                 e += 1
     corners = ((0, 1, x0, y0), (1, 2, x1, y0), (2, 3, x1, y1), (3, 0, x0, y1))
@@ -142,8 +143,8 @@ def connected_verdict(
             if walls[wall]:
                 foot_x = x0 if wall == 0 else (x1 if wall == 2 else cx)
                 foot_y = y0 if wall == 1 else (y1 if wall == 3 else cy)
-                ends[e] = i, n
-                segments[e] = cx, cy, foot_x, foot_y
+                put(ends, e, (i, n))
+                put(segments, e, (cx, cy, foot_x, foot_y))
                 through[e] = inside
                 e += 1
     parent, parity = np.arange(n + 1), np.zeros(n + 1, dtype=np.bool_)
@@ -154,7 +155,8 @@ def connected_verdict(
             break
     if forest:
         return 1  # no loop of obstacles at all
-    parent[:] = np.arange(n + 1)
+    for k in range(n + 1):
+        parent[k] = k
     for k in range(e):
         p = segments[k]
         odd = through[k] and _crosses(sx, sy, gx, gy, p[0], p[1], p[2], p[3])

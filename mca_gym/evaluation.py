@@ -181,7 +181,7 @@ def run_episode(env: Any, policy: Policy, seed: int | None = None, options: dict
         action, state = policy.predict(obs, state=state, episode_start=episode_start, deterministic=True)
         episode_start = np.zeros(1, dtype=bool)
         obs, _, terminated, truncated, info = env.step(action)
-        decoded = {k: np.reshape(v, 1) for k, v in layout.decode(obs).items() if k in ("v", "w")}
+        decoded = {k: np.reshape(v, 1) for k, v in layout.speeds(obs).items()}
         facts = controller_facts(state, info, 1)
         tape.write(0, **_tape_rows(np.asarray(base.pose)[None], decoded, info["distance_to_goal"], facts, 1))
         if terminated or truncated:
@@ -244,7 +244,7 @@ def run_episodes(
         obs, _, terminated, truncated, info = vec_env.step(actions)
         facts = controller_facts(state, info, n)
         oldest = min(e.first for e in episodes.values())
-        tape.write(oldest, **_tape_rows(vec_env.poses, layout.decode(obs), info["distance_to_goal"], facts, n))
+        tape.write(oldest, **_tape_rows(vec_env.poses, layout.speeds(obs), info["distance_to_goal"], facts, n))
         share = (time.perf_counter() - t0) / len(episodes)
         for episode in episodes.values():
             episode.wall_time += share

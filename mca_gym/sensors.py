@@ -78,6 +78,18 @@ class ObservationLayout:
         directions.flags.writeable = False
         return directions
 
+    def _checked(self, obs: np.ndarray) -> np.ndarray:
+        """``obs`` as float64, refused unless its last axis is the layout's size."""
+        obs = np.asarray(obs, dtype=np.float64)
+        if obs.shape[-1] != self.size:
+            raise ValueError(f"observation has {obs.shape[-1]} entries, the layout expects {self.size}")
+        return obs
+
+    def speeds(self, obs: np.ndarray) -> dict[str, np.ndarray]:
+        """``v`` [m/s] and ``w`` [rad/s] of one observation (D,) or a batch (B, D), as :meth:`decode` gives them."""
+        obs = self._checked(obs)
+        return {"v": obs[..., 3] * self.robot.v_max, "w": obs[..., 4] * self.robot.w_max}
+
     def decode(self, obs: np.ndarray) -> dict[str, np.ndarray]:
         """Fields in SI units, for one observation (D,) or a batch (B, D).
 
@@ -88,9 +100,7 @@ class ObservationLayout:
             radius [m] in the robot frame; ``obstacle_mask`` (..., k) bool; ``lidar`` (..., n) [m];
             with ``previous_mode``, ``previous_mode`` (...) int, -1 after a reset.
         """
-        obs = np.asarray(obs, dtype=np.float64)
-        if obs.shape[-1] != self.size:
-            raise ValueError(f"observation has {obs.shape[-1]} entries, the layout expects {self.size}")
+        obs = self._checked(obs)
         s, sc = self.slices, self.sensor
         distance = obs[..., 0] * sc.goal_range
         bearing = obs[..., s["goal_bearing"]]
@@ -99,8 +109,7 @@ class ObservationLayout:
         fields = {
             "goal": bearing * distance[..., None],
             "goal_distance": distance,
-            "v": obs[..., 3] * self.robot.v_max,
-            "w": obs[..., 4] * self.robot.w_max,
+            **self.speeds(obs),
             "robot_radius": obs[..., 5] * sc.radius_scale,
             "obstacles": obstacles,
             "obstacle_mask": slots[..., 3] > 0.5,

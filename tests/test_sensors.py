@@ -66,6 +66,21 @@ def test_obstacle_slots_sorted_masked_and_padded():
     np.testing.assert_allclose(d["goal"], [-4.0, 4.0], atol=1e-5)
 
 
+def test_speeds_are_the_decoded_speeds_and_refuse_a_wrong_size():
+    env = gym.make("MCA-LimitCycle-v0")
+    obs, _ = env.reset(seed=3)
+    batch = np.stack([env.step(np.array([0.8, -0.4], dtype=np.float32))[0] for _ in range(4)])
+    layout = observation_layout(env)
+    for o in (obs, batch):
+        speeds, decoded = layout.speeds(o), layout.decode(o)
+        assert set(speeds) == {"v", "w"}
+        np.testing.assert_array_equal(speeds["v"], decoded["v"])
+        np.testing.assert_array_equal(speeds["w"], decoded["w"])
+    assert batch[-1, 3] > 0 and layout.speeds(batch)["v"][-1] > 0
+    with pytest.raises(ValueError, match="entries"):
+        layout.speeds(obs[:-1])
+
+
 def test_observations_stay_in_bounds_over_random_rollouts():
     env = gym.make("MCA-LimitCycle-Dense-v0")
     layout = observation_layout(env)

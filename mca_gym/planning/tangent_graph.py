@@ -20,6 +20,7 @@ import numpy as np
 from numba import njit
 
 from mca_gym.connectivity import TOL, in_box, outside_discs
+from mca_gym.rows import copy_row, permute, put
 
 TWO_PI = 2.0 * math.pi
 EXTREMES = np.array([0.0, 0.5 * math.pi, math.pi, 1.5 * math.pi])
@@ -82,8 +83,8 @@ def build_segments(
                 angle = phi + beta if side > 0 else phi - beta
                 bx, by = centres[j, 0] + radii[j] * np.cos(angle), centres[j, 1] + radii[j] * np.sin(angle)
                 if _keep(p[0], p[1], bx, by, centres, radii, bounded, bounds):
-                    seg[kept] = p[0], p[1], bx, by
-                    circ[kept] = label, j
+                    put(seg, kept, (p[0], p[1], bx, by))
+                    put(circ, kept, (label, j))
                     kept += 1
     for sign in (1.0, -1.0):
         for side in (1.0, -1.0):
@@ -100,16 +101,18 @@ def build_segments(
                     ax, ay = centres[i, 0] + radii[i] * nx, centres[i, 1] + radii[i] * ny
                     bx, by = centres[j, 0] + sign * radii[j] * nx, centres[j, 1] + sign * radii[j] * ny
                     if _keep(ax, ay, bx, by, centres, radii, bounded, bounds):
-                        seg[kept] = ax, ay, bx, by
-                        circ[kept] = i, j
+                        put(seg, kept, (ax, ay, bx, by))
+                        put(circ, kept, (i, j))
                         kept += 1
     points = np.empty((2 + 2 * kept, 2))
-    points[0], points[1] = start, goal
+    put(points, 0, (start[0], start[1]))
+    put(points, 1, (goal[0], goal[1]))
     circle_of = np.full(2 + 2 * kept, -1, dtype=np.int64)
     u, v, length = np.empty(kept, dtype=np.int64), np.empty(kept, dtype=np.int64), np.empty(kept)
     for k in range(kept):
         ax, ay, bx, by = seg[k]
-        points[2 + k], points[2 + kept + k] = (ax, ay), (bx, by)
+        put(points, 2 + k, (ax, ay))
+        put(points, 2 + kept + k, (bx, by))
         circle_of[2 + k], circle_of[2 + kept + k] = circ[k, 0], circ[k, 1]
         u[k] = _node(circ[k, 0], 2 + k)
         v[k] = _node(circ[k, 1], 2 + kept + k)
@@ -180,10 +183,11 @@ def circle_nodes(
         for k in range(1, hi - lo):
             ties |= angles[lo + order[k]] == angles[lo + order[k - 1]]
         if ties:
-            tied[n_tied] = lo, hi
+            put(tied, n_tied, (lo, hi))
             n_tied += 1
         else:
-            on[lo:hi], angles[lo:hi] = on[lo:hi][order], angles[lo:hi][order]
+            permute(on, lo, hi, order)
+            permute(angles, lo, hi, order)
     return on, circle, angles, tied[:n_tied]
 
 
@@ -371,12 +375,12 @@ def polyline(
         i = circle[e]
         samples[e] = max(2, int(math.ceil(abs(span[e]) * radii[i] / arc_step)) + 1) - 1 if i >= 0 else 1
     out = np.empty((1 + samples.sum(), 2))
-    out[0] = points[0]
+    copy_row(out, 0, points, 0)
     row = 1
     for e in range(len(circle)):
         i, d = circle[e], span[e]
         if i < 0:
-            out[row] = points[target[e]]
+            copy_row(out, row, points, target[e])
             row += 1
             continue
         div = samples[e]
