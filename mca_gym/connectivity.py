@@ -155,7 +155,7 @@ def connected_verdict(
             break
     if forest:
         return 1  # no loop of obstacles at all
-    for k in range(n + 1):
+    for k in range(n + 1):  # element by element, as mca_gym.rows explains
         parent[k] = k
     for k in range(e):
         p = segments[k]
