@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from mca_gym.baselines.ppo import PPOPolicy, load_ppo, spaces_match
+from mca_gym.baselines.ppo import PPOPolicy, load_ppo, padded, spaces_match
 
 
 class EnsemblePolicy:
@@ -80,8 +80,9 @@ def _probabilities(member: PPOPolicy, obs: np.ndarray) -> np.ndarray:
 
     policy = member.model.policy
     with torch.no_grad():
-        tensor, _ = policy.obs_to_tensor(member.scaled(obs))
-        return policy.get_distribution(tensor).distribution.probs.cpu().numpy()
+        batch, n = padded(member.scaled(obs))
+        tensor, _ = policy.obs_to_tensor(batch)
+        return policy.get_distribution(tensor).distribution.probs.cpu().numpy()[:n]
 
 
 def load_ensemble(paths: Sequence[str | Path], env: Any | None = None) -> EnsemblePolicy:

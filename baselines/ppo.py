@@ -36,8 +36,31 @@ SHIPPED = {"ppo": MODELS / "ppo_flat.zip", "ppo-supervisor": MODELS / "ppo_super
 """Registry name -> shipped model zip."""
 
 
+MIN_ROWS = 8
+"""Fewest observations in one forward pass; a smaller batch is padded with copies of its last row.
+
+On CPU, torch's float32 matrix products round differently for a batch of fewer than 4 rows (they
+take another kernel); from 4 rows on, at one torch thread, each row's output is the same whatever
+the batch. Padding makes an episode's actions the same to the bit whether it runs alone
+(``gym.make``, ``--num-envs 1``, ``--episodes 1``) or among N worlds. With more torch threads the
+rows of batches of up to 11 were seen to differ."""
+
+
+def padded(obs: np.ndarray) -> tuple[np.ndarray, int]:
+    """``obs`` (D,) or (N, D) as a batch of at least :data:`MIN_ROWS` rows, and its first N real ones."""
+    batch = np.atleast_2d(obs)
+    n = len(batch)
+    if n < MIN_ROWS:
+        batch = np.concatenate([batch, np.repeat(batch[-1:], MIN_ROWS - n, axis=0)])
+    return batch, n
+
+
 class PPOPolicy:
-    """A loaded SB3 PPO model that normalises observations as it was trained to see them."""
+    """A loaded SB3 PPO model that normalises observations as it was trained to see them.
+
+    Batches of fewer than :data:`MIN_ROWS` observations are padded (:func:`padded`), so an
+    observation's action does not depend on how many others share its call.
+    """
 
     def __init__(self, model: Any, normalizer: Any | None) -> None:
         self.model = model
@@ -50,8 +73,9 @@ class PPOPolicy:
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         obs = self.scaled(observation)
-        action, state = self.model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
-        return action, state
+        batch, n = padded(obs)
+        action, state = self.model.predict(batch, state=state, episode_start=episode_start, deterministic=deterministic)
+        return (action[:n] if obs.ndim == 2 else action[0]), state
 
 
 def spaces_match(ours: Any, theirs: Any) -> bool:

@@ -62,3 +62,51 @@ def test_plain_ppo_load_acts_on_the_envs_own_observations(name):
         action = plain.predict(obs, deterministic=True)[0]
         assert np.array_equal(action, ours.predict(obs)[0])
         obs = envs.step(action)[0]
+
+
+@pytest.fixture
+def one_torch_thread():
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # train.evaluate's default
+    yield
+    torch.set_num_threads(threads)
+
+
+@pytest.mark.parametrize("name", ["ppo", "ppo-supervisor"])
+def test_an_observation_gets_the_same_action_alone_or_in_any_batch(name, one_torch_thread):
+    import numpy as np
+    from mca_gym.baselines.ensemble import EnsemblePolicy
+    from mca_gym.baselines.ppo import MIN_ROWS, padded
+
+    envs = gym.make_vec(baselines.env_id_for(name, "MCA-LimitCycle-v0"), num_envs=24)
+    policy = baselines.make_policy(name, envs)
+    envs.reset(seed=7)
+    for _ in range(25):
+        obs, *_ = envs.step(envs.action_space.sample())
+    whole = policy.predict(obs, deterministic=True)[0]
+    for size in (1, 2, 3, 5, 8, 13):
+        for lo in range(0, 24 - size, 5):
+            np.testing.assert_array_equal(
+                policy.predict(obs[lo : lo + size], deterministic=True)[0], whole[lo : lo + size]
+            )
+    alone = policy.predict(obs[4], deterministic=True)[0]
+    assert np.shape(alone) == np.shape(whole[4]) and np.array_equal(alone, whole[4])
+    ensemble = EnsemblePolicy([policy] * 3)  # its forward passes are padded too
+    np.testing.assert_array_equal(ensemble.predict(obs[:2])[0], ensemble.predict(obs)[0][:2])
+    batch, n = padded(obs[:3])
+    assert n == 3 and batch.shape == (MIN_ROWS, obs.shape[1]) and (batch[3:] == obs[2]).all()
+    assert padded(obs)[0].shape == obs.shape
+
+
+def test_the_flat_ppo_gives_the_same_records_for_any_number_of_worlds(one_torch_thread):
+    from mca_gym.evaluation import run_episodes
+
+    seeds = list(range(300, 306))
+    by_size = {}
+    for n in (1, 6):
+        envs = gym.make_vec("MCA-LimitCycle-v0", num_envs=n, autoreset_mode="Disabled")
+        records = run_episodes(envs, baselines.make_policy("ppo", envs), seeds)
+        by_size[n] = [(repr(r.metrics), r.trajectory.tolist(), r.v.tolist(), r.w.tolist()) for r in records]
+    assert by_size[1] == by_size[6]  # bit for bit
