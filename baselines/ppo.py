@@ -41,13 +41,14 @@ MIN_ROWS = 8
 
 On CPU, torch's float32 matrix products round differently for a batch of fewer than 4 rows (they
 take another kernel); from 4 rows on, at one torch thread, each row's output is the same whatever
-the batch. Padding makes an episode's actions the same to the bit whether it runs alone
-(``gym.make``, ``--num-envs 1``, ``--episodes 1``) or among N worlds. With more torch threads the
-rows of batches of up to 11 were seen to differ."""
+the batch (measured here, on an AVX2 CPU; another CPU's kernels may switch at another size).
+Padding makes an episode's actions the same to the bit whether it runs alone (``gym.make``,
+``--num-envs 1``, ``--episodes 1``) or among N worlds. With more torch threads the rows of
+batches of up to 11 were seen to differ."""
 
 
 def padded(obs: np.ndarray) -> tuple[np.ndarray, int]:
-    """``obs`` (D,) or (N, D) as a batch of at least :data:`MIN_ROWS` rows, and its first N real ones."""
+    """``obs`` (D,) or (N, D) as a batch of at least :data:`MIN_ROWS` rows, and N: its first N rows are real."""
     batch = np.atleast_2d(obs)
     n = len(batch)
     if n < MIN_ROWS:
