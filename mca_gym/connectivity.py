@@ -89,11 +89,10 @@ def in_box(px: float, py: float, x0: float, y0: float, x1: float, y1: float) -> 
 
 
 @_jit
-def _free(
-    px: float, py: float, centres: np.ndarray, radii: np.ndarray, x0: float, y0: float, x1: float, y1: float
-) -> bool:
-    """Whether p lies outside every disc and inside the bounds, within ``TOL`` [m]."""
-    return outside_discs(px, py, centres, radii) and in_box(px, py, x0, y0, x1, y1)
+def point_free(px: float, py: float, centres: np.ndarray, radii: np.ndarray, bounded: bool, bounds: tuple) -> bool:
+    """Whether p lies outside every disc and, if ``bounded``, inside ``bounds`` (x0, y0, x1, y1), within ``TOL`` [m]."""
+    x0, y0, x1, y1 = bounds
+    return outside_discs(px, py, centres, radii) and (not bounded or in_box(px, py, x0, y0, x1, y1))
 
 
 @_jit
@@ -116,7 +115,8 @@ def connected_verdict(
     for i in range(n):
         if 2.0 * radii[i] >= min(x1 - x0, y1 - y0):
             return -1
-    if not (_free(sx, sy, centres, radii, x0, y0, x1, y1) and _free(gx, gy, centres, radii, x0, y0, x1, y1)):
+    box = (x0, y0, x1, y1)
+    if not (point_free(sx, sy, centres, radii, True, box) and point_free(gx, gy, centres, radii, True, box)):
         return 0
     # the contact graph's edges (node n: the outside), each with the segment drawn for it
     ends = np.empty((n * (n - 1) // 2 + 4 * n, 2), dtype=np.int64)

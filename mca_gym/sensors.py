@@ -87,7 +87,9 @@ class ObservationLayout:
 
     def speeds(self, obs: np.ndarray) -> dict[str, np.ndarray]:
         """``v`` [m/s] and ``w`` [rad/s] of one observation (D,) or a batch (B, D), as :meth:`decode` gives them."""
-        obs = self._checked(obs)
+        return self._speeds(self._checked(obs))
+
+    def _speeds(self, obs: np.ndarray) -> dict[str, np.ndarray]:
         return {"v": obs[..., 3] * self.robot.v_max, "w": obs[..., 4] * self.robot.w_max}
 
     def decode(self, obs: np.ndarray) -> dict[str, np.ndarray]:
@@ -109,7 +111,7 @@ class ObservationLayout:
         fields = {
             "goal": bearing * distance[..., None],
             "goal_distance": distance,
-            **self.speeds(obs),
+            **self._speeds(obs),
             "robot_radius": obs[..., 5] * sc.radius_scale,
             "obstacles": obstacles,
             "obstacle_mask": slots[..., 3] > 0.5,

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from mca_gym.connectivity import point_free
 from mca_gym.planning import tangent_graph
 
 
@@ -67,7 +68,7 @@ def shortest_path(
     radii = obstacles[:, 2] + clearance
     bounded = bounds is not None
     box = tuple(float(v) for v in bounds) if bounded else (0.0, 0.0, 0.0, 0.0)
-    if not all(tangent_graph.point_free(p[0], p[1], centres, radii, bounded, box) for p in (start, goal)):
+    if not all(point_free(p[0], p[1], centres, radii, bounded, box) for p in (start, goal)):
         return ShortestPath(math.inf, np.empty((0, 2)))
     if tangent_graph.segment_free(start[0], start[1], goal[0], goal[1], centres, radii):
         return ShortestPath(float(np.linalg.norm(goal - start)), np.stack([start, goal]))

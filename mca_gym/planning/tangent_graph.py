@@ -19,19 +19,12 @@ import math
 import numpy as np
 from numba import njit
 
-from mca_gym.connectivity import TOL, in_box, outside_discs
+from mca_gym.connectivity import TOL, point_free
 from mca_gym.rows import copy_row, permute, put
 
 TWO_PI = 2.0 * math.pi
 EXTREMES = np.array([0.0, 0.5 * math.pi, math.pi, 1.5 * math.pi])
 """Angles [rad] of a circle's rightmost, top, leftmost and bottom points."""
-
-
-@njit(cache=True)
-def point_free(px: float, py: float, centres: np.ndarray, radii: np.ndarray, bounded: bool, bounds: tuple) -> bool:
-    """Whether (px, py) lies outside every circle and, if ``bounded``, inside the bounds, within ``TOL`` [m]."""
-    x0, y0, x1, y1 = bounds
-    return outside_discs(px, py, centres, radii) and (not bounded or in_box(px, py, x0, y0, x1, y1))
 
 
 @njit(cache=True)
