@@ -98,3 +98,46 @@ def test_attraction_only_reaches_a_free_goal():
     env = gym.make("MCA-LimitCycle-Supervisor-v0", scenario={"obstacles": [], "start": [1, 5, 0], "goal": [8, 5]})
     record = run_episode(env, _AttractionOnly())
     assert record.metrics.success and record.metrics.switches == 0
+
+
+def test_memory_observes_the_last_avoided_obstacle_and_its_recency():
+    from mca_gym.sensors import MEMORY_HORIZON
+
+    plain, env = gym.make("MCA-LimitCycle-Supervisor-v0"), gym.make("MCA-LimitCycle-Supervisor-v0", memory=True)
+    layout = mca_gym.observation_layout(env)
+    assert layout.size == mca_gym.observation_layout(plain).size + 5 == env.observation_space.shape[0]
+    assert layout.slices["avoidance_recency"].stop == layout.size
+    obs, _ = env.reset(seed=3)
+    np.testing.assert_array_equal(obs[: layout.size - 5], plain.reset(seed=3)[0])  # the rest is unchanged
+    fields = layout.decode(obs)
+    assert not fields["last_avoided_mask"] and fields["since_avoidance"] == np.inf
+    base, dt = env.unwrapped, env.unwrapped.config.dt
+    for _ in range(3):
+        obs, *_, info = env.step(1)
+    avoided = info["avoided"]
+    assert avoided >= 0
+    for k in range(1, 6):  # attraction: the same obstacle, seen from the new pose, k steps older
+        obs, *_ = env.step(0)
+        fields = layout.decode(obs)
+        x, y, theta = base.pose
+        ox, oy, r = base.scenario.obstacles[avoided]
+        c, s = np.cos(theta), np.sin(theta)
+        expected = (c * (ox - x) + s * (oy - y), c * (oy - y) - s * (ox - x), r)
+        np.testing.assert_allclose(fields["last_avoided"], expected, atol=1e-5)
+        assert fields["last_avoided_mask"]
+        assert obs[layout.slices["avoidance_recency"]][0] == pytest.approx(1.0 - k * dt / MEMORY_HORIZON, abs=1e-6)
+        assert fields["since_avoidance"] == pytest.approx(k * dt, abs=1e-5)
+    obs, _ = env.reset(seed=4)  # a new episode forgets
+    assert not obs[layout.size - 5 :].any()
+
+
+def test_memory_needs_a_bool_and_the_supervisor_layout():
+    from mca_gym.sensors import ObservationLayout
+
+    with pytest.raises(ValueError, match="memory must be True or False"):
+        gym.make("MCA-LimitCycle-Supervisor-v0", memory="yes")
+    with pytest.raises(ValueError, match="memory must be True or False"):
+        gym.make_vec("MCA-LimitCycle-Supervisor-v0", num_envs=2, memory=1)
+    flat = mca_gym.observation_layout(gym.make("MCA-LimitCycle-v0"))
+    with pytest.raises(ValueError, match="previous_mode"):
+        ObservationLayout(flat.sensor, flat.robot, previous_mode=False, memory=True)
