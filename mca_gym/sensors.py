@@ -18,15 +18,6 @@ Layout (defaults k = 5 obstacle slots, n = 32 beams; 58 floats)::
     6 + 4k + n + m previous_mode_m   supervisor task only: 1 if controller m ran   -
                                      in the last step (m = 0 attraction, 1 avoid
                                      cw, 2 avoid ccw), all 0 after reset
-    9 + 4k + n .. +3 last_avoided    supervisor task with memory only: x, y of     / position_scale
-                                     the centre of the obstacle the last           (clipped to 1),
-                                     avoidance step turned round, in the robot     / radius_scale
-                                     frame [m], its radius [m], present mask;
-                                     all 0 before the episode's first avoidance
-    13 + 4k + n    avoidance_recency supervisor task with memory only:             -
-                                     1 - t / MEMORY_HORIZON, t [s] since the last
-                                     avoidance step, 0 beyond the horizon or
-                                     before the first avoidance
 
 :class:`ObservationLayout` names these fields and decodes them back to SI units, so a policy
 (the MCA expert among them) reads ``layout.decode(obs)["goal"]`` instead of magic indices.
@@ -43,13 +34,6 @@ import numpy as np
 from mca_gym import perception
 from mca_gym.config import RobotConfig, SensorConfig
 
-MEMORY_HORIZON = 4.0
-"""Time [s] after its last avoidance step over which ``avoidance_recency`` falls from 1 to 0 (40
-steps at dt = 0.1 s)."""
-
-MEMORY_SIZE = 5
-"""Entries of the supervisor's memory: ``last_avoided`` (4) and ``avoidance_recency`` (1)."""
-
 
 @dataclass(frozen=True)
 class ObservationLayout:
@@ -59,18 +43,11 @@ class ObservationLayout:
     robot: RobotConfig
     previous_mode: bool = False
     """Three trailing entries: the one-hot controller of the last step (the supervisor task)."""
-    memory: bool = False
-    """Five more (after ``previous_mode``): the obstacle of the last avoidance and how recent it is."""
-
-    def __post_init__(self) -> None:
-        if self.memory and not self.previous_mode:
-            raise ValueError("an observation with memory also needs previous_mode (the supervisor task's layout)")
 
     @cached_property
     def size(self) -> int:
         """Observation length."""
-        extra = (3 if self.previous_mode else 0) + (MEMORY_SIZE if self.memory else 0)
-        return 6 + 4 * self.sensor.n_obstacles + self.sensor.n_beams + extra
+        return 6 + 4 * self.sensor.n_obstacles + self.sensor.n_beams + (3 if self.previous_mode else 0)
 
     @cached_property
     def slices(self) -> dict[str, slice]:
@@ -84,15 +61,7 @@ class ObservationLayout:
             "robot_radius": slice(5, 6),
             "obstacles": slice(6, 6 + 4 * k),
             "lidar": slice(6 + 4 * k, 6 + 4 * k + n),
-            **({"previous_mode": slice(6 + 4 * k + n, 9 + 4 * k + n)} if self.previous_mode else {}),
-            **(
-                {
-                    "last_avoided": slice(9 + 4 * k + n, 13 + 4 * k + n),
-                    "avoidance_recency": slice(13 + 4 * k + n, 14 + 4 * k + n),
-                }
-                if self.memory
-                else {}
-            ),
+            **({"previous_mode": slice(6 + 4 * k + n, 6 + 4 * k + n + 3)} if self.previous_mode else {}),
         }
 
     @cached_property
@@ -131,10 +100,7 @@ class ObservationLayout:
             goal_range, the bearing is exact); ``goal_distance`` (...) [m]; ``v`` [m/s];
             ``w`` [rad/s]; ``robot_radius`` [m]; ``obstacles`` (..., k, 3) centre x, y [m] and
             radius [m] in the robot frame; ``obstacle_mask`` (..., k) bool; ``lidar`` (..., n) [m];
-            with ``previous_mode``, ``previous_mode`` (...) int, -1 after a reset; with ``memory``,
-            ``last_avoided`` (..., 3) centre x, y [m] (clipped at position_scale) and radius [m] in
-            the robot frame, ``last_avoided_mask`` (...) bool, ``since_avoidance`` (...) [s] (inf
-            beyond ``MEMORY_HORIZON`` or before the first avoidance).
+            with ``previous_mode``, ``previous_mode`` (...) int, -1 after a reset.
         """
         obs = self._checked(obs)
         s, sc = self.slices, self.sensor
@@ -154,56 +120,14 @@ class ObservationLayout:
         if self.previous_mode:
             one_hot = obs[..., s["previous_mode"]]
             fields["previous_mode"] = np.where(one_hot.max(axis=-1) > 0.5, one_hot.argmax(axis=-1), -1)
-        if self.memory:
-            last = obs[..., s["last_avoided"]]
-            fields["last_avoided"] = np.concatenate(
-                [last[..., :2] * sc.position_scale, last[..., 2:3] * sc.radius_scale], axis=-1
-            )
-            fields["last_avoided_mask"] = last[..., 3] > 0.5
-            recency = obs[..., s["avoidance_recency"].start]
-            fields["since_avoidance"] = np.where(recency > 0.0, (1.0 - recency) * MEMORY_HORIZON, np.inf)
         return fields
 
 
-def write_memory(
-    out: np.ndarray,
-    layout: ObservationLayout,
-    pose: tuple[float, float, float],
-    obstacle: tuple[float, float, float] | None,
-    since: float,
-) -> None:
-    """Write the supervisor's memory entries of one observation ``out`` (D,) in place.
-
-    Args:
-        out: the observation, float32; its memory entries are overwritten.
-        layout: a layout with ``memory``.
-        pose: robot pose x, y [m], theta [rad] of the observation.
-        obstacle: x, y, r [m] of the obstacle the last avoidance step turned round (world frame),
-            None before the episode's first avoidance.
-        since: time [s] since that step (0 on the observation right after it).
-    """
-    s, sc = layout.slices, layout.sensor
-    last, recency = s["last_avoided"], s["avoidance_recency"].start
-    out[last] = 0.0
-    out[recency] = 0.0
-    if obstacle is None:
-        return
-    x, y, theta = pose
-    c, si = math.cos(theta), math.sin(theta)
-    rx, ry = obstacle[0] - x, obstacle[1] - y
-    scale = sc.position_scale
-    out[last.start] = min(max((c * rx + si * ry) / scale, -1.0), 1.0)
-    out[last.start + 1] = min(max((c * ry - si * rx) / scale, -1.0), 1.0)
-    out[last.start + 2] = obstacle[2] / sc.radius_scale
-    out[last.start + 3] = 1.0
-    out[recency] = max(1.0 - since / MEMORY_HORIZON, 0.0)
-
-
 def _kernel_inputs(
-    sensor: SensorConfig, robot: RobotConfig, previous_mode: bool, memory: bool
+    sensor: SensorConfig, robot: RobotConfig, previous_mode: bool
 ) -> tuple[ObservationLayout, SensorConfig, np.ndarray, np.ndarray]:
     """(layout, sensor config, (2, n) beam unit vectors in the robot frame, the kernel's constants)."""
-    layout = ObservationLayout(sensor, robot, previous_mode, memory)
+    layout = ObservationLayout(sensor, robot, previous_mode)
     return layout, sensor, np.ascontiguousarray(layout.beam_directions.T), perception.scales(sensor, robot)
 
 
@@ -215,11 +139,9 @@ class Sensors:
     :func:`mca_gym.perception.observe_world`, the same function :class:`BatchSensors` runs per row.
     """
 
-    def __init__(
-        self, sensor: SensorConfig, robot: RobotConfig, previous_mode: bool = False, memory: bool = False
-    ) -> None:
-        """``previous_mode``, ``memory``: leave the layout's trailing entries (zero) for the env to fill."""
-        self.layout, self.cfg, self._beams, self._constants = _kernel_inputs(sensor, robot, previous_mode, memory)
+    def __init__(self, sensor: SensorConfig, robot: RobotConfig, previous_mode: bool = False) -> None:
+        """``previous_mode``: leave the layout's three previous-controller entries (zero) for the env."""
+        self.layout, self.cfg, self._beams, self._constants = _kernel_inputs(sensor, robot, previous_mode)
         self._order = np.empty(max(sensor.n_obstacles, 1), dtype=np.int64)
         self._rays = np.empty((3, self._beams.shape[1]))
         self.set_scene(np.zeros((0, 3)), (0.0, 0.0), (0.0, 0.0, 1.0, 1.0), 0.0)
@@ -251,10 +173,8 @@ class Sensors:
 class BatchSensors:
     """``Sensors.observe`` for N worlds, written in place: goal, ego, k nearest obstacles and lidar."""
 
-    def __init__(
-        self, sensor: SensorConfig, robot: RobotConfig, previous_mode: bool = False, memory: bool = False
-    ) -> None:
-        self.layout, self.cfg, self._beams, self._constants = _kernel_inputs(sensor, robot, previous_mode, memory)
+    def __init__(self, sensor: SensorConfig, robot: RobotConfig, previous_mode: bool = False) -> None:
+        self.layout, self.cfg, self._beams, self._constants = _kernel_inputs(sensor, robot, previous_mode)
 
     def observe(
         self,

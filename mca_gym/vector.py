@@ -61,8 +61,6 @@ class MCAVectorEnv(VectorEnv):
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
     _observes_previous_mode = False
-    _observes_memory = False
-    """The supervisor task with memory appends the last avoided obstacle and its recency."""
 
     def __init__(
         self,
@@ -92,9 +90,7 @@ class MCAVectorEnv(VectorEnv):
         self._fixed = None if scenario is None else self._checked(resolve_scenario(scenario))
         if self._fixed is None:
             check_generation(self.config)
-        self._sensors = BatchSensors(
-            self.config.sensor, self.config.robot, self._observes_previous_mode, self._observes_memory
-        )
+        self._sensors = BatchSensors(self.config.sensor, self.config.robot, self._observes_previous_mode)
         self.layout = self._sensors.layout
         self.single_observation_space = spaces.Box(-1.0, 1.0, (self.layout.size,), np.float32)
         self.observation_space = batch_space(self.single_observation_space, n)

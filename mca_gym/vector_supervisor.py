@@ -17,10 +17,9 @@ from gymnasium.vector.utils import batch_space
 
 from mca_gym.controllers.memory import MCAMemory
 from mca_gym.controllers.mode import Mode
-from mca_gym.envs.supervisor_env import memory_flag, memory_of, mode_command, remembered
+from mca_gym.envs.supervisor_env import mode_command
 from mca_gym.metrics import ControllerTracker
 from mca_gym.policies import mca_for
-from mca_gym.sensors import write_memory
 from mca_gym.vector import MCAVectorEnv
 
 
@@ -30,9 +29,7 @@ class MCASupervisorVectorEnv(MCAVectorEnv):
     _observes_previous_mode = True
     _reward_names = (*MCAVectorEnv._reward_names, "switch")
 
-    def __init__(self, num_envs: int, memory: bool = False, **kwargs: Any) -> None:
-        """As ``MCAVectorEnv``; ``memory`` appends the last avoided obstacle and its recency (the single env's)."""
-        self._observes_memory = memory_flag(memory)
+    def __init__(self, num_envs: int, **kwargs: Any) -> None:
         super().__init__(num_envs, **kwargs)
         self._memory = MCAMemory(self.num_envs)
         self._controllers = [ControllerTracker() for _ in range(self.num_envs)]
@@ -42,7 +39,6 @@ class MCASupervisorVectorEnv(MCAVectorEnv):
         self._switched = np.zeros(n, dtype=bool)
         self._mode = np.full(n, int(Mode.UNKNOWN))
         self._lyapunov, self._avoided = np.zeros(n), np.full(n, -1)
-        self._last_avoided, self._idle_steps = np.full(n, -1), np.zeros(n, dtype=np.int64)
 
     def _define_action_space(self) -> None:
         self.single_action_space = spaces.Discrete(3)
@@ -62,9 +58,6 @@ class MCASupervisorVectorEnv(MCAVectorEnv):
                 self._mca, self._memory, i, mode, tuple(self._pose[i]), self._scenarios[i]
             )
             self._switched[i] = self._controllers[i].step(mode, int(self._avoided[i]))
-            self._last_avoided[i], self._idle_steps[i] = remembered(
-                int(self._last_avoided[i]), int(self._idle_steps[i]), int(self._avoided[i])
-            )
             self._mode[i] = mode
         return v, w
 
@@ -89,7 +82,6 @@ class MCASupervisorVectorEnv(MCAVectorEnv):
             self._controllers[i] = ControllerTracker()
         self._mode[mask] = int(Mode.UNKNOWN)
         self._lyapunov[mask], self._avoided[mask] = 0.0, -1
-        self._last_avoided[mask], self._idle_steps[mask] = -1, 0
 
     def _observe(self, mask: np.ndarray) -> None:
         super()._observe(mask)  # the sensors leave the previous-mode entries at zero
@@ -97,14 +89,6 @@ class MCASupervisorVectorEnv(MCAVectorEnv):
             mode = self._controllers[i].mode
             if mode != Mode.UNKNOWN:
                 self._obs[i, self._previous + mode] = 1.0
-            if self._observes_memory:
-                last, idle = int(self._last_avoided[i]), int(self._idle_steps[i])
-                write_memory(
-                    self._obs[i],
-                    self.layout,
-                    tuple(self._pose[i]),
-                    *memory_of(self._scenarios[i], last, idle, self.config.dt),
-                )
 
     def _controller_info(self, mask: np.ndarray) -> dict[str, Any]:
         values = {

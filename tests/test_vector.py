@@ -20,10 +20,10 @@ from mca_gym.vector import MCAVectorEnv
 from mca_gym.vector_supervisor import MCASupervisorVectorEnv
 
 
-def _lockstep(env_id, n, seed, steps, actions_for, **kwargs):
-    """Step a vector env and n single envs (both made with ``kwargs``) with the same actions; returns outcome counts."""
-    vec = gym.make_vec(env_id, num_envs=n, **kwargs)
-    singles = [gym.make(env_id, **kwargs) for _ in range(n)]
+def _lockstep(env_id, n, seed, steps, actions_for):
+    """Step a vector env and n single envs with the same actions; returns outcome counts."""
+    vec = gym.make_vec(env_id, num_envs=n)
+    singles = [gym.make(env_id) for _ in range(n)]
     obs_v, _ = vec.reset(seed=seed)
     obs_s = np.stack([e.reset(seed=seed + i)[0] for i, e in enumerate(singles)])
     np.testing.assert_array_equal(obs_v, obs_s)
@@ -109,24 +109,17 @@ def test_expert_actions_give_the_single_envs_episodes():
     assert successes >= 8  # each sub-env finished at least one episode, and the next started right
 
 
-@pytest.mark.parametrize("memory", [False, True])
-def test_supervisor_task_gives_the_single_envs_episodes(memory):
+def test_supervisor_task_gives_the_single_envs_episodes():
     rng = np.random.default_rng(3)
     held = rng.integers(0, 3, 8)
-    recency = []
 
     def modes(t, obs):
-        if memory:
-            recency.append(obs[:, -1].copy())
         if t % 15 == 0:
             held[:] = rng.integers(0, 3, 8)
         return held.copy()
 
-    outcomes = _lockstep("MCA-LimitCycle-Supervisor-v0", 8, 21, 700, modes, memory=memory)
+    outcomes = _lockstep("MCA-LimitCycle-Supervisor-v0", 8, 21, 700, modes)
     assert sum(outcomes.values()) > 8
-    if memory:  # the memory was exercised: right after avoidance, decaying, and absent
-        values = np.concatenate(recency)
-        assert (values == 1.0).any() and ((values > 0.0) & (values < 1.0)).any() and (values == 0.0).any()
 
 
 def test_make_vec_returns_the_batched_core_and_sync_still_wraps():

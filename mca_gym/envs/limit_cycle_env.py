@@ -98,8 +98,6 @@ class MCALimitCycleEnv(gym.Env):
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
     _observes_previous_mode = False
     """The supervisor task appends the last step's controller to the observation."""
-    _observes_memory = False
-    """The supervisor task with memory appends the last avoided obstacle and its recency."""
 
     def __init__(
         self,
@@ -117,9 +115,7 @@ class MCALimitCycleEnv(gym.Env):
         self._fixed_scenario = None if scenario is None else self._representable(resolve_scenario(scenario))
         if self._fixed_scenario is None:
             check_generation(self.config)
-        self._sensors = Sensors(
-            self.config.sensor, self.config.robot, self._observes_previous_mode, self._observes_memory
-        )
+        self._sensors = Sensors(self.config.sensor, self.config.robot, self._observes_previous_mode)
         self.layout: ObservationLayout = self._sensors.layout
         self.observation_space = spaces.Box(-1.0, 1.0, (self.layout.size,), np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)

@@ -24,7 +24,6 @@ from mca_gym.metrics import ControllerTracker, EpisodeMetrics
 from mca_gym.policies import mca_for
 from mca_gym.robot import Pose, offset_point
 from mca_gym.scenarios import Scenario
-from mca_gym.sensors import write_memory
 
 
 class MCALimitCycleSupervisorEnv(MCALimitCycleEnv):
@@ -51,12 +50,6 @@ class MCALimitCycleSupervisorEnv(MCALimitCycleEnv):
     penalty depends on it, so without it the reward would not be a function of the observed state
     and the action, and a memoryless policy could not learn when staying in a mode pays.
 
-    With ``memory=True``, five more (``mca_gym.sensors``): the obstacle the last avoidance step
-    turned round, in the robot frame (``last_avoided``), and how recent that step is
-    (``avoidance_recency``, 1 right after it, 0 after ``MEMORY_HORIZON`` s). The MCA supervisor
-    keeps such a memory; with it a policy can tell a state just after it left an obstacle from
-    one before any avoidance.
-
     ## Rewards
     As ``MCA-LimitCycle-v0`` plus ``switch`` (``RewardConfig.switch``, default -0.25) each
     time the chosen controller differs from the previous step's.
@@ -74,9 +67,7 @@ class MCALimitCycleSupervisorEnv(MCALimitCycleEnv):
 
     _observes_previous_mode = True
 
-    def __init__(self, *args: Any, memory: bool = False, **kwargs: Any) -> None:
-        """As ``MCALimitCycleEnv``; ``memory`` appends the last avoided obstacle and its recency."""
-        self._observes_memory = memory_flag(memory)
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         self._previous_mode_start = self.layout.slices["previous_mode"].start
         self.action_space = spaces.Discrete(3)
@@ -85,7 +76,6 @@ class MCALimitCycleSupervisorEnv(MCALimitCycleEnv):
         self._controller = ControllerTracker()
         self._last_obs: np.ndarray | None = None
         self._facts: tuple[float, int] = (0.0, -1)
-        self._last_avoided, self._idle_steps = -1, 0
 
     def step(self, action: Any):
         if self._world is None:
@@ -93,7 +83,6 @@ class MCALimitCycleSupervisorEnv(MCALimitCycleEnv):
         mode = _to_mode(action)
         v, w, lyapunov, avoided = self._command(mode)
         self._facts = (lyapunov, avoided)
-        self._last_avoided, self._idle_steps = remembered(self._last_avoided, self._idle_steps, avoided)
         switched = self._controller.step(mode, avoided)
         obs, terms, terminated = self._advance(v, w)
         terms["switch"] = self.config.reward.switch if switched else 0.0
@@ -118,16 +107,11 @@ class MCALimitCycleSupervisorEnv(MCALimitCycleEnv):
         self._mca_memory = MCAMemory(1)
         self._controller = ControllerTracker()
         self._facts = (0.0, -1)
-        self._last_avoided, self._idle_steps = -1, 0
 
     def _observe(self, pose: tuple[float, float, float]) -> np.ndarray:
         obs = super()._observe(pose)  # the sensors leave the previous-mode entries at zero
         if self._controller.mode != Mode.UNKNOWN:
             obs[self._previous_mode_start + self._controller.mode] = 1.0
-        if self._observes_memory:
-            write_memory(
-                obs, self.layout, pose, *memory_of(self.scenario, self._last_avoided, self._idle_steps, self.config.dt)
-            )
         self._last_obs = obs
         return obs
 
@@ -167,23 +151,6 @@ def mode_command(
     ox, oy, _ = scenario.obstacles[j]
     v, w, lyapunov = limit_cycle_command(pose, (ox, oy), r_c, s, v_max, w_max, avoidance)
     return v, w, lyapunov, j
-
-
-def remembered(last: int, idle: int, avoided: int) -> tuple[int, int]:
-    """(last avoided obstacle, steps since its last avoidance step) after a step that avoided ``avoided`` (-1: none)."""
-    return (avoided, 0) if avoided >= 0 else (last, idle + 1)
-
-
-def memory_of(scenario: Scenario, last: int, idle: int, dt: float) -> tuple[tuple[float, float, float] | None, float]:
-    """(obstacle x, y, r [m] or None, time [s] since its avoidance) for :func:`mca_gym.sensors.write_memory`."""
-    return (None, 0.0) if last < 0 else (tuple(scenario.obstacles[last]), idle * dt)
-
-
-def memory_flag(value: Any) -> bool:
-    """``memory`` checked: a bool (ValueError otherwise, before the env is built)."""
-    if not isinstance(value, bool | np.bool_):
-        raise ValueError(f"memory must be True or False, got {value!r}")
-    return bool(value)
 
 
 def _scenario_index(scenario: Scenario, ox: float, oy: float) -> int:

@@ -318,19 +318,6 @@ ppo-supervisor-lag08:
     warm_start: {<<: *supervisor_warm, coef: 1.0, lag: 0.8}
   hyperparameters: *supervisor_net256_coef1_hp
 
-# ppo-supervisor-lag08 with the supervisor's memory in the observation (memory=True: the obstacle
-# the last avoidance turned round and how recent it is); --seed sets the seed
-# (docs/experiments/2026-12-18-supervisor-memory.md).
-ppo-supervisor-memory:
-  options:
-    <<: *supervisor_lag08_options
-    env_kwargs:
-      memory: true
-      config:
-        reward: {switch: -0.5}
-        randomization: *broad
-  hyperparameters: *supervisor_net256_coef1_hp
-
 # The shipped supervisor: ppo-supervisor-lag08 with seed 1, the best of its three seeds on the
 # held-apart episodes, then better than the supervisor shipped before it on 2,000 unused episodes
 # (docs/experiments/2026-12-17-supervisor-longer-lags.md).
