@@ -13,8 +13,10 @@ import torch  # noqa: E402
 import yaml  # noqa: E402
 from mca_gym.baselines.ppo import load_ppo, read_manifest  # noqa: E402
 from mca_gym.train import ppo  # noqa: E402
+from mca_gym.train.callbacks import FrozenActor  # noqa: E402
 from mca_gym.train.imitation import WarmStart  # noqa: E402
 from stable_baselines3 import PPO  # noqa: E402
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor  # noqa: E402
 
 from mca_gym.evaluation import run_episode  # noqa: E402
 
@@ -154,61 +156,63 @@ def test_switch_options_are_refused_on_the_flat_task_before_a_run_folder_exists(
     assert not any((tmp_path / "runs").glob("MCA-*"))
 
 
-SET_ENCODER = {"features_extractor_class": "ObstacleSetExtractor", "features_extractor_kwargs": {"hidden": 8}}
+def _actor_and_critic(state, shared):
+    actor_parts = ("action_net", "mlp_extractor.policy_net", "log_std", "pi_features_extractor")
+    critic_parts = ("value_net", "mlp_extractor.value_net", "vf_features_extractor")
+    if shared:
+        actor_parts += ("features_extractor",)
+    return [k for k in state if k.startswith(actor_parts)], [k for k in state if k.startswith(critic_parts)]
 
 
-@pytest.mark.parametrize(
-    "policy_kwargs",
-    [{}, {**SET_ENCODER, "share_features_extractor": False}, {**SET_ENCODER, "share_features_extractor": True}],
-    ids=["mlp", "own-extractors", "shared-extractor"],
-)
-def test_frozen_actor_trains_only_the_critic(tmp_path, policy_kwargs):
-    """Whatever the actor's output depends on (its layers, its or the shared feature extractor) stays."""
-    base = ppo.load_hyperparams(ppo.HYPERPARAMS, "MCA-LimitCycle-v0")["policy_kwargs"]
+def test_frozen_actor_trains_only_the_critic(tmp_path):
+    """After a run's critic warm-up, the actor's layers and log_std are those it started with."""
     # three updates: checkpoints after the first and the second (the last one runs at learning rate 0)
     run = _train(
         tmp_path,
         "MCA-LimitCycle-v0",
-        hyperparameters={"policy_kwargs": {**base, **policy_kwargs}},
         vec_env="dummy",
         warm_start=WarmStart(critic_warmup_steps=10_000),
         total_timesteps=3072,
     )
     first = PPO.load(run / "checkpoints" / "model_1024.zip").policy.state_dict()
     last = PPO.load(run / "checkpoints" / "model_2048.zip").policy.state_dict()
-    actor_parts = ("action_net", "mlp_extractor.policy_net", "log_std", "pi_features_extractor")
-    critic_parts = ("value_net", "mlp_extractor.value_net", "vf_features_extractor")
-    if policy_kwargs.get("share_features_extractor"):
-        actor_parts += ("features_extractor",)
-    actor = [k for k in first if k.startswith(actor_parts)]
-    critic = [k for k in first if k.startswith(critic_parts)]
+    actor, critic = _actor_and_critic(first, shared=False)
     assert actor and all(torch.equal(first[k], last[k]) for k in actor)
     assert critic and not all(torch.equal(first[k], last[k]) for k in critic)
-    if policy_kwargs and not policy_kwargs["share_features_extractor"]:  # the critic's own extractor trained
-        assert not all(torch.equal(first[k], last[k]) for k in critic if k.startswith("vf_features_extractor"))
 
 
-def test_a_recipe_may_name_the_mixture_policy(tmp_path):
-    """Warm start, cloning term and PPO on MixturePolicy; the saved model is one and loads as one."""
-    from mca_gym.train.mixture import MixturePolicy
+class _LinearExtractor(BaseFeaturesExtractor):
+    """A feature extractor with parameters (SB3's FlattenExtractor has none)."""
 
-    run = _train(
-        tmp_path,
-        "MCA-LimitCycle-v0",
-        hyperparameters={"policy": "MixturePolicy", "policy_kwargs": {"net_arch": [32, 32], "n_components": 2}},
-        vec_env="dummy",
-        warm_start=WarmStart(steps=300, epochs=1, coef=0.5),
-    )
-    policy = load_ppo(run / "model.zip")
-    assert isinstance(policy.model.policy, MixturePolicy) and policy.model.policy.log_std.shape == (2, 2)
-    record = run_episode(gym.make("MCA-LimitCycle-v0"), policy, seed=0)
-    assert record.metrics.steps > 0
+    def __init__(self, observation_space, features_dim: int = 8) -> None:
+        super().__init__(observation_space, features_dim)
+        self.linear = torch.nn.Linear(int(np.prod(observation_space.shape)), features_dim)
+
+    def forward(self, observations):
+        return torch.tanh(self.linear(observations))
+
+
+@pytest.mark.parametrize("shared", [False, True], ids=["own-extractors", "shared-extractor"])
+def test_frozen_actor_also_holds_the_actors_feature_extractor(shared):
+    """The extractor the actor reads (its own, or the one it shares) stays; the critic's own trains."""
+    env = gym.make("MCA-LimitCycle-v0")
+    kwargs = {"net_arch": [16], "features_extractor_class": _LinearExtractor, "share_features_extractor": shared}
+    model = PPO("MlpPolicy", env, n_steps=64, batch_size=32, n_epochs=2, seed=0, device="cpu", policy_kwargs=kwargs)
+    before = {k: v.clone() for k, v in model.policy.state_dict().items()}
+    model.learn(128, callback=FrozenActor(10_000))
+    after = model.policy.state_dict()
+    actor, critic = _actor_and_critic(before, shared)
+    assert any(k.startswith(("pi_features_extractor", "features_extractor")) for k in actor)
+    assert all(torch.equal(before[k], after[k]) for k in actor)
+    assert critic and not all(torch.equal(before[k], after[k]) for k in critic)
+    if not shared:  # the critic's own extractor trained
+        assert not all(torch.equal(before[k], after[k]) for k in critic if k.startswith("vf_features_extractor"))
 
 
 @pytest.mark.parametrize(
     ("hyperparameters", "match"),
     [
-        ({"policy_kwargs": {"features_extractor_class": "Nope"}}, "'Nope' is not one of"),
+        ({"policy_kwargs": {"features_extractor_class": "Nope"}}, "must be a class, not the name 'Nope'"),
         ({"policy": "NopePolicy"}, "policy 'NopePolicy' is not one of"),
     ],
 )

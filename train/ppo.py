@@ -37,9 +37,7 @@ from mca_gym.baselines.ppo import read_manifest
 from mca_gym.train.callbacks import Checkpoint, Evaluation, FrozenActor, Milestone, RolloutOutcomes, read_history
 from mca_gym.train.cli import parse_env_kwargs, run
 from mca_gym.train.cloning import ADAM_KWARGS, CloningRegulariser
-from mca_gym.train.extractors import EXTRACTORS
 from mca_gym.train.imitation import WarmStart, warm_start
-from mca_gym.train.mixture import POLICY_CLASSES
 from mca_gym.train.runs import load_demonstrations, open_run, save_demonstrations, save_run
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import CallbackList
@@ -131,27 +129,27 @@ def load_hyperparams(path: Path, name: str) -> dict[str, Any]:
     return dict(entry["hyperparameters"] if is_recipe(entry) else entry)
 
 
-def policy_of(hp: dict[str, Any]) -> tuple[str | type, dict[str, Any]]:
-    """SB3's ``policy`` and ``policy_kwargs`` of a hyperparameter entry, the project's names resolved.
+def policy_of(hp: dict[str, Any]) -> tuple[str, dict[str, Any]]:
+    """SB3's ``policy`` and ``policy_kwargs`` of a hyperparameter entry, Adam's implementation added.
 
-    ``policy`` is one of SB3's names or of ``mca_gym.train.mixture.POLICY_CLASSES``;
-    ``policy_kwargs.features_extractor_class`` may name one of
-    ``mca_gym.train.extractors.EXTRACTORS``. Adam's implementation (``ADAM_KWARGS``) is added.
+    ``ADAM_KWARGS`` (torch's multi-tensor Adam) unless the entry's ``optimizer_kwargs`` say otherwise.
 
     Raises:
-        SystemExit: a policy or feature extractor the project does not have.
+        SystemExit: a policy SB3 does not name, or a feature extractor named by a string (SB3
+            takes a class, which a YAML entry cannot hold).
     """
     policy = hp.get("policy", "MlpPolicy")
-    if policy not in (*SB3_POLICIES, *POLICY_CLASSES):
-        raise SystemExit(f"policy {policy!r} is not one of {[*SB3_POLICIES, *sorted(POLICY_CLASSES)]}")
+    if policy not in SB3_POLICIES:
+        raise SystemExit(f"policy {policy!r} is not one of {list(SB3_POLICIES)}")
     kwargs = dict(hp.get("policy_kwargs") or {})
     name = kwargs.get("features_extractor_class")
     if isinstance(name, str):
-        if name not in EXTRACTORS:
-            raise SystemExit(f"policy_kwargs.features_extractor_class {name!r} is not one of {sorted(EXTRACTORS)}")
-        kwargs["features_extractor_class"] = EXTRACTORS[name]
+        raise SystemExit(
+            f"policy_kwargs.features_extractor_class must be a class, not the name {name!r}: "
+            "give SB3's default (omit it) or pass a class from Python"
+        )
     kwargs["optimizer_kwargs"] = {**ADAM_KWARGS, **kwargs.get("optimizer_kwargs", {})}
-    return POLICY_CLASSES.get(policy, policy), kwargs
+    return policy, kwargs
 
 
 def recipe_args(path: Path, name: str) -> Args:

@@ -206,35 +206,6 @@ ppo-broad-net512:
       net_arch: [512, 512]
       log_std_init: -0.5
 
-# ppo-broad-demos2400k with the obstacle slots encoded as a set (mca_gym.train.extractors:
-# ObstacleSetExtractor; actor and critic each with their own) and without VecNormalize, whose
-# per-entry statistics would scale each slot differently; --seed sets the seed. Its clones were
-# fitted and failed stage 1, so this run was not made (docs/experiments/2026-12-17-obstacle-set-encoder.md).
-ppo-broad-set:
-  options: *demos2400k_options
-  hyperparameters:
-    <<: *flat_1m
-    normalize: false
-    policy_kwargs:
-      net_arch: [256, 256]
-      log_std_init: -0.5
-      features_extractor_class: ObstacleSetExtractor
-      features_extractor_kwargs: {n_obstacles: 5, hidden: 64}
-      share_features_extractor: false
-
-# ppo-broad-demos2400k with an actor of two Gaussians (mca_gym.train.mixture: MixturePolicy), whose
-# deterministic action is the mean of the more probable one; --seed sets the seed
-# (docs/experiments/2026-12-17-mixture-actor.md, stage 2).
-ppo-broad-mixture:
-  options: *demos2400k_options
-  hyperparameters:
-    <<: *flat_1m
-    policy: MixturePolicy
-    policy_kwargs:
-      net_arch: [256, 256]
-      log_std_init: -0.5
-      n_components: 2
-
 # The shipped flat model: ppo-broad-demos2400k with seed 0, chosen on 2,000 unused episodes by the
 # rule of docs/experiments/2026-12-17-flat-selection-on-a-larger-set.md.
 ppo:
