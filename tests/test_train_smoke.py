@@ -216,7 +216,7 @@ def test_frozen_actor_also_holds_the_actors_feature_extractor(shared):
         ({"policy": "NopePolicy"}, "policy 'NopePolicy' is not one of"),
     ],
 )
-def test_a_policy_or_extractor_the_project_does_not_have_is_refused_before_a_run_folder_exists(
+def test_a_policy_sb3_does_not_name_or_an_extractor_by_name_is_refused_before_a_run_folder_exists(
     tmp_path, hyperparameters, match
 ):
     with pytest.raises(SystemExit, match=match):
