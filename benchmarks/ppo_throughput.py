@@ -3,6 +3,7 @@
     python -m benchmarks.ppo_throughput                    # flat task, 16,384 steps per kind
     python -m benchmarks.ppo_throughput --kinds batched dummy --steps 32768
     python -m benchmarks.ppo_throughput --kinds batched --batched-envs 256 --adam for-loop foreach fused --rounds 3
+    python -m benchmarks.ppo_throughput --kinds batched --batched-envs 256 --net-arch recipe 64,64 --rounds 3
 
 Each kind trains the shipped recipe's PPO (``train/hyperparams/ppo.yml``) from scratch with
 rollouts of ``--rollout`` env-steps per update: ``batched`` (``mca_gym.make_sb3_vec_env``) with
@@ -15,8 +16,12 @@ about ten small kernels per parameter tensor per step; on CPU the same weights a
 the bit) or ``fused`` (``torch.optim.Adam(fused=True)``, SB3's
 ``policy_kwargs={"optimizer_kwargs": {"fused": True}}``: one kernel per step). Fused rounds
 differently in the last bits (up to 3e-8 on the weights after 50 steps), so a recipe's bit-for-bit
-reproduction holds with the implementations that share its arithmetic. Each round measures every
-kind and implementation once, back to back, so their ratios hold on a noisy machine.
+reproduction holds with the implementations that share its arithmetic.
+
+``--net-arch`` trains other hidden layers than the recipe's (``recipe``; the flat recipe's actor and
+critic are two [256, 256] MLPs): ``64,64`` is SB3's default ``MlpPolicy``. The env side is the same,
+so the ratio shows how much of the time is the network's. Each round measures every kind,
+implementation and network once, back to back, so their ratios hold on a noisy machine.
 """
 
 from __future__ import annotations
@@ -35,14 +40,28 @@ ADAM = {"for-loop": {"foreach": False}, "foreach": ADAM_KWARGS, "fused": {"fused
 """Keyword arguments of ``torch.optim.Adam`` per ``--adam`` choice."""
 
 
-def rate(kind: str, env_id: str, n_envs: int, rollout: int, steps: int, seed: int, adam: str = "foreach") -> float:
-    """Env-steps/s of PPO.learn over ``steps`` with ``n_envs`` envs of ``kind`` and Adam's ``adam`` implementation."""
+def rate(
+    kind: str,
+    env_id: str,
+    n_envs: int,
+    rollout: int,
+    steps: int,
+    seed: int,
+    adam: str = "foreach",
+    net_arch: list[int] | None = None,
+) -> float:
+    """Env-steps/s of PPO.learn over ``steps`` with ``n_envs`` envs of ``kind`` and Adam's ``adam`` implementation.
+
+    ``net_arch``: hidden layers of actor and critic; None keeps the recipe's.
+    """
     hp = load_hyperparams(HYPERPARAMS, env_id)
     venv = make_vec_env(env_id, n_envs, seed, kind, {})
     kwargs = {k: schedule(hp[k]) for k in _PPO_KEYS if k in hp}
     kwargs["n_steps"] = rollout // n_envs
     policy_kwargs = dict(hp.get("policy_kwargs") or {})
     policy_kwargs["optimizer_kwargs"] = {**policy_kwargs.get("optimizer_kwargs", {}), **ADAM[adam]}
+    if net_arch is not None:
+        policy_kwargs["net_arch"] = net_arch
     model = PPO(hp.get("policy", "MlpPolicy"), venv, seed=seed, device="cpu", policy_kwargs=policy_kwargs, **kwargs)
     start = time.perf_counter()
     model.learn(steps)
@@ -61,7 +80,14 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of PPO and the envs")
     parser.add_argument("--torch-threads", type=int, default=1, help="CPU threads of torch (train.ppo --torch-threads)")
     parser.add_argument("--adam", nargs="+", default=["foreach"], choices=list(ADAM), help="Adam implementations")
-    parser.add_argument("--rounds", type=int, default=1, help="rounds over every kind and implementation, back to back")
+    parser.add_argument(
+        "--net-arch",
+        nargs="+",
+        default=["recipe"],
+        type=_net_arch,
+        help="hidden layers of actor and critic, comma-separated (64,64), or 'recipe' for the recipe's",
+    )
+    parser.add_argument("--rounds", type=int, default=1, help="rounds over every kind, implementation and network")
     args = parser.parse_args()
     if args.torch_threads < 1 or args.rounds < 1:
         raise SystemExit(f"--torch-threads and --rounds must be >= 1, got {args.torch_threads} and {args.rounds}")
@@ -71,14 +97,30 @@ def main() -> None:
         f"PPO on {args.env_id}: {args.steps} env-steps per kind, {args.rollout} env-steps per update, "
         f"{args.torch_threads} torch thread(s)"
     )
-    print("| round | vec env | envs | Adam | env-steps/s |")
-    print("|---|---|---|---|---|")
+    print("| round | vec env | envs | Adam | hidden layers | env-steps/s |")
+    print("|---|---|---|---|---|---|")
+    recipe_arch = (load_hyperparams(HYPERPARAMS, args.env_id).get("policy_kwargs") or {}).get("net_arch")
     for round_ in range(1, args.rounds + 1):
         for kind in args.kinds:
             n = args.batched_envs if kind == "batched" else recipe_envs
             for adam in args.adam:
-                value = rate(kind, args.env_id, n, args.rollout, args.steps, args.seed, adam)
-                print(f"| {round_} | {kind} | {n} | {adam} | {value:,.0f} |", flush=True)
+                for arch in args.net_arch:
+                    value = rate(kind, args.env_id, n, args.rollout, args.steps, args.seed, adam, arch)
+                    shown = recipe_arch if arch is None else arch
+                    print(f"| {round_} | {kind} | {n} | {adam} | {shown} | {value:,.0f} |", flush=True)
+
+
+def _net_arch(text: str) -> list[int] | None:
+    """``--net-arch`` value: None for ``recipe``, else the comma-separated layer widths (each >= 1)."""
+    if text == "recipe":
+        return None
+    try:
+        widths = [int(w) for w in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected 'recipe' or widths like 64,64, got {text!r}") from None
+    if not widths or min(widths) < 1:
+        raise argparse.ArgumentTypeError(f"layer widths must be >= 1, got {text!r}")
+    return widths
 
 
 if __name__ == "__main__":
