@@ -40,6 +40,29 @@ ADAM = {"for-loop": {"foreach": False}, "foreach": ADAM_KWARGS, "fused": {"fused
 """Keyword arguments of ``torch.optim.Adam`` per ``--adam`` choice."""
 
 
+def model_for(
+    kind: str,
+    env_id: str,
+    n_envs: int,
+    rollout: int,
+    seed: int,
+    adam: str = "foreach",
+    net_arch: list[int] | None = None,
+) -> PPO:
+    """The recipe's PPO on ``n_envs`` envs of ``kind``, ``rollout`` env-steps per update, Adam's ``adam``
+    implementation; ``net_arch`` replaces the recipe's hidden layers of actor and critic (None keeps them).
+    """
+    hp = load_hyperparams(HYPERPARAMS, env_id)
+    venv = make_vec_env(env_id, n_envs, seed, kind, {})
+    kwargs = {k: schedule(hp[k]) for k in _PPO_KEYS if k in hp}
+    kwargs["n_steps"] = rollout // n_envs
+    policy_kwargs = dict(hp.get("policy_kwargs") or {})
+    policy_kwargs["optimizer_kwargs"] = {**policy_kwargs.get("optimizer_kwargs", {}), **ADAM[adam]}
+    if net_arch is not None:
+        policy_kwargs["net_arch"] = net_arch
+    return PPO(hp.get("policy", "MlpPolicy"), venv, seed=seed, device="cpu", policy_kwargs=policy_kwargs, **kwargs)
+
+
 def rate(
     kind: str,
     env_id: str,
@@ -50,23 +73,12 @@ def rate(
     adam: str = "foreach",
     net_arch: list[int] | None = None,
 ) -> float:
-    """Env-steps/s of PPO.learn over ``steps`` with ``n_envs`` envs of ``kind`` and Adam's ``adam`` implementation.
-
-    ``net_arch``: hidden layers of actor and critic; None keeps the recipe's.
-    """
-    hp = load_hyperparams(HYPERPARAMS, env_id)
-    venv = make_vec_env(env_id, n_envs, seed, kind, {})
-    kwargs = {k: schedule(hp[k]) for k in _PPO_KEYS if k in hp}
-    kwargs["n_steps"] = rollout // n_envs
-    policy_kwargs = dict(hp.get("policy_kwargs") or {})
-    policy_kwargs["optimizer_kwargs"] = {**policy_kwargs.get("optimizer_kwargs", {}), **ADAM[adam]}
-    if net_arch is not None:
-        policy_kwargs["net_arch"] = net_arch
-    model = PPO(hp.get("policy", "MlpPolicy"), venv, seed=seed, device="cpu", policy_kwargs=policy_kwargs, **kwargs)
+    """Env-steps/s of ``PPO.learn`` over ``steps`` of :func:`model_for`'s model (``learn`` timed alone)."""
+    model = model_for(kind, env_id, n_envs, rollout, seed, adam, net_arch)
     start = time.perf_counter()
     model.learn(steps)
     elapsed = time.perf_counter() - start
-    venv.close()
+    model.get_env().close()
     return model.num_timesteps / elapsed
 
 

@@ -1,0 +1,27 @@
+"""benchmarks.ppo_throughput: its --net-arch values and the model each measurement trains."""
+
+import argparse
+
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from mca_gym.benchmarks import ppo_throughput  # noqa: E402
+
+
+def test_net_arch_values():
+    assert ppo_throughput._net_arch("recipe") is None
+    assert ppo_throughput._net_arch("64,64") == [64, 64]
+    for bad in ("64,x", "0,8", ""):
+        with pytest.raises(argparse.ArgumentTypeError):
+            ppo_throughput._net_arch(bad)
+
+
+@pytest.mark.parametrize(("net_arch", "widths"), [(None, [256, 256]), ([8, 4], [8, 4])])
+def test_the_measured_model_has_the_asked_layers_rollout_and_adam(net_arch, widths):
+    model = ppo_throughput.model_for("batched", "MCA-LimitCycle-v0", 4, 256, 0, "fused", net_arch)
+    for net in (model.policy.mlp_extractor.policy_net, model.policy.mlp_extractor.value_net):
+        assert [layer.out_features for layer in net if hasattr(layer, "out_features")] == widths
+    assert model.n_envs * model.n_steps == 256
+    assert model.policy.optimizer.defaults["fused"] is True
+    model.get_env().close()
