@@ -49,8 +49,10 @@ def model_for(
     adam: str = "foreach",
     net_arch: list[int] | None = None,
 ) -> PPO:
-    """The recipe's PPO on ``n_envs`` envs of ``kind``, ``rollout`` env-steps per update, Adam's ``adam``
-    implementation; ``net_arch`` replaces the recipe's hidden layers of actor and critic (None keeps them).
+    """The recipe's PPO, as timed: ``n_envs`` envs of ``kind``, ``rollout`` env-steps per update.
+
+    ``adam`` picks Adam's implementation (``ADAM``); ``net_arch`` replaces the recipe's hidden layers
+    of actor and critic (None keeps them).
     """
     hp = load_hyperparams(HYPERPARAMS, env_id)
     venv = make_vec_env(env_id, n_envs, seed, kind, {})
