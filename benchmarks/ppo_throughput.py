@@ -65,18 +65,8 @@ def model_for(
     return PPO(hp.get("policy", "MlpPolicy"), venv, seed=seed, device="cpu", policy_kwargs=policy_kwargs, **kwargs)
 
 
-def rate(
-    kind: str,
-    env_id: str,
-    n_envs: int,
-    rollout: int,
-    steps: int,
-    seed: int,
-    adam: str = "foreach",
-    net_arch: list[int] | None = None,
-) -> float:
-    """Env-steps/s of ``PPO.learn`` over ``steps`` of :func:`model_for`'s model (``learn`` timed alone)."""
-    model = model_for(kind, env_id, n_envs, rollout, seed, adam, net_arch)
+def rate(model: PPO, steps: int) -> float:
+    """Env-steps/s of ``model.learn`` over ``steps`` (``learn`` timed alone); closes the model's envs."""
     start = time.perf_counter()
     model.learn(steps)
     elapsed = time.perf_counter() - start
@@ -106,20 +96,22 @@ def main() -> None:
     if args.torch_threads < 1 or args.rounds < 1:
         raise SystemExit(f"--torch-threads and --rounds must be >= 1, got {args.torch_threads} and {args.rounds}")
     torch.set_num_threads(args.torch_threads)
-    recipe_envs = int(load_hyperparams(HYPERPARAMS, args.env_id).get("n_envs", 1))
+    recipe = load_hyperparams(HYPERPARAMS, args.env_id)
+    recipe_envs = int(recipe.get("n_envs", 1))
+    recipe_arch = (recipe.get("policy_kwargs") or {}).get("net_arch")
     print(
         f"PPO on {args.env_id}: {args.steps} env-steps per kind, {args.rollout} env-steps per update, "
         f"{args.torch_threads} torch thread(s)"
     )
     print("| round | vec env | envs | Adam | hidden layers | env-steps/s |")
     print("|---|---|---|---|---|---|")
-    recipe_arch = (load_hyperparams(HYPERPARAMS, args.env_id).get("policy_kwargs") or {}).get("net_arch")
     for round_ in range(1, args.rounds + 1):
         for kind in args.kinds:
             n = args.batched_envs if kind == "batched" else recipe_envs
             for adam in args.adam:
                 for arch in args.net_arch:
-                    value = rate(kind, args.env_id, n, args.rollout, args.steps, args.seed, adam, arch)
+                    model = model_for(kind, args.env_id, n, args.rollout, args.seed, adam, arch)
+                    value = rate(model, args.steps)
                     shown = recipe_arch if arch is None else arch
                     print(f"| {round_} | {kind} | {n} | {adam} | {shown} | {value:,.0f} |", flush=True)
 
