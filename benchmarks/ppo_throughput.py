@@ -74,7 +74,8 @@ def rate(model: PPO, steps: int) -> float:
     return model.num_timesteps / elapsed
 
 
-def main() -> None:
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """The command line's options (``argv``, default ``sys.argv``); ``--net-arch`` as widths, None for the recipe's."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--env-id", default="MCA-LimitCycle-v0", help="registered env id (a key of ppo.yml)")
     parser.add_argument("--kinds", nargs="+", default=["batched", "dummy", "subproc"], help="vector-env kinds")
@@ -87,14 +88,19 @@ def main() -> None:
     parser.add_argument(
         "--net-arch",
         nargs="+",
-        default=["recipe"],
+        default=[None],
         type=_net_arch,
         help="hidden layers of actor and critic, comma-separated (64,64), or 'recipe' for the recipe's",
     )
     parser.add_argument("--rounds", type=int, default=1, help="rounds over every kind, implementation and network")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     if args.torch_threads < 1 or args.rounds < 1:
         raise SystemExit(f"--torch-threads and --rounds must be >= 1, got {args.torch_threads} and {args.rounds}")
+    return args
+
+
+def main() -> None:
+    args = parse_args()
     torch.set_num_threads(args.torch_threads)
     recipe = load_hyperparams(HYPERPARAMS, args.env_id)
     recipe_envs = int(recipe.get("n_envs", 1))

@@ -17,6 +17,13 @@ def test_net_arch_values():
             ppo_throughput._net_arch(bad)
 
 
+def test_the_command_line_defaults_to_the_recipes_layers():
+    assert ppo_throughput.parse_args([]).net_arch == [None]  # argparse does not convert a list default
+    assert ppo_throughput.parse_args(["--net-arch", "recipe", "64,64"]).net_arch == [None, [64, 64]]
+    with pytest.raises(SystemExit):
+        ppo_throughput.parse_args(["--rounds", "0"])
+
+
 @pytest.mark.parametrize(("net_arch", "widths"), [(None, [256, 256]), ([8, 4], [8, 4])])
 def test_the_measured_model_has_the_asked_layers_rollout_and_adam(net_arch, widths):
     model = ppo_throughput.model_for("batched", "MCA-LimitCycle-v0", 4, 256, 0, "fused", net_arch)
