@@ -55,17 +55,24 @@ def test_train_save_reload_evaluate(tmp_path, env_id):
         assert record.metrics.steps > 0 and np.isfinite(record.metrics.path_length)
 
 
-def test_the_same_seed_trains_the_same_weights(tmp_path):
-    """Warm start (DART noise), PPO and the cloning term draw only from the seed: two runs agree bit for bit."""
-    runs = [
-        _train(
-            tmp_path / name,
-            "MCA-LimitCycle-v0",
-            vec_env="dummy",
-            warm_start=WarmStart(steps=300, epochs=1, noise=0.2, coef=0.5),
-        )
-        for name in ("a", "b")
-    ]
+@pytest.mark.parametrize("threads", [1, 2])
+def test_the_same_seed_trains_the_same_weights(tmp_path, threads):
+    """Warm start (DART noise), PPO and the cloning term draw only from the seed: two runs with the same
+    number of torch threads agree bit for bit (more threads split sums differently, but always alike)."""
+    before = torch.get_num_threads()
+    try:
+        runs = [
+            _train(
+                tmp_path / name,
+                "MCA-LimitCycle-v0",
+                vec_env="dummy",
+                warm_start=WarmStart(steps=300, epochs=1, noise=0.2, coef=0.5),
+                torch_threads=threads,
+            )
+            for name in ("a", "b")
+        ]
+    finally:
+        torch.set_num_threads(before)
     models = [PPO.load(run / "model.zip", device="cpu") for run in runs]
     first, second = (model.policy.state_dict() for model in models)
     assert all(torch.equal(first[k], second[k]) for k in first)
@@ -179,6 +186,22 @@ def test_frozen_actor_trains_only_the_critic(tmp_path):
     actor, critic = _actor_and_critic(first, shared=False)
     assert actor and all(torch.equal(first[k], last[k]) for k in actor)
     assert critic and not all(torch.equal(first[k], last[k]) for k in critic)
+
+
+def test_a_run_that_ends_on_its_critic_warm_up_takes_its_last_cloning_steps(tmp_path):
+    """The last update reaches the warm-up's end: the actor is released for that update's cloning steps
+    (at a constant learning rate: the recipe's decays to 0 by the last update)."""
+    run = _train(
+        tmp_path,
+        "MCA-LimitCycle-v0",
+        {"learning_rate": 1e-4},
+        vec_env="dummy",
+        warm_start=WarmStart(steps=300, epochs=1, critic_warmup_steps=2048, coef=0.5),
+    )
+    before = PPO.load(run / "checkpoints" / "model_1024.zip").policy.state_dict()
+    after = PPO.load(run / "model.zip").policy.state_dict()
+    actor, _ = _actor_and_critic(after, shared=False)
+    assert not all(torch.equal(before[k], after[k]) for k in actor)
 
 
 class _LinearExtractor(BaseFeaturesExtractor):

@@ -235,5 +235,10 @@ class FrozenActor(BaseCallback):
             self._set_frozen(False)
             self.steps = 0
 
+    def _on_training_end(self) -> None:
+        # the last update has no rollout after it: release the actor as the next rollout would, so
+        # a cloning step after that update (a callback after this one) can move it
+        self._on_rollout_start()
+
     def _on_step(self) -> bool:
         return True
