@@ -110,9 +110,9 @@ class Args:
     device: str = "cpu"
     """torch device."""
     torch_threads: int = 1
-    """CPU threads of torch in this process. With more than one, the order of floating-point sums
-    follows the machine's load, so the same seed gives different weights on a busy machine; one
-    thread keeps a run bit-for-bit reproducible (the shipped recipes are trained with one)."""
+    """CPU threads of torch in this process. The weights are a function of the seed and this number:
+    more threads split matrix products and sums differently, the same number always alike, whatever
+    the machine's load. The shipped recipes are trained with one."""
 
 
 def is_recipe(entry: Any) -> bool:
