@@ -153,6 +153,17 @@ def test_torch_threads_must_be_positive():
         evaluate.evaluate(evaluate.Args(policy=("expert",), episodes=1, progress=False, torch_threads=0))
 
 
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [({"env_id": "Nope-v0"}, "doesn't exist"), ({"env_kwargs": '{"config": {"nope": 1}}'}, "unknown config key")],
+)
+def test_an_unknown_env_id_or_option_is_named_before_anything_is_written(tmp_path, overrides, message):
+    args = evaluate.Args(policy=("expert",), episodes=1, progress=False, out=tmp_path / "out", **overrides)
+    with pytest.raises(SystemExit, match=message):
+        evaluate.evaluate(args)
+    assert not (tmp_path / "out").exists()
+
+
 def test_video_holds_every_frame_of_the_first_episodes(tmp_path):
     pytest.importorskip("moviepy")
     from moviepy import VideoFileClip

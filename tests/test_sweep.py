@@ -45,6 +45,8 @@ def test_plan_is_the_product_of_grid_and_seeds(tmp_path):
         ({"cpus_per_trial": 0.0}, "cpus-per-trial"),
         ({"recipe": "MCA-Nothing-v0"}, "no entry"),
         ({"recipe": "ppo", "grid": '{"warm_start.noise": [2.0]}'}, "WarmStart.noise"),
+        ({"eval_env_kwargs": '{"config": {"nope": 1}}'}, "--eval-env-kwargs .* unknown config key"),
+        ({"grid": '{"n_envs": [2, 0]}'}, "--n-envs must be >= 1"),
     ],
 )
 def test_bad_sweeps_are_refused_before_anything_runs(tmp_path, overrides, match):

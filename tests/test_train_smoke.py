@@ -156,6 +156,13 @@ def test_zero_timesteps_without_a_warm_start_is_refused_before_a_run_folder_exis
     assert not any((tmp_path / "runs").glob("MCA-*"))
 
 
+@pytest.mark.parametrize(("overrides", "message"), [({"n_envs": 0}, "--n-envs"), ({"seed": -1}, "--seed")])
+def test_bad_counts_and_seeds_are_refused_before_a_run_folder_exists(tmp_path, overrides, message):
+    with pytest.raises(SystemExit, match=message):
+        _train(tmp_path / "runs", "MCA-LimitCycle-v0", vec_env="dummy", **overrides)
+    assert not any((tmp_path / "runs").glob("MCA-*"))
+
+
 @pytest.mark.parametrize("fields", [{"switch_weight": 5.0}, {"fit_after_random": False}, {"lag": 0.3}])
 def test_switch_options_are_refused_on_the_flat_task_before_a_run_folder_exists(tmp_path, fields):
     with pytest.raises(SystemExit, match="supervisor task only"):

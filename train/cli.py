@@ -6,6 +6,8 @@ import json
 from collections.abc import Callable
 from typing import Any
 
+import gymnasium as gym
+
 
 def json_object(text: str, flag: str) -> dict[str, Any]:
     """The JSON object given to ``flag`` as text.
@@ -22,16 +24,31 @@ def json_object(text: str, flag: str) -> dict[str, Any]:
     return value
 
 
-def parse_env_kwargs(text: str) -> dict[str, Any]:
+def parse_env_kwargs(text: str, flag: str = "--env-kwargs") -> dict[str, Any]:
     """Extra ``gym.make`` kwargs from a JSON object, e.g. ``'{"config": {"reward": {"collision": -30}}}'``.
 
     Raises:
         SystemExit: the text is not a JSON object (:func:`json_object`'s message).
     """
     try:
-        return json_object(text, "--env-kwargs")
+        return json_object(text, flag)
     except ValueError as error:
         raise SystemExit(str(error)) from None
+
+
+def checked_env(
+    env_id: str, env_kwargs: str, flag: str = "--env-kwargs", make: Callable[..., Any] = gym.make, **kwargs: Any
+) -> Any:
+    """``make(env_id, **kwargs, **env_kwargs)`` (``gym.make`` or ``gym.make_vec``), ``env_kwargs`` a JSON object.
+
+    Raises:
+        SystemExit: an id gymnasium does not know, or options the env refuses (``mca_gym.validation``),
+            named with the flag that gave them, before anything else is built.
+    """
+    try:
+        return make(env_id, **kwargs, **parse_env_kwargs(env_kwargs, flag))
+    except (ValueError, TypeError, gym.error.Error) as err:
+        raise SystemExit(f"--env-id {env_id} with {flag} {env_kwargs}: {err}") from None
 
 
 def run(main: Callable[[Any], Any], args_type: type, default: Any = None) -> None:

@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
-from mca_gym.train.cli import parse_env_kwargs, run
+from mca_gym.train.cli import checked_env, parse_env_kwargs, run
 from tqdm import tqdm
 
 import mca_gym  # noqa: F401  (registers the env ids)
@@ -130,11 +130,9 @@ def evaluate(args: Args) -> dict[str, Any]:
     seeds = [args.seed + i for i in range(n)]
     built = {}
     for name in args.policy:  # every model loads and is checked against its task before any episode runs
-        envs = gym.make_vec(
-            baselines.env_id_for(name, args.env_id),
-            num_envs=min(args.num_envs, n),
-            autoreset_mode="Disabled",
-            **env_kwargs,
+        env_id = baselines.env_id_for(name, args.env_id)
+        envs = checked_env(
+            env_id, args.env_kwargs, make=gym.make_vec, num_envs=min(args.num_envs, n), autoreset_mode="Disabled"
         )
         built[name] = envs, baselines.make_policy(name, envs)
     bar = tqdm(total=n * len(args.policy), desc="episodes", disable=not args.progress, leave=False)

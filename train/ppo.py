@@ -35,7 +35,7 @@ import torch
 import yaml
 from mca_gym.baselines.ppo import read_manifest
 from mca_gym.train.callbacks import Checkpoint, Evaluation, FrozenActor, Milestone, RolloutOutcomes, read_history
-from mca_gym.train.cli import parse_env_kwargs, run
+from mca_gym.train.cli import checked_env, parse_env_kwargs, run
 from mca_gym.train.cloning import ADAM_KWARGS, CloningRegulariser
 from mca_gym.train.imitation import WarmStart, warm_start
 from mca_gym.train.runs import load_demonstrations, open_run, save_demonstrations, save_run
@@ -54,6 +54,8 @@ RECIPE_KEYS = {"options", "hyperparameters"}
 """The keys that make an entry of the hyperparameter file a recipe rather than an env id's."""
 EVAL_SEED_OFFSET = 1_000_000
 """Evaluation episodes use seeds from here on, apart from training's."""
+MAX_SEED = 2**31
+"""Seeds of a run lie below this, so every seed derived from one (envs, evaluations) fits numpy's 2**32."""
 _PPO_KEYS = (
     "n_steps",
     "batch_size",
@@ -246,14 +248,15 @@ def check_args(args: Args) -> None:
             raise SystemExit(f"{flag} must be >= 1, got {value}")
     if args.checkpoint_freq < 1:
         raise SystemExit(f"--checkpoint-freq must be >= 1, got {args.checkpoint_freq}")
+    if args.n_envs is not None and args.n_envs < 1:
+        raise SystemExit(f"--n-envs must be >= 1 (omit it for the file's n_envs), got {args.n_envs}")
+    if not 0 <= args.seed < MAX_SEED:
+        raise SystemExit(f"--seed must be in [0, {MAX_SEED}), got {args.seed}")
     if args.total_timesteps is not None and args.total_timesteps < 0:
         raise SystemExit(f"--total-timesteps must be >= 0, got {args.total_timesteps}")
     if args.total_timesteps == 0 and not args.warm_start.steps and args.resume is None:
         raise SystemExit("--total-timesteps 0 trains nothing without a warm start; set --warm-start.steps")
-    try:  # the env options are checked completely (mca_gym.validation) before a run folder exists
-        probe = gym.make(args.env_id, **parse_env_kwargs(args.env_kwargs))
-    except (ValueError, TypeError, gym.error.Error) as err:
-        raise SystemExit(f"--env-id {args.env_id} with --env-kwargs {args.env_kwargs}: {err}") from None
+    probe = checked_env(args.env_id, args.env_kwargs)  # checked completely before a run folder exists
     try:
         args.warm_start.check_task(isinstance(probe.action_space, gym.spaces.Discrete), args.env_id)
     except ValueError as err:

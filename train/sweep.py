@@ -43,7 +43,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import yaml
-from mca_gym.train.cli import json_object, run
+from mca_gym.train.cli import checked_env, json_object, run
 from mca_gym.train.imitation import WarmStart
 from mca_gym.train.ppo import HYPERPARAMS, Args, check_args, is_recipe, load_hyperparams, recipe_args
 from mca_gym.train.sweep_summary import summarize
@@ -135,7 +135,10 @@ def plan(args: SweepArgs) -> list[Trial]:
     if args.cpus_per_trial <= 0 or args.max_concurrent < 0 or args.bootstrap_reps < 1:
         raise ValueError("--cpus-per-trial must be > 0, --max-concurrent >= 0 and --bootstrap-reps >= 1")
     grid = json_object(args.grid, "--grid")
-    json_object(args.eval_env_kwargs, "--eval-env-kwargs")
+    try:  # the evaluation's env options are checked now, not after the first trial has trained
+        checked_env(env_id(args), args.eval_env_kwargs, "--eval-env-kwargs").close()
+    except SystemExit as err:
+        raise ValueError(str(err)) from None
     hyperparameters = load_hyperparams(args.hyperparams, args.recipe or env_id(args))
     for key, values in grid.items():
         if key not in OPTIONS and key not in hyperparameters:
