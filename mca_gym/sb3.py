@@ -19,6 +19,7 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
+from mca_gym import validation
 from mca_gym.vector import MCAVectorEnv
 
 _ENDING_KEYS = ("is_success", "collision", "out_of_bounds", "distance_to_goal", "path_length", "min_clearance")
@@ -33,6 +34,14 @@ class MCASB3VecEnv(VecEnv):
         self.venv = venv
         super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
         self._actions: np.ndarray | None = None
+
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+        """SB3's ``seed``: sub-env i's next reset takes ``seed + i`` (None: SB3 draws one).
+
+        Raises:
+            ValueError: the seed is neither None nor an integer >= 0 (numpy's integers included).
+        """
+        return super().seed(validation.seed(seed))
 
     def reset(self) -> np.ndarray:
         seeds = None if all(s is None for s in self._seeds) else list(self._seeds)
@@ -89,7 +98,13 @@ class MCASB3VecEnv(VecEnv):
 
 
 def make_sb3_vec_env(env_id: str, n_envs: int, seed: int = 0, env_kwargs: dict[str, Any] | None = None) -> MCASB3VecEnv:
-    """SB3 ``VecEnv`` of ``n_envs`` worlds of ``env_id``; sub-env i's first episode is ``reset(seed=seed + i)``."""
+    """SB3 ``VecEnv`` of ``n_envs`` worlds of ``env_id``; sub-env i's first episode is ``reset(seed=seed + i)``.
+
+    Raises:
+        ValueError: a seed that is not an integer >= 0, before any world is built; an id without a
+            batched core; or what ``gym.make_vec`` refuses (``n_envs``, the env's options).
+    """
+    validation.seed(seed)
     venv = gym.make_vec(env_id, num_envs=n_envs, autoreset_mode="SameStep", **(env_kwargs or {}))
     if not isinstance(venv, MCAVectorEnv):
         raise ValueError(f"{env_id} is not an mca-gym id with a batched core")
