@@ -16,9 +16,9 @@ from pathlib import Path
 from typing import Literal
 
 import gymnasium as gym
-import tyro
 
 import mca_gym  # noqa: F401  (registers the env ids)
+from mca_gym.cli import run
 from mca_gym.evaluation import run_episode
 from mca_gym.figures import episode_figure
 from mca_gym.io import json_safe
@@ -62,4 +62,4 @@ def main(args: Args) -> Path:
 
 
 if __name__ == "__main__":
-    main(tyro.cli(Args))
+    run(main, Args)

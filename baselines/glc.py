@@ -24,10 +24,10 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-import tyro
 
 import mca_gym  # noqa: F401
 from mca_gym.actions import from_command
+from mca_gym.cli import run
 from mca_gym.controllers import Mode
 from mca_gym.controllers.attraction import AttractionConfig, lyapunov_attraction_command
 from mca_gym.controllers.limit_cycle import LimitCycleConfig, limit_cycle_command, obstacle_frame
@@ -239,4 +239,4 @@ def main(args: Args) -> Path:
 
 
 if __name__ == "__main__":
-    main(tyro.cli(Args))
+    run(main, Args)

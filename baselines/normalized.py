@@ -24,6 +24,8 @@ from mca_gym.baselines.ppo import read_manifest, save_ppo
 from stable_baselines3 import PPO
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
+from mca_gym.cli import refusals_as_messages
+
 
 class NormalizedFlatten(BaseFeaturesExtractor):
     """``clip((obs - mean) / sqrt(var + epsilon), -clip, clip)``, flattened (VecNormalize's observation step)."""
@@ -76,7 +78,8 @@ def main() -> None:
     parser.add_argument("model", type=Path, help="a PPO zip trained under VecNormalize (rewritten in place)")
     parser.add_argument("--out", type=Path, default=None, help="write here instead of in place")
     args = parser.parse_args()
-    print(fold_statistics(args.model, args.out))
+    with refusals_as_messages():
+        print(fold_statistics(args.model, args.out))
 
 
 if __name__ == "__main__":

@@ -143,6 +143,13 @@ def test_help_is_typed():
         assert flag in out.stdout
 
 
+@pytest.mark.parametrize("module", ["baselines.expert", "baselines.glc"])
+def test_a_refused_scenario_ends_a_figure_command_with_its_message(module):
+    out = subprocess.run([sys.executable, "-m", module, "--scenario", "nope"], capture_output=True, text=True)
+    assert out.returncode != 0 and "Traceback" not in out.stderr
+    assert out.stderr.strip().startswith("error: unknown scenario name 'nope'")
+
+
 def test_report_figures_by_one_command(tmp_path):
     path = expert_cli.main(expert_cli.Args(scenario="report-two-obstacles", figures=tmp_path))
     assert path.exists() and path.stat().st_size > 10_000

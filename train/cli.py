@@ -49,20 +49,3 @@ def checked_env(
         return make(env_id, **kwargs, **parse_env_kwargs(env_kwargs, flag))
     except (ValueError, TypeError, gym.error.Error) as err:
         raise SystemExit(f"--env-id {env_id} with {flag} {env_kwargs}: {err}") from None
-
-
-def run(main: Callable[[Any], Any], args_type: type, default: Any = None) -> None:
-    """Parse the command line into ``args_type`` (flags over ``default``) and run ``main``.
-
-    Refused input ends with its message.
-
-    The library raises ``ValueError`` (or ``FileNotFoundError``) naming what is wrong before it
-    changes anything; on the command line that message is the whole answer, without a traceback.
-    """
-    import tyro
-
-    args = tyro.cli(args_type, default=default)
-    try:
-        main(args)
-    except (ValueError, FileNotFoundError) as err:
-        raise SystemExit(f"error: {err}") from None

@@ -24,9 +24,9 @@ from typing import Annotated, Any
 
 import numpy as np
 import tyro
-from mca_gym.train.cli import run
 
 from mca_gym import stats
+from mca_gym.cli import run
 
 OUTCOMES = ("success", "collision", "out_of_bounds", "timeout")
 

@@ -25,11 +25,12 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
-from mca_gym.train.cli import checked_env, parse_env_kwargs, run
+from mca_gym.train.cli import checked_env, parse_env_kwargs
 from tqdm import tqdm
 
 import mca_gym  # noqa: F401  (registers the env ids)
 from mca_gym import baselines
+from mca_gym.cli import run
 from mca_gym.evaluation import EpisodeRecord, has_controller_facts, run_episode, run_episodes
 from mca_gym.io import atomic_write_json, atomic_write_text
 from mca_gym.metrics import summarize

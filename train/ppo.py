@@ -35,7 +35,7 @@ import torch
 import yaml
 from mca_gym.baselines.ppo import read_manifest
 from mca_gym.train.callbacks import Checkpoint, Evaluation, FrozenActor, Milestone, RolloutOutcomes, read_history
-from mca_gym.train.cli import checked_env, parse_env_kwargs, run
+from mca_gym.train.cli import checked_env, parse_env_kwargs
 from mca_gym.train.cloning import ADAM_KWARGS, CloningRegulariser
 from mca_gym.train.imitation import WarmStart, warm_start
 from mca_gym.train.runs import load_demonstrations, open_run, save_demonstrations, save_run
@@ -45,6 +45,7 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize
 
 import mca_gym  # (registers the env ids)
+from mca_gym.cli import run
 from mca_gym.io import atomic_write_json, atomic_write_text
 
 HYPERPARAMS = Path(__file__).parent / "hyperparams" / "ppo.yml"

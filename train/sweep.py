@@ -43,11 +43,12 @@ from pathlib import Path
 from typing import Any, Literal
 
 import yaml
-from mca_gym.train.cli import checked_env, json_object, run
+from mca_gym.train.cli import checked_env, json_object
 from mca_gym.train.imitation import WarmStart
 from mca_gym.train.ppo import HYPERPARAMS, Args, check_args, is_recipe, load_hyperparams, recipe_args
 from mca_gym.train.sweep_summary import summarize
 
+from mca_gym.cli import run
 from mca_gym.io import atomic_write_json, atomic_write_text
 
 SWEEP_SETS = {"env_id", "seed", "total_timesteps", "hyperparams", "runs_dir", "resume", "progress", "recipe"}
