@@ -11,9 +11,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 
 pytest.importorskip("stable_baselines3")
+yaml = pytest.importorskip("yaml")
 
 from mca_gym.baselines.ppo import read_manifest  # noqa: E402
 from mca_gym.train import ppo  # noqa: E402

@@ -5,9 +5,12 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
-from mca_gym.benchmarks.stress import STRESS_SETS, run_set, table
 
-import mca_gym  # noqa: F401
+pytest.importorskip("tqdm")  # the train extra (train.evaluate's progress bar)
+
+from mca_gym.benchmarks.stress import STRESS_SETS, run_set, table  # noqa: E402
+
+import mca_gym  # noqa: F401, E402
 
 
 def _maps(name: str, n: int = 20) -> list:

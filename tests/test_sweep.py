@@ -6,8 +6,11 @@ import json
 from pathlib import Path
 
 import pytest
-from mca_gym.train import sweep
-from mca_gym.train.sweep import SweepArgs
+
+pytest.importorskip("tyro")  # the train extra
+
+from mca_gym.train import sweep  # noqa: E402
+from mca_gym.train.sweep import SweepArgs  # noqa: E402
 
 TINY = {
     "total_timesteps": 512,

@@ -51,3 +51,39 @@ def test_the_benchmark_runs_from_a_fresh_venv_in_a_folder_with_its_own_train_py(
     rows = [line for line in out.splitlines() if line.startswith(("| expert ", "| ppo ", "| ppo-supervisor "))]
     assert len(rows) == 3
     assert "usage" in run(python, "-m", "mca_gym.train.evaluate", "--help", cwd=work)
+
+
+CORE_SCRIPT = """
+import importlib.util
+
+import gymnasium as gym
+import numpy as np
+
+import mca_gym
+from mca_gym.policies import ExpertPolicy
+
+assert all(importlib.util.find_spec(m) is None for m in ("torch", "stable_baselines3", "tyro"))
+envs = gym.make_vec("MCA-LimitCycle-v0", num_envs=4)
+obs, _ = envs.reset(seed=0)
+first, _ = gym.make("MCA-LimitCycle-v0").reset(seed=3)
+assert np.allclose(obs[3], first, atol=1e-5)
+expert, state, start = ExpertPolicy.for_env(envs), None, np.ones(4, dtype=bool)
+ended = 0
+for _ in range(300):
+    actions, state = expert.predict(obs, state, start)
+    obs, reward, terminated, truncated, info = envs.step(actions)
+    start = terminated | truncated
+    ended += int(start.sum())
+assert ended >= 4 and np.isfinite(reward).all()
+print(np.__version__, ended)
+"""
+
+
+def test_the_core_install_runs_envs_and_the_expert_at_the_bottom_of_numpys_range(wheel, tmp_path):
+    """The wheel without extras (no torch, SB3 or tyro) on numpy 1.24, the oldest pyproject admits."""
+    venv = tmp_path / "venv"
+    run(sys.executable, "-m", "venv", venv)
+    python = venv / "bin" / "python"
+    run(python, "-m", "pip", "install", "-q", "numpy==1.24.4", wheel)
+    version, ended = run(python, "-c", CORE_SCRIPT, cwd=tmp_path).split()
+    assert version == "1.24.4" and int(ended) >= 4
