@@ -54,7 +54,9 @@ def test_the_benchmark_runs_from_a_fresh_venv_in_a_folder_with_its_own_train_py(
 
 
 CORE_SCRIPT = """
+import importlib.metadata
 import importlib.util
+import sys
 
 import gymnasium as gym
 import numpy as np
@@ -75,15 +77,30 @@ for _ in range(300):
     start = terminated | truncated
     ended += int(start.sum())
 assert ended >= 4 and np.isfinite(reward).all()
-print(np.__version__, ended)
+print(ended, *(importlib.metadata.version(name) for name in sys.argv[1:]))
 """
 
 
-def test_the_core_install_runs_envs_and_the_expert_at_the_bottom_of_numpys_range(wheel, tmp_path):
-    """The wheel without extras (no torch, SB3 or tyro) on numpy 1.24, the oldest pyproject admits."""
+def oldest_core_dependencies() -> dict[str, str]:
+    """Each core dependency of pyproject.toml and its lower bound (``name>=X.Y``), which each must have."""
+    tomllib = pytest.importorskip("tomllib")  # Python >= 3.11
+    bounds = {}
+    for requirement in tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]:
+        name, sep, low = requirement.partition(">=")
+        assert sep and low.replace(".", "").isdigit(), f"core dependency without a plain lower bound: {requirement}"
+        bounds[name] = low
+    return bounds
+
+
+def test_the_core_install_runs_envs_and_the_expert_on_the_oldest_releases_it_admits(wheel, tmp_path):
+    """The wheel without extras (no torch, SB3 or tyro), each core dependency at its lower bound's release
+    (``numpy>=1.24`` installs numpy 1.24.*)."""
+    bounds = oldest_core_dependencies()
     venv = tmp_path / "venv"
     run(sys.executable, "-m", "venv", venv)
     python = venv / "bin" / "python"
-    run(python, "-m", "pip", "install", "-q", "numpy==1.24.4", wheel)
-    version, ended = run(python, "-c", CORE_SCRIPT, cwd=tmp_path).split()
-    assert version == "1.24.4" and int(ended) >= 4
+    run(python, "-m", "pip", "install", "-q", *(f"{name}=={low}.*" for name, low in bounds.items()), wheel)
+    ended, *versions = run(python, "-c", CORE_SCRIPT, *bounds, cwd=tmp_path).split()
+    assert int(ended) >= 4
+    for (name, low), version in zip(bounds.items(), versions, strict=True):
+        assert version.startswith(low + "."), (name, version)
