@@ -45,6 +45,7 @@ def test_plan_is_the_product_of_grid_and_seeds(tmp_path):
         ({"grid": '{"recipe": ["ppo"]}'}, "set by the sweep itself"),
         ({"seeds": (0, 0)}, "distinct"),
         ({"seeds": ()}, "distinct"),
+        ({"seeds": (0, 2**31)}, r"in \[0, 2147483648\)"),
         ({"cpus_per_trial": 0.0}, "cpus-per-trial"),
         ({"recipe": "MCA-Nothing-v0"}, "no entry"),
         ({"recipe": "ppo", "grid": '{"warm_start.noise": [2.0]}'}, "WarmStart.noise"),

@@ -45,7 +45,7 @@ from typing import Any, Literal
 import yaml
 from mca_gym.train.cli import checked_env, json_object
 from mca_gym.train.imitation import WarmStart
-from mca_gym.train.ppo import HYPERPARAMS, Args, check_args, is_recipe, load_hyperparams, recipe_args
+from mca_gym.train.ppo import HYPERPARAMS, MAX_SEED, Args, check_args, is_recipe, load_hyperparams, recipe_args
 from mca_gym.train.sweep_summary import summarize
 
 from mca_gym.cli import run
@@ -129,8 +129,12 @@ def with_options(args: Args, options: dict[str, Any]) -> Args:
 
 def plan(args: SweepArgs) -> list[Trial]:
     """Every trial, checked before anything runs: unknown grid keys, empty lists and bad counts are refused."""
-    if not args.seeds or len(set(args.seeds)) != len(args.seeds) or min(args.seeds) < 0:
-        raise ValueError(f"--seeds must be distinct integers >= 0, got {list(args.seeds)}")
+    if (
+        not args.seeds
+        or len(set(args.seeds)) != len(args.seeds)
+        or not 0 <= min(args.seeds) <= max(args.seeds) < MAX_SEED
+    ):
+        raise ValueError(f"--seeds must be distinct integers in [0, {MAX_SEED}), got {list(args.seeds)}")
     if args.eval_episodes < 1 or (args.total_timesteps is not None and args.total_timesteps < 1):
         raise ValueError("--eval-episodes and --total-timesteps must be >= 1")
     if args.cpus_per_trial <= 0 or args.max_concurrent < 0 or args.bootstrap_reps < 1:
