@@ -105,6 +105,15 @@ def test_multi_tensor_adam_gives_the_for_loop_weights_to_the_bit():
         assert not all(torch.equal(a, b) for a, b in zip(start, params["train"], strict=True))  # it did train
 
 
+@pytest.mark.parametrize(("make", "message"), [(None, "no such run folder"), ("mkdir", "not a train.ppo run folder")])
+def test_resume_of_what_is_no_run_is_refused(tmp_path, make, message):
+    target = tmp_path / "elsewhere"
+    if make:
+        target.mkdir()
+    with pytest.raises(SystemExit, match=message):
+        ppo.main(ppo.Args(resume=target, progress=False))
+
+
 def test_resume_continues_the_run_to_its_total(tmp_path):
     first = _train(tmp_path, "MCA-LimitCycle-v0", vec_env="dummy", warm_start=WarmStart(steps=300, epochs=1, coef=0.5))
     (first / "model.zip").unlink()  # as if killed after the checkpoint at 1,024 steps

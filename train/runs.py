@@ -29,6 +29,8 @@ def save_run(model: Any, folder: Path, name: str, env_id: str) -> Path:
 def open_run(args: Any) -> tuple[Path, Any, Path]:
     """(run folder, the run's own options with this call's overrides, its latest checkpoint) for ``--resume``."""
     target = Path(args.resume)
+    if not target.exists():
+        raise SystemExit(f"--resume {target}: no such run folder or checkpoint")
     run = target if target.is_dir() else target.parent
     if run.name == "checkpoints":
         run = run.parent
