@@ -10,8 +10,7 @@
 Or by hand, on the new API stack::
 
     import gymnasium as gym
-    from ray import tune
-from ray.rllib.algorithms.ppo import PPOConfig
+    from ray.rllib.algorithms.ppo import PPOConfig
     from mca_gym.rllib import RLLIB_ENV, EpisodeOutcomes, register_env
     register_env()
     config = (
