@@ -57,7 +57,15 @@ def show(value: Any, limit: int = 80) -> str:
 
 
 def _fmt(x: float) -> str:
-    return "inf" if x == math.inf else "-inf" if x == -math.inf else f"{x:g}"
+    """``x`` short (``:g``) where that is exact, else in full, so a bound and a refused value never print alike."""
+    if isinstance(x, int):
+        return str(x)
+    if math.isinf(x):
+        return "inf" if x > 0 else "-inf"
+    short = f"{x:g}"
+    if float(short) == x:
+        return short
+    return str(int(x)) if x.is_integer() else repr(float(x))
 
 
 def real(value: Any, name: str, valid: Interval | None = None) -> float:
@@ -74,7 +82,7 @@ def real(value: Any, name: str, valid: Interval | None = None) -> float:
     if not math.isfinite(x):
         raise ValueError(f"{name} must be a finite number, got {x}")
     if valid is not None and x not in valid:
-        raise ValueError(f"{name} must lie in {valid}, got {x:g}")
+        raise ValueError(f"{name} must lie in {valid}, got {_fmt(x)}")
     return x
 
 

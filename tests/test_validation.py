@@ -13,7 +13,7 @@ import pytest
 
 from mca_gym import Scenario, load_scenarios, make_env_config, save_scenarios
 from mca_gym.io import atomic_write_text, remove_stale_temporaries
-from mca_gym.validation import Interval, action_array, keys, real
+from mca_gym.validation import Interval, action_array, integer, keys, real
 
 GOOD = {"obstacles": [[5.0, 5.0, 0.5]], "start": [1.0, 5.0, 0.0], "goal": [9.0, 5.0]}
 
@@ -44,6 +44,20 @@ def test_config_refusals_name_the_field_the_value_and_the_range(config, message)
         make_env_config(config)
     with pytest.raises(ValueError, match=message):
         gym.make("MCA-LimitCycle-v0", config=config)
+
+
+@pytest.mark.parametrize(
+    ("check", "message"),
+    [
+        (lambda: real(1.0000001, "p", Interval(0.0, 1.0)), r"p must lie in \[0, 1\], got 1.0000001$"),
+        (lambda: real(0.30000000000000004, "q", Interval(0.0, 0.3)), r"\[0, 0.3\], got 0.30000000000000004$"),
+        (lambda: real(-1.0, "v", Interval(1e-6, 1e6)), r"\[1e-06, 1e\+06\], got -1$"),
+        (lambda: integer(0, "n", Interval(1, 2**20)), r"n must be an integer in \[1, 1048576\], got 0$"),
+    ],
+)
+def test_a_refused_value_never_prints_like_the_bound_it_breaks(check, message):
+    with pytest.raises(ValueError, match=message):
+        check()
 
 
 def test_generator_settings_that_draw_no_map_are_refused_at_make():
