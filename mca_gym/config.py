@@ -283,7 +283,7 @@ class EnvConfig:
             longest = self.sensor.lidar_range / self.robot.v_max
             raise ValueError(
                 f"EnvConfig.dt = {self.dt} s lets the robot drive v_max * dt = {reach:g} m in one step, beyond "
-                f"its lidar range of {self.sensor.lidar_range} m; use dt <= {longest:g} s"
+                f"its lidar range of {self.sensor.lidar_range} m; use dt <= {check.number_text(longest)} s"
             )
         largest = max(
             self.generator.robot_radius,

@@ -39,7 +39,7 @@ class Interval:
     def __str__(self) -> str:
         left = "(" if self.low_open or self.low == -math.inf else "["
         right = ")" if self.high_open or self.high == math.inf else "]"
-        return f"{left}{_fmt(self.low)}, {_fmt(self.high)}{right}"
+        return f"{left}{number_text(self.low)}, {number_text(self.high)}{right}"
 
 
 POSITIVE = Interval(0.0, low_open=True)
@@ -56,7 +56,7 @@ def show(value: Any, limit: int = 80) -> str:
     return text if len(text) <= limit else text[: limit - 5] + " ...)"
 
 
-def _fmt(x: float) -> str:
+def number_text(x: float) -> str:
     """``x`` short (``:g``) where that is exact, else in full, so a bound and a refused value never print alike."""
     if isinstance(x, int):
         return str(x)
@@ -82,7 +82,7 @@ def real(value: Any, name: str, valid: Interval | None = None) -> float:
     if not math.isfinite(x):
         raise ValueError(f"{name} must be a finite number, got {x}")
     if valid is not None and x not in valid:
-        raise ValueError(f"{name} must lie in {valid}, got {_fmt(x)}")
+        raise ValueError(f"{name} must lie in {valid}, got {number_text(x)}")
     return x
 
 

@@ -60,6 +60,14 @@ def test_a_refused_value_never_prints_like_the_bound_it_breaks(check, message):
         check()
 
 
+def test_the_suggested_largest_dt_is_itself_accepted():
+    config = {"dt": 2.0, "robot": {"v_max": 3.0}, "sensor": {"lidar_range": 5.0}}
+    with pytest.raises(ValueError, match="use dt <= ") as refused:
+        make_env_config(config)
+    longest = float(str(refused.value).rsplit("use dt <= ", 1)[1].split()[0])
+    assert make_env_config({**config, "dt": longest}).dt == longest  # printed in full, not rounded up
+
+
 def test_generator_settings_that_draw_no_map_are_refused_at_make():
     for make in (gym.make, lambda *a, **k: gym.make_vec(*a, num_envs=2, **k)):
         with pytest.raises(ValueError, match="draw no feasible scenario"):
