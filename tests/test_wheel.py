@@ -1,6 +1,7 @@
 """A normal install: the wheel, in a fresh venv, runs the benchmark of the expert and both shipped models anywhere."""
 
 import os
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -18,12 +19,30 @@ def run(*cmd, cwd=None, timeout=900):
     return done.stdout
 
 
+OUTSIDE = {"mca_gym/baselines/": "baselines/", "mca_gym/train/": "train/", "mca_gym/benchmarks/": "benchmarks/"}
+"""The installed packages whose modules live outside ``mca_gym/`` in the checkout (pyproject's package-dir)."""
+NOT_SOURCE = shutil.ignore_patterns(".git", ".venv*", "build", "dist", "runs", "out", "*.egg-info", "__pycache__")
+
+
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory):
+    """The wheel, built from a copy of the checkout: setuptools keeps its staging folder build/ in the
+    source tree and packs whatever is left there, modules deleted since the last build included."""
+    source = tmp_path_factory.mktemp("source") / "mca-gym"
+    shutil.copytree(ROOT, source, ignore=NOT_SOURCE)
     out = tmp_path_factory.mktemp("dist")
-    run(sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", out, ROOT)
+    run(sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", out, source)
     (path,) = out.glob("mca_gym-*.whl")
     return path
+
+
+def test_every_module_of_the_wheel_is_one_of_the_checkout(wheel):
+    modules = [n for n in zipfile.ZipFile(wheel).namelist() if n.endswith(".py")]
+    assert len(modules) > 50
+    for name in modules:
+        prefix = next((p for p in OUTSIDE if name.startswith(p)), "")
+        source = OUTSIDE[prefix] + name[len(prefix) :] if prefix else name
+        assert (ROOT / source).is_file(), f"{name} has no source in the checkout ({source})"
 
 
 def test_the_wheel_holds_the_models_the_licence_and_no_generic_top_level_name(wheel):
