@@ -32,7 +32,7 @@ import time
 
 import torch
 from mca_gym.train.cloning import ADAM_KWARGS
-from mca_gym.train.ppo import _PPO_KEYS, HYPERPARAMS, load_hyperparams, make_vec_env, schedule
+from mca_gym.train.ppo import _PPO_KEYS, HYPERPARAMS, load_hyperparams, make_vec_env, policy_of, schedule
 from stable_baselines3 import PPO
 
 import mca_gym  # noqa: F401
@@ -59,11 +59,12 @@ def model_for(
     venv = make_vec_env(env_id, n_envs, seed, kind, {})
     kwargs = {k: schedule(hp[k]) for k in _PPO_KEYS if k in hp}
     kwargs["n_steps"] = rollout // n_envs
-    policy_kwargs = dict(hp.get("policy_kwargs") or {})
-    policy_kwargs["optimizer_kwargs"] = {**policy_kwargs.get("optimizer_kwargs", {}), **ADAM[adam]}
+    policy, policy_kwargs = policy_of(hp)  # as train.ppo builds it; then Adam's implementation swapped
+    others = {k: v for k, v in policy_kwargs["optimizer_kwargs"].items() if k not in ("foreach", "fused")}
+    policy_kwargs["optimizer_kwargs"] = {**others, **ADAM[adam]}
     if net_arch is not None:
         policy_kwargs["net_arch"] = net_arch
-    return PPO(hp.get("policy", "MlpPolicy"), venv, seed=seed, device="cpu", policy_kwargs=policy_kwargs, **kwargs)
+    return PPO(policy, venv, seed=seed, device="cpu", policy_kwargs=policy_kwargs, **kwargs)
 
 
 def rate(model: PPO, steps: int) -> float:

@@ -129,11 +129,7 @@ def with_options(args: Args, options: dict[str, Any]) -> Args:
 
 def plan(args: SweepArgs) -> list[Trial]:
     """Every trial, checked before anything runs: unknown grid keys, empty lists and bad counts are refused."""
-    if (
-        not args.seeds
-        or len(set(args.seeds)) != len(args.seeds)
-        or not 0 <= min(args.seeds) <= max(args.seeds) < MAX_SEED
-    ):
+    if not args.seeds or len(set(args.seeds)) != len(args.seeds) or not all(0 <= s < MAX_SEED for s in args.seeds):
         raise ValueError(f"--seeds must be distinct integers in [0, {MAX_SEED}), got {list(args.seeds)}")
     if args.eval_episodes < 1 or (args.total_timesteps is not None and args.total_timesteps < 1):
         raise ValueError("--eval-episodes and --total-timesteps must be >= 1")
