@@ -4,6 +4,7 @@
     python -m benchmarks.ppo_throughput --kinds batched dummy --steps 32768
     python -m benchmarks.ppo_throughput --kinds batched --batched-envs 256 --adam for-loop foreach fused --rounds 3
     python -m benchmarks.ppo_throughput --kinds batched --batched-envs 256 --net-arch recipe 64,64 --rounds 3
+    python -m benchmarks.ppo_throughput --kinds batched --batched-envs 256 --update sb3 parallel-critic --rounds 4
 
 Each kind trains the shipped recipe's PPO (``train/hyperparams/ppo.yml``) from scratch with
 rollouts of ``--rollout`` env-steps per update: ``batched`` (``mca_gym.make_sb3_vec_env``) with
@@ -21,17 +22,23 @@ reproduction holds with the implementations that share its arithmetic.
 
 ``--net-arch`` trains other hidden layers than the recipe's (``recipe``; the flat recipe's actor and
 critic are two [256, 256] MLPs): ``64,64`` is SB3's default ``MlpPolicy``. The env side is the same,
-so the ratio shows how much of the time is the network's. Each round measures every kind,
-implementation and network once, back to back, so their ratios hold on a noisy machine.
+so the ratio shows how much of the time is the network's.
+
+``--update`` picks the update: ``sb3`` (SB3's ``PPO.train``) or ``parallel-critic``
+(``mca_gym.train.parallel_ppo.ParallelCriticPPO``, what train.ppo uses: the critic's passes on a
+second thread, the same weights). Each round measures every kind, implementation, network and
+update once, back to back, so their ratios hold on a noisy machine.
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import time
 
 import torch
 from mca_gym.train.cloning import ADAM_KWARGS
+from mca_gym.train.parallel_ppo import ParallelCriticPPO
 from mca_gym.train.ppo import _PPO_KEYS, HYPERPARAMS, load_hyperparams, make_vec_env, policy_of, schedule
 from stable_baselines3 import PPO
 
@@ -39,6 +46,8 @@ import mca_gym  # noqa: F401
 
 ADAM = {"for-loop": {"foreach": False}, "foreach": ADAM_KWARGS, "fused": {"fused": True}}
 """Keyword arguments of ``torch.optim.Adam`` per ``--adam`` choice."""
+UPDATES: dict[str, type[PPO]] = {"sb3": PPO, "parallel-critic": ParallelCriticPPO}
+"""The PPO class per ``--update`` choice."""
 
 
 def model_for(
@@ -49,11 +58,12 @@ def model_for(
     seed: int,
     adam: str = "foreach",
     net_arch: list[int] | None = None,
+    update: str = "parallel-critic",
 ) -> PPO:
     """The recipe's PPO, as timed: ``n_envs`` envs of ``kind``, ``rollout`` env-steps per update.
 
     ``adam`` picks Adam's implementation (``ADAM``); ``net_arch`` replaces the recipe's hidden layers
-    of actor and critic (None keeps them).
+    of actor and critic (None keeps them); ``update`` picks the PPO class (``UPDATES``).
     """
     hp = load_hyperparams(HYPERPARAMS, env_id)
     venv = make_vec_env(env_id, n_envs, seed, kind, {})
@@ -64,7 +74,7 @@ def model_for(
     policy_kwargs["optimizer_kwargs"] = {**others, **ADAM[adam]}
     if net_arch is not None:
         policy_kwargs["net_arch"] = net_arch
-    return PPO(policy, venv, seed=seed, device="cpu", policy_kwargs=policy_kwargs, **kwargs)
+    return UPDATES[update](policy, venv, seed=seed, device="cpu", policy_kwargs=policy_kwargs, **kwargs)
 
 
 def rate(model: PPO, steps: int) -> float:
@@ -94,7 +104,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         type=_net_arch,
         help="hidden layers of actor and critic, comma-separated (64,64), or 'recipe' for the recipe's",
     )
-    parser.add_argument("--rounds", type=int, default=1, help="rounds over every kind, implementation and network")
+    parser.add_argument(
+        "--update", nargs="+", default=["parallel-critic"], choices=list(UPDATES), help="PPO updates (classes)"
+    )
+    parser.add_argument(
+        "--rounds", type=int, default=1, help="rounds over every kind, implementation, network and update"
+    )
     args = parser.parse_args(argv)
     if args.torch_threads < 1 or args.rounds < 1:
         raise SystemExit(f"--torch-threads and --rounds must be >= 1, got {args.torch_threads} and {args.rounds}")
@@ -111,17 +126,17 @@ def main() -> None:
         f"PPO on {args.env_id}: {args.steps} env-steps per kind, {args.rollout} env-steps per update, "
         f"{args.torch_threads} torch thread(s)"
     )
-    print("| round | vec env | envs | Adam | hidden layers | env-steps/s |")
-    print("|---|---|---|---|---|---|")
+    print("| round | vec env | envs | Adam | hidden layers | update | env-steps/s |")
+    print("|---|---|---|---|---|---|---|")
     for round_ in range(1, args.rounds + 1):
         for kind in args.kinds:
             n = args.batched_envs if kind == "batched" else recipe_envs
             for adam in args.adam:
-                for arch in args.net_arch:
-                    model = model_for(kind, args.env_id, n, args.rollout, args.seed, adam, arch)
+                for arch, update in itertools.product(args.net_arch, args.update):
+                    model = model_for(kind, args.env_id, n, args.rollout, args.seed, adam, arch, update)
                     value = rate(model, args.steps)
                     shown = recipe_arch if arch is None else arch
-                    print(f"| {round_} | {kind} | {n} | {adam} | {shown} | {value:,.0f} |", flush=True)
+                    print(f"| {round_} | {kind} | {n} | {adam} | {shown} | {update} | {value:,.0f} |", flush=True)
 
 
 def _net_arch(text: str) -> list[int] | None:

@@ -79,6 +79,17 @@ def test_the_same_seed_trains_the_same_weights(tmp_path, threads):
     assert models[0].policy.optimizer.defaults["foreach"] is True  # train.ppo's Adam (ADAM_KWARGS)
 
 
+def test_the_critic_thread_trains_the_weights_of_one_thread(tmp_path):
+    """--critic-thread (the default) against SB3's own update, through the warm start, the critic-only
+    warm-up (FrozenActor) and the cloning term: the same model to the bit."""
+    warm = WarmStart(steps=300, epochs=1, noise=0.2, coef=0.5, critic_warmup_steps=1024)
+    runs = [
+        _train(tmp_path / str(flag), "MCA-LimitCycle-v0", warm_start=warm, critic_thread=flag) for flag in (False, True)
+    ]
+    first, second = (PPO.load(run / "model.zip", device="cpu").policy.state_dict() for run in runs)
+    assert all(torch.equal(first[k], second[k]) for k in first)
+
+
 def test_multi_tensor_adam_gives_the_for_loop_weights_to_the_bit():
     """train.ppo's Adam (ADAM_KWARGS) against torch's default on CPU: the flat recipe's tensor shapes,
     gradients over seven orders of magnitude, 200 steps at the recipe's and the warm start's rates."""

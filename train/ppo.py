@@ -38,6 +38,7 @@ from mca_gym.train.callbacks import Checkpoint, Evaluation, FrozenActor, Milesto
 from mca_gym.train.cli import checked_env, parse_env_kwargs
 from mca_gym.train.cloning import ADAM_KWARGS, CloningRegulariser
 from mca_gym.train.imitation import WarmStart, warm_start
+from mca_gym.train.parallel_ppo import ParallelCriticPPO
 from mca_gym.train.runs import load_demonstrations, open_run, save_demonstrations, save_run
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import CallbackList
@@ -102,7 +103,7 @@ class Args:
     """Checkpoint every this many total steps."""
     resume: Path | None = None
     """A run folder (or a checkpoint in it) to continue from its latest checkpoint, with the run's
-    own options; only --total-timesteps, --progress and --device apply."""
+    own options; only --total-timesteps, --progress, --device and --critic-thread apply."""
     warm_start: WarmStart = field(default_factory=WarmStart)
     """Warm start from the MCA expert and the cloning term during PPO (off with steps 0)."""
     recipe: str | None = None
@@ -116,6 +117,10 @@ class Args:
     """CPU threads of torch in this process. The weights are a function of the seed and this number:
     more threads split matrix products and sums differently, the same number always alike, whatever
     the machine's load. The shipped recipes are trained with one."""
+    critic_thread: bool = True
+    """Run the critic's forward and backward passes of each PPO minibatch on a second thread, beside
+    the actor's (mca_gym.train.parallel_ppo): the same weights to the bit, faster where a second
+    core is free."""
 
 
 def is_recipe(entry: Any) -> bool:
@@ -282,6 +287,7 @@ def main(args: Args) -> Path:
         run = args.runs_dir / f"{args.env_id}__{args.seed}__{int(time.time())}"
         run.mkdir(parents=True, exist_ok=False)
     venv = make_vec_env(args.env_id, n_envs, args.seed, args.vec_env, env_kwargs)
+    algorithm = ParallelCriticPPO if args.critic_thread else PPO
     eval_env = make_vec_env(args.env_id, 1, args.seed + EVAL_SEED_OFFSET, "dummy", env_kwargs)
     normalize = bool(hp.get("normalize", False))
     if checkpoint is not None:
@@ -289,12 +295,12 @@ def main(args: Args) -> Path:
         if normalize:
             statistics.set_venv(venv)
             venv = statistics
-        model = PPO.load(checkpoint, env=venv, device=args.device, tensorboard_log=str(run / "tb"))
+        model = algorithm.load(checkpoint, env=venv, device=args.device, tensorboard_log=str(run / "tb"))
     else:
         if normalize:
             venv = VecNormalize(venv, norm_obs=True, norm_reward=False)
         ppo_kwargs = {k: schedule(hp[k]) for k in _PPO_KEYS if k in hp}
-        model = PPO(
+        model = algorithm(
             policy,
             venv,
             seed=args.seed,

@@ -1,0 +1,179 @@
+"""SB3's PPO with the critic's minibatch passes on a second thread, to the same weights.
+
+PPO's update is mostly the forward and backward passes of two networks that share nothing but the
+observation: the actor (SB3's ``mlp_extractor.policy_net`` and ``action_net``, and ``log_std``) and
+the critic (``value_net`` over ``mlp_extractor.value_net``). :class:`ParallelCriticPPO` runs the
+critic's half of each minibatch step (its forward pass, the value loss and its backward pass) on a
+second Python thread while the actor's runs on the calling one; torch releases the GIL inside its
+kernels, so with one intra-op thread each the two halves use two cores.
+
+The weights are those of SB3's ``PPO.train`` to the bit (a test holds the two together):
+
+- every kernel runs as it would in one thread, on one thread, on the same inputs;
+- the two networks have disjoint parameters, so each parameter's gradient comes from one half
+  alone: ``(policy_loss + ent_coef * entropy_loss).backward()`` and
+  ``(vf_coef * value_loss).backward()`` give each parameter what SB3's one
+  ``loss.backward()`` of their sum gives it;
+- gradient clipping and the optimizer step run after both halves, over all parameters, as in SB3.
+
+Where the split would not hold, :meth:`ParallelCriticPPO.train` is SB3's own: a policy other than
+an ``ActorCriticPolicy`` with SB3's ``evaluate_actions``, a shared feature extractor with
+parameters (its gradient would come from both halves), or a device other than the CPU.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
+
+import numpy as np
+import torch
+from gymnasium import spaces
+from stable_baselines3 import PPO
+from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.utils import explained_variance
+from torch.nn import functional as F
+
+
+def splittable(policy: Any) -> bool:
+    """Whether ``policy``'s actor and critic share no parameter and SB3's ``evaluate_actions`` is its own.
+
+    That is: an ``ActorCriticPolicy`` that does not override ``evaluate_actions``, on the CPU, whose
+    feature extractor is either not shared or has no parameters (SB3's ``FlattenExtractor``).
+    """
+    if not isinstance(policy, ActorCriticPolicy) or policy.device.type != "cpu":
+        return False
+    if type(policy).evaluate_actions is not ActorCriticPolicy.evaluate_actions:
+        return False
+    return not policy.share_features_extractor or not any(True for _ in policy.features_extractor.parameters())
+
+
+class ParallelCriticPPO(PPO):
+    """SB3's PPO; each minibatch step runs the critic's passes on a second thread (module docstring).
+
+    Saves and loads as SB3's ``PPO`` (the thread is not part of the model): a model saved by one
+    loads in the other.
+    """
+
+    _critic_worker: ThreadPoolExecutor | None = None
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "_critic_worker"]
+
+    def train(self) -> None:
+        """One PPO update from the rollout buffer: SB3's ``PPO.train``, the critic's half on a second thread."""
+        if not splittable(self.policy):
+            super().train()
+            return
+        if self._critic_worker is None:
+            self._critic_worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="critic")
+        policy = self.policy
+        policy.set_training_mode(True)
+        self._update_learning_rate(policy.optimizer)
+        clip_range = self.clip_range(self._current_progress_remaining)  # type: ignore[operator]
+        clip_range_vf = None
+        if self.clip_range_vf is not None:
+            clip_range_vf = self.clip_range_vf(self._current_progress_remaining)  # type: ignore[operator]
+
+        entropy_losses: list[float] = []
+        pg_losses: list[float] = []
+        value_losses: list[float] = []
+        clip_fractions: list[float] = []
+        continue_training = True
+        for epoch in range(self.n_epochs):
+            approx_kl_divs = []
+            for rollout_data in self.rollout_buffer.get(self.batch_size):
+                actions = rollout_data.actions
+                if isinstance(self.action_space, spaces.Discrete):
+                    actions = rollout_data.actions.long().flatten()
+                policy.optimizer.zero_grad()
+                features = policy.extract_features(rollout_data.observations)
+                pi_features, vf_features = features if isinstance(features, tuple) else (features, features)
+                critic = self._critic_worker.submit(self._critic_half, vf_features, rollout_data, clip_range_vf)
+                try:
+                    actor = self._actor_half(pi_features, actions, rollout_data, clip_range)
+                finally:
+                    value_loss, critic_loss = critic.result()  # joined before anything reads a gradient
+                policy_loss, entropy_loss, clip_fraction, approx_kl_div, actor_loss = actor
+                pg_losses.append(policy_loss)
+                clip_fractions.append(clip_fraction)
+                value_losses.append(value_loss)
+                entropy_losses.append(entropy_loss)
+                approx_kl_divs.append(approx_kl_div)
+                loss = actor_loss + critic_loss  # SB3's sum, in its order
+                if self.target_kl is not None and approx_kl_div > 1.5 * self.target_kl:
+                    continue_training = False
+                    if self.verbose >= 1:
+                        print(f"Early stopping at step {epoch} due to reaching max kl: {approx_kl_div:.2f}")
+                    break
+                torch.nn.utils.clip_grad_norm_(policy.parameters(), self.max_grad_norm)
+                policy.optimizer.step()
+            self._n_updates += 1
+            if not continue_training:
+                break
+
+        explained_var = explained_variance(self.rollout_buffer.values.flatten(), self.rollout_buffer.returns.flatten())
+        self.logger.record("train/entropy_loss", np.mean(entropy_losses))
+        self.logger.record("train/policy_gradient_loss", np.mean(pg_losses))
+        self.logger.record("train/value_loss", np.mean(value_losses))
+        self.logger.record("train/approx_kl", np.mean(approx_kl_divs))
+        self.logger.record("train/clip_fraction", np.mean(clip_fractions))
+        self.logger.record("train/loss", loss.item())
+        self.logger.record("train/explained_variance", explained_var)
+        if hasattr(policy, "log_std"):
+            self.logger.record("train/std", torch.exp(policy.log_std).mean().item())
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/clip_range", clip_range)
+        if self.clip_range_vf is not None:
+            self.logger.record("train/clip_range_vf", clip_range_vf)
+
+    def _actor_half(
+        self, features: torch.Tensor, actions: torch.Tensor, data: Any, clip_range: float
+    ) -> tuple[float, float, float, Any, torch.Tensor]:
+        """The actor's forward pass, clipped surrogate and entropy losses, and their backward pass.
+
+        Returns the policy-gradient loss, the entropy loss, the clip fraction, the approximate KL
+        divergence and ``policy_loss + ent_coef * entropy_loss`` (detached). The backward pass is
+        skipped where SB3 skips it (``target_kl`` exceeded) and while the actor has no parameter
+        that takes a gradient (``train.callbacks.FrozenActor``).
+        """
+        policy = self.policy
+        distribution = policy._get_action_dist_from_latent(policy.mlp_extractor.forward_actor(features))
+        log_prob = distribution.log_prob(actions)
+        entropy = distribution.entropy()
+        advantages = data.advantages
+        if self.normalize_advantage and len(advantages) > 1:
+            advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+        ratio = torch.exp(log_prob - data.old_log_prob)
+        policy_loss_1 = advantages * ratio
+        policy_loss_2 = advantages * torch.clamp(ratio, 1 - clip_range, 1 + clip_range)
+        policy_loss = -torch.min(policy_loss_1, policy_loss_2).mean()
+        clip_fraction = torch.mean((torch.abs(ratio - 1) > clip_range).float()).item()
+        entropy_loss = -torch.mean(-log_prob) if entropy is None else -torch.mean(entropy)
+        actor_loss = policy_loss + self.ent_coef * entropy_loss
+        with torch.no_grad():
+            log_ratio = log_prob - data.old_log_prob
+            approx_kl_div = torch.mean((torch.exp(log_ratio) - 1) - log_ratio).cpu().numpy()
+        stops = self.target_kl is not None and approx_kl_div > 1.5 * self.target_kl
+        if actor_loss.requires_grad and not stops:
+            actor_loss.backward()
+        return policy_loss.item(), entropy_loss.item(), clip_fraction, approx_kl_div, actor_loss.detach()
+
+    def _critic_half(
+        self, features: torch.Tensor, data: Any, clip_range_vf: float | None
+    ) -> tuple[float, torch.Tensor]:
+        """The critic's forward pass, value loss and backward pass, on the critic thread.
+
+        Returns the value loss and ``vf_coef * value_loss`` (detached). When the actor's half stops
+        the update early (``target_kl``) no optimizer step follows, so this gradient is never used.
+        """
+        policy = self.policy
+        values = policy.value_net(policy.mlp_extractor.forward_critic(features)).flatten()
+        if clip_range_vf is None:
+            values_pred = values
+        else:
+            values_pred = data.old_values + torch.clamp(values - data.old_values, -clip_range_vf, clip_range_vf)
+        value_loss = F.mse_loss(data.returns, values_pred)
+        weighted = self.vf_coef * value_loss
+        weighted.backward()
+        return value_loss.item(), weighted.detach()
