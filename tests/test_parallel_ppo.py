@@ -6,7 +6,7 @@ pytest.importorskip("stable_baselines3")
 
 import torch  # noqa: E402
 from mca_gym.train.callbacks import FrozenActor  # noqa: E402
-from mca_gym.train.parallel_ppo import ParallelCriticPPO, splittable  # noqa: E402
+from mca_gym.train.parallel_ppo import ParallelCriticPPO, SplitStep, splittable  # noqa: E402
 from mca_gym.train.ppo import make_vec_env, policy_of  # noqa: E402
 from stable_baselines3 import PPO  # noqa: E402
 from stable_baselines3.common.logger import configure  # noqa: E402
@@ -64,6 +64,18 @@ def _assert_same(a, b):
 @pytest.mark.parametrize("env_id", ["MCA-LimitCycle-v0", "MCA-LimitCycle-Supervisor-v0"])  # Box and Discrete
 def test_the_weights_are_sb3_ppos_to_the_bit(env_id):
     _assert_same(_trained(PPO, env_id), _trained(ParallelCriticPPO, env_id))
+
+
+def test_clipping_that_binds_and_no_entropy_term_give_sb3s_weights():
+    """max_grad_norm 0.05 scales every step's gradients; ent_coef 0 is the flat recipe's."""
+    _assert_same(*(_trained(cls, max_grad_norm=0.05, ent_coef=0.0) for cls in (PPO, ParallelCriticPPO)))
+
+
+def test_an_optimizer_other_than_adam_steps_as_sb3s():
+    overrides = {"policy_kwargs": {"optimizer_class": torch.optim.RMSprop, "optimizer_kwargs": {}}}
+    parallel = _trained(ParallelCriticPPO, **overrides)
+    assert SplitStep.of(parallel[0].policy) is None
+    _assert_same(_trained(PPO, **overrides), parallel)
 
 
 def test_a_clipped_value_and_an_unshared_extractor_give_sb3s_weights():

@@ -1,24 +1,26 @@
-"""SB3's PPO with the critic's minibatch passes on a second thread, to the same weights.
+"""SB3's PPO with the critic's half of each minibatch step on a second thread, to the same weights.
 
 PPO's update is mostly the forward and backward passes of two networks that share nothing but the
-observation: the actor (SB3's ``mlp_extractor.policy_net`` and ``action_net``, and ``log_std``) and
-the critic (``value_net`` over ``mlp_extractor.value_net``). :class:`ParallelCriticPPO` runs the
-critic's half of each minibatch step (its forward pass, the value loss and its backward pass) on a
-second Python thread while the actor's runs on the calling one; torch releases the GIL inside its
-kernels, so with one intra-op thread each the two halves use two cores.
+observation: the actor (SB3's ``mlp_extractor.policy_net``, ``action_net`` and ``log_std``) and the
+critic (``mlp_extractor.value_net`` and ``value_net``). :class:`ParallelCriticPPO` runs the
+critic's half of each minibatch step (forward pass, value loss, backward pass, its share of
+gradient clipping and of Adam's step) on a second Python thread while the actor's half runs on the
+calling one. torch releases the GIL inside its kernels, so with one intra-op thread each the two
+halves use two cores.
 
-The weights are those of SB3's ``PPO.train`` to the bit (a test holds the two together):
+The weights are those of SB3's ``PPO.train`` to the bit (tests hold the two together):
 
 - every kernel runs as it would in one thread, on one thread, on the same inputs;
-- the two networks have disjoint parameters, so each parameter's gradient comes from one half
-  alone: ``(policy_loss + ent_coef * entropy_loss).backward()`` and
-  ``(vf_coef * value_loss).backward()`` give each parameter what SB3's one
-  ``loss.backward()`` of their sum gives it;
-- gradient clipping and the optimizer step run after both halves, over all parameters, as in SB3.
+- the networks have disjoint parameters, so each parameter's gradient comes from one half alone:
+  ``(policy_loss + ent_coef * entropy_loss).backward()`` and ``(vf_coef * value_loss).backward()``
+  give each parameter what SB3's one ``loss.backward()`` of their sum gives it;
+- clipping uses torch's total norm (the norm of the per-parameter norms stacked in
+  ``parameters()`` order) and factor, and Adam's arithmetic is elementwise per parameter, so two
+  Adam instances over the halves, sharing the policy optimizer's state and hyperparameters, make
+  its step (:class:`SplitStep`).
 
-Where the split would not hold, :meth:`ParallelCriticPPO.train` is SB3's own: a policy other than
-an ``ActorCriticPolicy`` with SB3's ``evaluate_actions``, a shared feature extractor with
-parameters (its gradient would come from both halves), or a device other than the CPU.
+Where the split would not hold, :meth:`ParallelCriticPPO.train` is SB3's own (:func:`splittable`);
+with an optimizer other than one plain Adam group, only the clipping and the step are SB3's.
 """
 
 from __future__ import annotations
@@ -34,11 +36,14 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.utils import explained_variance
 from torch.nn import functional as F
 
+ACTOR, CRITIC = 0, 1
+"""The two halves of a minibatch step (indices into :class:`SplitStep`'s optimizers)."""
+
 
 def splittable(policy: Any) -> bool:
     """Whether ``policy``'s actor and critic share no parameter and SB3's ``evaluate_actions`` is its own.
 
-    That is: an ``ActorCriticPolicy`` that does not override ``evaluate_actions``, on the CPU, whose
+    That is: an ``ActorCriticPolicy`` on the CPU that does not override ``evaluate_actions``, whose
     feature extractor is either not shared or has no parameters (SB3's ``FlattenExtractor``).
     """
     if not isinstance(policy, ActorCriticPolicy) or policy.device.type != "cpu":
@@ -48,8 +53,67 @@ def splittable(policy: Any) -> bool:
     return not policy.share_features_extractor or not any(True for _ in policy.features_extractor.parameters())
 
 
+def critic_parameters(policy: ActorCriticPolicy) -> list[torch.nn.Parameter]:
+    """The critic's parameters: its layers and value head, and its own feature extractor if not shared."""
+    params = [*policy.mlp_extractor.value_net.parameters(), *policy.value_net.parameters()]
+    if not policy.share_features_extractor:
+        params += list(policy.vf_features_extractor.parameters())
+    return params
+
+
+class SplitStep:
+    """``clip_grad_norm_(policy.parameters(), max_norm)`` then ``optimizer.step()``, in two halves.
+
+    :meth:`measure` (each half, once its backward pass is done), :meth:`clip_factor` (once both
+    are), then :meth:`step` (each half; the two may run at once).
+    """
+
+    def __init__(self, policy: ActorCriticPolicy) -> None:
+        critic = {id(p) for p in critic_parameters(policy)}
+        self.order = list(policy.parameters())
+        self.main = policy.optimizer
+        halves = ([p for p in self.order if id(p) not in critic], [p for p in self.order if id(p) in critic])
+        self.optimizers = [torch.optim.Adam(params, **self._hyperparameters()) for params in halves]
+        for optimizer in self.optimizers:
+            optimizer.state = self.main.state  # one state, keyed by parameter
+        self.norms: dict[int, torch.Tensor] = {}
+
+    @classmethod
+    def of(cls, policy: ActorCriticPolicy) -> SplitStep | None:
+        """The split of ``policy``'s step, or None where it would not hold (not one plain Adam group)."""
+        optimizer = policy.optimizer
+        if type(optimizer) is not torch.optim.Adam or len(optimizer.param_groups) != 1:
+            return None
+        return cls(policy)
+
+    def _hyperparameters(self) -> dict[str, Any]:
+        """The policy optimizer's current group settings (the learning rate follows SB3's schedule)."""
+        return {k: v for k, v in self.main.param_groups[0].items() if k != "params"}
+
+    def measure(self, half: int) -> None:
+        """The 2-norm of each gradient of one half (``ACTOR`` or ``CRITIC``)."""
+        for p in self.optimizers[half].param_groups[0]["params"]:
+            if p.grad is not None:
+                self.norms[id(p)] = torch.linalg.vector_norm(p.grad, 2.0)
+
+    def clip_factor(self, max_norm: float) -> torch.Tensor:
+        """torch's clip factor ``min(1, max_norm / (total_norm + 1e-6))`` over both halves' gradients."""
+        norms = [self.norms.pop(id(p)) for p in self.order if p.grad is not None]
+        total = torch.linalg.vector_norm(torch.stack(norms), 2.0)
+        return torch.clamp(max_norm / (total + 1e-6), max=1.0)
+
+    def step(self, half: int, factor: torch.Tensor) -> None:
+        """Scale one half's gradients by ``factor`` and take its Adam step."""
+        optimizer = self.optimizers[half]
+        grads = [p.grad for p in optimizer.param_groups[0]["params"] if p.grad is not None]
+        if grads:
+            torch._foreach_mul_(grads, factor)
+            optimizer.param_groups[0].update(self._hyperparameters())
+            optimizer.step()
+
+
 class ParallelCriticPPO(PPO):
-    """SB3's PPO; each minibatch step runs the critic's passes on a second thread (module docstring).
+    """SB3's PPO; each minibatch step runs the critic's half on a second thread (module docstring).
 
     Saves and loads as SB3's ``PPO`` (the thread is not part of the model): a model saved by one
     loads in the other.
@@ -74,11 +138,9 @@ class ParallelCriticPPO(PPO):
         clip_range_vf = None
         if self.clip_range_vf is not None:
             clip_range_vf = self.clip_range_vf(self._current_progress_remaining)  # type: ignore[operator]
+        split = SplitStep.of(policy)
 
-        entropy_losses: list[float] = []
-        pg_losses: list[float] = []
-        value_losses: list[float] = []
-        clip_fractions: list[float] = []
+        logs: dict[str, list[float]] = {"entropy": [], "pg": [], "value": [], "clip": []}
         continue_training = True
         for epoch in range(self.n_epochs):
             approx_kl_divs = []
@@ -89,16 +151,16 @@ class ParallelCriticPPO(PPO):
                 policy.optimizer.zero_grad()
                 features = policy.extract_features(rollout_data.observations)
                 pi_features, vf_features = features if isinstance(features, tuple) else (features, features)
-                critic = self._critic_worker.submit(self._critic_half, vf_features, rollout_data, clip_range_vf)
+                critic = self._critic_worker.submit(self._critic_half, vf_features, rollout_data, clip_range_vf, split)
                 try:
-                    actor = self._actor_half(pi_features, actions, rollout_data, clip_range)
+                    actor = self._actor_half(pi_features, actions, rollout_data, clip_range, split)
                 finally:
                     value_loss, critic_loss = critic.result()  # joined before anything reads a gradient
                 policy_loss, entropy_loss, clip_fraction, approx_kl_div, actor_loss = actor
-                pg_losses.append(policy_loss)
-                clip_fractions.append(clip_fraction)
-                value_losses.append(value_loss)
-                entropy_losses.append(entropy_loss)
+                logs["pg"].append(policy_loss)
+                logs["clip"].append(clip_fraction)
+                logs["value"].append(value_loss)
+                logs["entropy"].append(entropy_loss)
                 approx_kl_divs.append(approx_kl_div)
                 loss = actor_loss + critic_loss  # SB3's sum, in its order
                 if self.target_kl is not None and approx_kl_div > 1.5 * self.target_kl:
@@ -106,18 +168,26 @@ class ParallelCriticPPO(PPO):
                     if self.verbose >= 1:
                         print(f"Early stopping at step {epoch} due to reaching max kl: {approx_kl_div:.2f}")
                     break
-                torch.nn.utils.clip_grad_norm_(policy.parameters(), self.max_grad_norm)
-                policy.optimizer.step()
+                if split is None:
+                    torch.nn.utils.clip_grad_norm_(policy.parameters(), self.max_grad_norm)
+                    policy.optimizer.step()
+                    continue
+                factor = split.clip_factor(self.max_grad_norm)
+                stepped = self._critic_worker.submit(split.step, CRITIC, factor)
+                try:
+                    split.step(ACTOR, factor)
+                finally:
+                    stepped.result()
             self._n_updates += 1
             if not continue_training:
                 break
 
         explained_var = explained_variance(self.rollout_buffer.values.flatten(), self.rollout_buffer.returns.flatten())
-        self.logger.record("train/entropy_loss", np.mean(entropy_losses))
-        self.logger.record("train/policy_gradient_loss", np.mean(pg_losses))
-        self.logger.record("train/value_loss", np.mean(value_losses))
+        self.logger.record("train/entropy_loss", np.mean(logs["entropy"]))
+        self.logger.record("train/policy_gradient_loss", np.mean(logs["pg"]))
+        self.logger.record("train/value_loss", np.mean(logs["value"]))
         self.logger.record("train/approx_kl", np.mean(approx_kl_divs))
-        self.logger.record("train/clip_fraction", np.mean(clip_fractions))
+        self.logger.record("train/clip_fraction", np.mean(logs["clip"]))
         self.logger.record("train/loss", loss.item())
         self.logger.record("train/explained_variance", explained_var)
         if hasattr(policy, "log_std"):
@@ -128,14 +198,14 @@ class ParallelCriticPPO(PPO):
             self.logger.record("train/clip_range_vf", clip_range_vf)
 
     def _actor_half(
-        self, features: torch.Tensor, actions: torch.Tensor, data: Any, clip_range: float
+        self, features: torch.Tensor, actions: torch.Tensor, data: Any, clip_range: float, split: SplitStep | None
     ) -> tuple[float, float, float, Any, torch.Tensor]:
-        """The actor's forward pass, clipped surrogate and entropy losses, and their backward pass.
+        """The actor's forward pass, clipped surrogate and entropy losses, backward pass and gradient norms.
 
         Returns the policy-gradient loss, the entropy loss, the clip fraction, the approximate KL
         divergence and ``policy_loss + ent_coef * entropy_loss`` (detached). The backward pass is
-        skipped where SB3 skips it (``target_kl`` exceeded) and while the actor has no parameter
-        that takes a gradient (``train.callbacks.FrozenActor``).
+        skipped where SB3 skips it (``target_kl`` exceeded) and while no actor parameter takes a
+        gradient (``train.callbacks.FrozenActor``).
         """
         policy = self.policy
         distribution = policy._get_action_dist_from_latent(policy.mlp_extractor.forward_actor(features))
@@ -157,12 +227,14 @@ class ParallelCriticPPO(PPO):
         stops = self.target_kl is not None and approx_kl_div > 1.5 * self.target_kl
         if actor_loss.requires_grad and not stops:
             actor_loss.backward()
+            if split is not None:
+                split.measure(ACTOR)
         return policy_loss.item(), entropy_loss.item(), clip_fraction, approx_kl_div, actor_loss.detach()
 
     def _critic_half(
-        self, features: torch.Tensor, data: Any, clip_range_vf: float | None
+        self, features: torch.Tensor, data: Any, clip_range_vf: float | None, split: SplitStep | None
     ) -> tuple[float, torch.Tensor]:
-        """The critic's forward pass, value loss and backward pass, on the critic thread.
+        """The critic's forward pass, value loss, backward pass and gradient norms, on the critic thread.
 
         Returns the value loss and ``vf_coef * value_loss`` (detached). When the actor's half stops
         the update early (``target_kl``) no optimizer step follows, so this gradient is never used.
@@ -176,4 +248,6 @@ class ParallelCriticPPO(PPO):
         value_loss = F.mse_loss(data.returns, values_pred)
         weighted = self.vf_coef * value_loss
         weighted.backward()
+        if split is not None:
+            split.measure(CRITIC)
         return value_loss.item(), weighted.detach()
