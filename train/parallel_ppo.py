@@ -97,7 +97,7 @@ class SplitStep:
                 self.norms[id(p)] = torch.linalg.vector_norm(p.grad, 2.0)
 
     def clip_factor(self, max_norm: float) -> torch.Tensor:
-        """torch's clip factor ``min(1, max_norm / (total_norm + 1e-6))`` over both halves' gradients."""
+        """The clip factor of torch, ``min(1, max_norm / (total_norm + 1e-6))`` over both halves' gradients."""
         norms = [self.norms.pop(id(p)) for p in self.order if p.grad is not None]
         total = torch.linalg.vector_norm(torch.stack(norms), 2.0)
         return torch.clamp(max_norm / (total + 1e-6), max=1.0)
