@@ -71,6 +71,16 @@ def test_clipping_that_binds_and_no_entropy_term_give_sb3s_weights():
     _assert_same(*(_trained(cls, max_grad_norm=0.05, ent_coef=0.0) for cls in (PPO, ParallelCriticPPO)))
 
 
+def test_a_linear_schedule_past_its_end_gives_sb3s_weights():
+    """1,000 steps in updates of 256: SB3's last update runs at progress 1 - 1024 / 1000, so a linear
+    rate (the recipes' lin_1e-4) is below 0 there; Adam's constructor would refuse it, SB3 steps."""
+    runs = [
+        _trained(cls, steps=1000, learning_rate=lambda progress: progress * 1e-3) for cls in (PPO, ParallelCriticPPO)
+    ]
+    assert runs[1][0].policy.optimizer.param_groups[0]["lr"] < 0
+    _assert_same(*runs)
+
+
 def test_an_optimizer_other_than_adam_steps_as_sb3s():
     overrides = {"policy_kwargs": {"optimizer_class": torch.optim.RMSprop, "optimizer_kwargs": {}}}
     parallel = _trained(ParallelCriticPPO, **overrides)

@@ -107,3 +107,13 @@ def test_trials_start_from_the_recipe_with_the_grid_on_top(tmp_path):
     assert sorted({o.warm_start.lag for o in options}) == [0.0, 0.25]
     assert all(o.warm_start.steps == 400_000 and o.warm_start.switch_weight == 10.0 for o in options)
     assert all(o.seed == t.seed and o.recipe is None for o, t in zip(options, trials, strict=True))
+
+
+def test_the_critic_thread_runs_where_a_trial_has_a_second_cpu(tmp_path):
+    def critic_thread(fixed=None, **kw):
+        a = args(tmp_path, **kw)
+        return sweep._train_args(a, fixed or {}, {}, 0, a.hyperparams, a.out).critic_thread
+
+    assert critic_thread(backend="sequential") and critic_thread(cpus_per_trial=2.0)
+    assert not critic_thread(cpus_per_trial=1.0)  # two trials at once on two cores: one thread each
+    assert critic_thread({"critic_thread": True}, cpus_per_trial=1.0)  # --train-args decides

@@ -73,7 +73,10 @@ class SplitStep:
         self.order = list(policy.parameters())
         self.main = policy.optimizer
         halves = ([p for p in self.order if id(p) not in critic], [p for p in self.order if id(p) in critic])
-        self.optimizers = [torch.optim.Adam(params, **self._hyperparameters()) for params in halves]
+        # built with the optimizer's defaults; each step takes the group's current settings, which may
+        # hold what Adam's constructor refuses: SB3's last update of a linear schedule that overshoots
+        # its total runs at a learning rate below 0
+        self.optimizers = [torch.optim.Adam(params, **self.main.defaults) for params in halves]
         for optimizer in self.optimizers:
             optimizer.state = self.main.state  # one state, keyed by parameter
         self.norms: dict[int, torch.Tensor] = {}

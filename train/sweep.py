@@ -86,7 +86,8 @@ class SweepArgs:
     address: str | None = None
     """Ray cluster to run on (e.g. ray://head:10001 or auto); default: a local Ray on this machine."""
     cpus_per_trial: float = 1.0
-    """CPUs Tune reserves for each trial (each trains with one torch thread in one process)."""
+    """CPUs Tune reserves for each trial (each trains with one torch thread in one process, and with
+    2 or more runs PPO's critic on a second thread: train.ppo --critic-thread)."""
     max_concurrent: int = 0
     """Trials running at once (0: as many as the CPUs allow)."""
     backend: Literal["tune", "sequential"] = "tune"
@@ -172,8 +173,14 @@ def plan(args: SweepArgs) -> list[Trial]:
 def _train_args(
     sweep: SweepArgs, fixed: dict[str, Any], overrides: dict[str, Any], seed: int, hyperparams: Path, folder: Path
 ) -> Args:
-    """train.ppo's options for one trial: the base, --train-args, the grid point's options, and the sweep's own."""
-    options = {**fixed, **{k: v for k, v in overrides.items() if k in OPTIONS}}
+    """train.ppo's options for one trial: the base, --train-args, the grid point's options, and the sweep's own.
+
+    The critic's second thread (which leaves the weights as they are) is on where the trial has a
+    second CPU to itself: trials one after another, or Tune trials of 2 or more CPUs; the options
+    given override that.
+    """
+    critic_thread = sweep.backend == "sequential" or sweep.cpus_per_trial >= 2
+    options = {"critic_thread": critic_thread, **fixed, **{k: v for k, v in overrides.items() if k in OPTIONS}}
     return replace(
         with_options(base_args(sweep), options),
         seed=seed,
