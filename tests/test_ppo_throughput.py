@@ -32,3 +32,14 @@ def test_the_measured_model_has_the_asked_layers_rollout_and_adam(net_arch, widt
     assert model.n_envs * model.n_steps == 256
     assert model.policy.optimizer.defaults["fused"] is True
     model.get_env().close()
+
+
+def test_the_update_is_train_ppos_unless_asked():
+    from mca_gym.train.parallel_ppo import ParallelCriticPPO
+    from stable_baselines3 import PPO
+
+    assert ppo_throughput.parse_args([]).update == ["parallel-critic"]
+    for update, cls in (("parallel-critic", ParallelCriticPPO), ("sb3", PPO)):
+        model = ppo_throughput.model_for("batched", "MCA-LimitCycle-v0", 4, 256, 0, update=update)
+        assert type(model) is cls
+        model.get_env().close()
