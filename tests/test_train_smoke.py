@@ -315,7 +315,8 @@ def _same_run(name, model):
     """Recipe ``name`` holds every option and hyperparameter the shipped ``model`` was trained with."""
     args, record = ppo.recipe_args(ppo.HYPERPARAMS, name), _shipped_record(model)
     saved = dict(record["args"])
-    ignored = {"hyperparams", "runs_dir", "recipe", "progress", "resume"}  # where it ran, not what it trained
+    # where and how it ran, not what it trained (the critic's thread leaves the weights as they are)
+    ignored = {"hyperparams", "runs_dir", "recipe", "progress", "resume", "critic_thread"}
     expected = {k: v for k, v in saved.items() if k not in ignored}
     # fields added since the model was trained are at their defaults, which keep the old behaviour
     expected["warm_start"] = {**dataclasses.asdict(WarmStart()), **expected["warm_start"]}
