@@ -9,7 +9,7 @@ from mca_gym.train.callbacks import FrozenActor  # noqa: E402
 from mca_gym.train.parallel_ppo import ParallelCriticPPO, SplitStep, splittable  # noqa: E402
 from mca_gym.train.ppo import make_vec_env, policy_of  # noqa: E402
 from stable_baselines3 import PPO  # noqa: E402
-from stable_baselines3.common.logger import configure  # noqa: E402
+from stable_baselines3.common.logger import Logger  # noqa: E402
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor  # noqa: E402
 
 LOGGED = ("train/loss", "train/value_loss", "train/policy_gradient_loss", "train/entropy_loss", "train/approx_kl")
@@ -34,7 +34,7 @@ def _trained(cls, env_id="MCA-LimitCycle-v0", steps=1024, callback=None, **overr
     settings = {"n_steps": 64, "batch_size": 64, "n_epochs": 3, "ent_coef": 0.01, **overrides}
     venv = make_vec_env(env_id, 4, 0, "batched", {})
     model = cls(policy, venv, seed=3, device="cpu", policy_kwargs=policy_kwargs, **settings)
-    model.set_logger(configure(None, []))
+    model.set_logger(Logger(None, []))  # records, writes nothing (configure would make a folder)
     logged = {}
     recorded = model.logger.record
 
