@@ -43,6 +43,9 @@ def test_train_save_reload_evaluate(tmp_path, env_id):
         assert (run / name).stat().st_size > 0, name
     assert sorted(p.name for p in (run / "checkpoints").iterdir()) == ["model_1024.zip"]  # taken between updates
     assert not list(run.rglob("*.pkl")) and not list(run.rglob(".*.tmp"))  # one self-contained file per model
+    environment = yaml.safe_load((run / "config.yaml").read_text())["environment"]  # what the bits depend on
+    assert environment["packages"]["torch"] == torch.__version__ and environment["packages"]["numpy"] == np.__version__
+    assert environment["torch_cpu_capability"] == torch.backends.cpu.get_cpu_capability()
     manifest, statistics = read_manifest(run / "model.zip")
     assert manifest["normalized"] == normalised == (statistics is not None)
     assert manifest["num_timesteps"] == 2048 and manifest["env_id"] == env_id

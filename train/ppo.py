@@ -7,7 +7,8 @@
 Hyperparameters come from ``train/hyperparams/ppo.yml``: an env id's entry (rl-zoo3's format),
 or with ``--recipe NAME`` a recipe's, whose options then become the defaults of every flag.
 Each run writes ``runs/{env_id}__{seed}__{unix_time}/``: ``config.yaml`` (resolved
-hyperparameters and arguments), ``model.zip`` (final), ``checkpoints/model_{steps}.zip``,
+hyperparameters and arguments, package versions and CPU: ``train.runs.environment``),
+``model.zip`` (final), ``checkpoints/model_{steps}.zip``,
 TensorBoard logs in ``tb/``, the evaluation history ``evaluations.npz`` (held-apart seeds) and
 ``learning_curve.png``. ``milestones.json`` records the steps and wall time at which the
 evaluation success rate first reached 95%. Every model file is one zip with its normalisation
@@ -39,7 +40,7 @@ from mca_gym.train.cli import checked_env, parse_env_kwargs
 from mca_gym.train.cloning import ADAM_KWARGS, CloningRegulariser
 from mca_gym.train.imitation import WarmStart, warm_start
 from mca_gym.train.parallel_ppo import ParallelCriticPPO
-from mca_gym.train.runs import load_demonstrations, open_run, save_demonstrations, save_run
+from mca_gym.train.runs import environment, load_demonstrations, open_run, save_demonstrations, save_run
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import CallbackList
 from stable_baselines3.common.monitor import Monitor
@@ -323,6 +324,7 @@ def main(args: Args) -> Path:
             "n_envs": n_envs,
             "total_timesteps": total,
             "mca_gym": mca_gym.__version__,
+            "environment": environment(),
         }
         if args.warm_start.steps:
             rounds, demonstrations = warm_start(model, args.env_id, args.warm_start, args.seed, env_kwargs)

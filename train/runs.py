@@ -93,3 +93,45 @@ def load_demonstrations(path: Path) -> Demonstrations:
         )
     with np.load(path) as data:
         return Demonstrations(list(data["observations"]), list(data["labels"]), list(data["weights"]))
+
+
+PACKAGES = ("torch", "numpy", "numba", "llvmlite", "stable-baselines3", "gymnasium", "pymunk")
+"""The installed packages whose version a run records: those its arithmetic goes through."""
+
+
+def environment() -> dict[str, Any]:
+    """What a run's bits depend on besides its options: package versions and the CPU's code paths.
+
+    The same code and seed give the same weights on one machine and install, not across them
+    (``docs/experiments/2026-12-18-recipe-reproduction.md``): torch, numpy and numba each choose
+    kernels by the CPU's instruction sets. Recorded in ``config.yaml`` so two runs can be compared.
+    """
+    import platform
+    from importlib import metadata
+
+    import torch
+
+    versions = {}
+    for name in PACKAGES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = None
+    try:  # numpy's runtime dispatch table (not public API): numpy._core from 2.0, numpy.core before
+        from numpy._core._multiarray_umath import __cpu_features__ as features
+    except ImportError:
+        try:
+            from numpy.core._multiarray_umath import __cpu_features__ as features
+        except ImportError:
+            features = {}
+    cpu = platform.processor() or platform.machine()
+    cpuinfo = Path("/proc/cpuinfo")
+    if cpuinfo.is_file():
+        cpu = next((line.split(":", 1)[1].strip() for line in cpuinfo.open() if line.startswith("model name")), cpu)
+    return {
+        "python": platform.python_version(),
+        "packages": versions,
+        "cpu": cpu,
+        "torch_cpu_capability": torch.backends.cpu.get_cpu_capability(),
+        "numpy_cpu_features": sorted(k for k, on in features.items() if on and k.startswith(("AVX", "FMA"))),
+    }
