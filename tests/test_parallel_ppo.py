@@ -6,7 +6,7 @@ pytest.importorskip("stable_baselines3")
 
 import torch  # noqa: E402
 from mca_gym.train.callbacks import FrozenActor  # noqa: E402
-from mca_gym.train.parallel_ppo import ParallelCriticPPO, SplitStep, splittable  # noqa: E402
+from mca_gym.train.parallel_ppo import ParallelCriticPPO, SplitStep, split_forward, splittable  # noqa: E402
 from mca_gym.train.ppo import make_vec_env, policy_of  # noqa: E402
 from stable_baselines3 import PPO  # noqa: E402
 from stable_baselines3.common.logger import Logger  # noqa: E402
@@ -138,3 +138,19 @@ def test_an_error_on_the_critic_thread_reaches_the_caller():
     model.policy.value_net.forward = broken
     with pytest.raises(RuntimeError, match="critic failed"):
         model.train()
+
+
+@pytest.mark.parametrize("env_id", ["MCA-LimitCycle-v0", "MCA-LimitCycle-Supervisor-v0"])
+def test_the_split_forward_pass_is_sb3s_to_the_bit(env_id):
+    model, _ = _trained(ParallelCriticPPO, env_id, steps=256)
+    policy, worker = model.policy, model._worker()
+    obs = torch.as_tensor(make_vec_env(env_id, 8, 5, "batched", {}).reset(), dtype=torch.float32)
+    for grad in (False, True):
+        with torch.set_grad_enabled(grad):
+            torch.manual_seed(11)
+            sb3 = policy(obs)
+            torch.manual_seed(11)
+            split = split_forward(policy, worker, obs)
+        assert all(torch.equal(a, b) for a, b in zip(sb3, split, strict=True))
+        assert [t.requires_grad for t in sb3] == [t.requires_grad for t in split]
+    assert "forward" not in vars(policy)  # the rollouts' split is undone after them

@@ -5,7 +5,7 @@ observation: the actor (SB3's ``mlp_extractor.policy_net``, ``action_net`` and `
 critic (``mlp_extractor.value_net`` and ``value_net``). :class:`ParallelCriticPPO` runs the
 critic's half of each minibatch step (forward pass, value loss, backward pass, its share of
 gradient clipping and of Adam's step) on a second Python thread while the actor's half runs on the
-calling one. torch releases the GIL inside its kernels, so with one intra-op thread each the two
+calling one; in rollouts, the critic's forward pass runs there beside the actor's. torch releases the GIL inside its kernels, so with one intra-op thread each the two
 halves use two cores.
 
 The weights are those of SB3's ``PPO.train`` to the bit (tests hold the two together):
@@ -25,6 +25,7 @@ with an optimizer other than one plain Adam group, only the clipping and the ste
 
 from __future__ import annotations
 
+import functools
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
@@ -115,8 +116,35 @@ class SplitStep:
             optimizer.step()
 
 
+def split_forward(
+    policy: ActorCriticPolicy, worker: ThreadPoolExecutor, obs: torch.Tensor, deterministic: bool = False
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """SB3's ``ActorCriticPolicy.forward`` (actions, values, log-probabilities), the critic's pass on ``worker``.
+
+    The same kernels on the same inputs as SB3's, so the same bits; the action is drawn on the
+    calling thread, from torch's generator, as SB3 draws it.
+    """
+    features = policy.extract_features(obs)
+    pi_features, vf_features = features if isinstance(features, tuple) else (features, features)
+    values = worker.submit(_values, policy, vf_features, torch.is_grad_enabled())  # grad mode is per thread
+    try:
+        distribution = policy._get_action_dist_from_latent(policy.mlp_extractor.forward_actor(pi_features))
+        actions = distribution.get_actions(deterministic=deterministic)
+        log_prob = distribution.log_prob(actions)
+    finally:
+        value = values.result()
+    return actions.reshape((-1, *policy.action_space.shape)), value, log_prob  # type: ignore[misc]
+
+
+def _values(policy: ActorCriticPolicy, features: torch.Tensor, grad: bool) -> torch.Tensor:
+    with torch.set_grad_enabled(grad):
+        return policy.value_net(policy.mlp_extractor.forward_critic(features))
+
+
 class ParallelCriticPPO(PPO):
     """SB3's PPO; each minibatch step runs the critic's half on a second thread (module docstring).
+
+    Rollouts run the critic's forward pass on that thread too (:func:`split_forward`).
 
     Saves and loads as SB3's ``PPO`` (the thread is not part of the model): a model saved by one
     loads in the other.
@@ -127,13 +155,31 @@ class ParallelCriticPPO(PPO):
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "_critic_worker"]
 
+    def _worker(self) -> ThreadPoolExecutor:
+        if self._critic_worker is None:
+            self._critic_worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="critic")
+        return self._critic_worker
+
+    def collect_rollouts(self, env: Any, callback: Any, rollout_buffer: Any, n_rollout_steps: int) -> bool:
+        """SB3's rollout collection, the policy's forward pass split by :func:`split_forward`.
+
+        Where the policy is not splittable or replaces SB3's ``forward``, SB3's own.
+        """
+        policy = self.policy
+        if not splittable(policy) or type(policy).forward is not ActorCriticPolicy.forward:
+            return super().collect_rollouts(env, callback, rollout_buffer, n_rollout_steps)
+        policy.forward = functools.partial(split_forward, policy, self._worker())  # shadows the class's
+        try:
+            return super().collect_rollouts(env, callback, rollout_buffer, n_rollout_steps)
+        finally:
+            del policy.forward
+
     def train(self) -> None:
         """One PPO update from the rollout buffer: SB3's ``PPO.train``, the critic's half on a second thread."""
         if not splittable(self.policy):
             super().train()
             return
-        if self._critic_worker is None:
-            self._critic_worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="critic")
+        worker = self._worker()
         policy = self.policy
         policy.set_training_mode(True)
         self._update_learning_rate(policy.optimizer)
@@ -154,7 +200,7 @@ class ParallelCriticPPO(PPO):
                 policy.optimizer.zero_grad()
                 features = policy.extract_features(rollout_data.observations)
                 pi_features, vf_features = features if isinstance(features, tuple) else (features, features)
-                critic = self._critic_worker.submit(self._critic_half, vf_features, rollout_data, clip_range_vf, split)
+                critic = worker.submit(self._critic_half, vf_features, rollout_data, clip_range_vf, split)
                 try:
                     actor = self._actor_half(pi_features, actions, rollout_data, clip_range, split)
                 finally:
@@ -176,7 +222,7 @@ class ParallelCriticPPO(PPO):
                     policy.optimizer.step()
                     continue
                 factor = split.clip_factor(self.max_grad_norm)
-                stepped = self._critic_worker.submit(split.step, CRITIC, factor)
+                stepped = worker.submit(split.step, CRITIC, factor)
                 try:
                     split.step(ACTOR, factor)
                 finally:
