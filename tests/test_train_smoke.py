@@ -13,7 +13,7 @@ import torch  # noqa: E402
 import yaml  # noqa: E402
 from mca_gym.baselines.ppo import load_ppo, read_manifest  # noqa: E402
 from mca_gym.train import ppo  # noqa: E402
-from mca_gym.train.callbacks import FrozenActor  # noqa: E402
+from mca_gym.train.callbacks import FrozenActor, Milestone  # noqa: E402
 from mca_gym.train.imitation import WarmStart  # noqa: E402
 from stable_baselines3 import PPO  # noqa: E402
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor  # noqa: E402
@@ -42,6 +42,7 @@ def test_train_save_reload_evaluate(tmp_path, env_id):
     for name in ("model.zip", "config.yaml", "evaluations.npz", "learning_curve.png", "timing.json"):
         assert (run / name).stat().st_size > 0, name
     assert sorted(p.name for p in (run / "checkpoints").iterdir()) == ["model_1024.zip"]  # taken between updates
+    assert np.load(run / "evaluations.npz")["timesteps"].tolist() == [1024, 2048]  # no warm start: none at step 0
     assert not list(run.rglob("*.pkl")) and not list(run.rglob(".*.tmp"))  # one self-contained file per model
     environment = yaml.safe_load((run / "config.yaml").read_text())["environment"]  # what the bits depend on
     assert environment["packages"]["torch"] == torch.__version__ and environment["packages"]["numpy"] == np.__version__
@@ -135,9 +136,17 @@ def test_resume_continues_the_run_to_its_total(tmp_path):
     resumed = ppo.main(ppo.Args(resume=first, progress=False))
     assert resumed == first  # the same folder, one history
     assert load_ppo(first / "model.zip").model.num_timesteps == 2048
-    assert np.load(first / "evaluations.npz")["timesteps"].tolist() == history == [1024, 2048]
+    assert np.load(first / "evaluations.npz")["timesteps"].tolist() == history == [0, 1024, 2048]  # 0: the clone
     timing = yaml.safe_load((first / "timing.json").read_text())
     assert timing["resumed_at"] == 1024 and timing["steps"] == 1024
+
+
+def test_a_milestone_an_evaluation_at_step_0_reaches_is_recorded_at_step_0(tmp_path):
+    evaluator = type("Evaluated", (), {"evaluations_successes": [[True] * 19 + [False]]})()  # 95%
+    milestone = Milestone(evaluator, tmp_path / "milestones.json", start=0.0)
+    milestone.init_callback(type("Model", (), {"num_timesteps": 0, "get_env": lambda self: None})())
+    milestone.on_training_start({}, {})
+    assert json.loads((tmp_path / "milestones.json").read_text())["steps"] == 0
 
 
 @pytest.mark.parametrize("num_envs", [1, 8])

@@ -50,15 +50,24 @@ class Evaluation(EvalCallback):
 
     Besides SB3's ``eval/mean_reward`` and ``eval/success_rate`` it logs the project's metrics of
     the evaluation episodes under ``eval/`` (:func:`log_metrics`); a run shorter than ``freq``
-    is evaluated once at its end.
+    is evaluated once at its end. ``at_start``: also evaluate the policy training starts from
+    (step 0, before the first rollout), unless the history already holds an evaluation.
 
     ``history``: the arrays of an earlier ``evaluations.npz`` of the same run (a resume), kept
     up to the checkpoint the run resumed from.
     """
 
-    def __init__(self, eval_env: Any, path: Path, freq: int, episodes: int, history: dict[str, np.ndarray]) -> None:
+    def __init__(
+        self,
+        eval_env: Any,
+        path: Path,
+        freq: int,
+        episodes: int,
+        history: dict[str, np.ndarray],
+        at_start: bool = False,
+    ) -> None:
         super().__init__(eval_env, n_eval_episodes=episodes, eval_freq=1, log_path=None, deterministic=True, verbose=0)
-        self.path, self.every = path, freq
+        self.path, self.every, self.at_start = path, freq, at_start
         self.evaluations_timesteps = [int(t) for t in history.get("timesteps", [])]
         self.evaluations_results = [list(r) for r in history.get("results", [])]
         self.evaluations_length = [list(n) for n in history.get("ep_lengths", [])]
@@ -108,8 +117,13 @@ class Evaluation(EvalCallback):
                 figure = Figure(episodes_figure(self._drawn), close=True)
                 self.logger.record("eval/trajectories", figure, exclude=("stdout", "log", "json", "csv"))
 
+    def _on_training_start(self) -> None:
+        if self.at_start and not self.evaluations_timesteps:
+            self.done = -1
+            self._on_step()
+
     def _on_training_end(self) -> None:
-        if not self.evaluations_timesteps:  # a run shorter than one evaluation interval still gets one
+        if not any(self.evaluations_timesteps):  # none after step 0: a run shorter than one interval still gets one
             self.done = -1
             self._on_step()
 
@@ -187,6 +201,9 @@ class Milestone(BaseCallback):
         super().__init__()
         self.evaluator, self.path, self.target, self.start = evaluator, path, target, start
         self.reached = path.exists()  # a resumed run keeps its first milestone
+
+    def _on_training_start(self) -> None:
+        self._on_step()  # an evaluation at step 0 (``Evaluation(at_start=True)``) may already reach it
 
     def _on_step(self) -> bool:
         successes = self.evaluator.evaluations_successes

@@ -5,8 +5,8 @@ observation: the actor (SB3's ``mlp_extractor.policy_net``, ``action_net`` and `
 critic (``mlp_extractor.value_net`` and ``value_net``). :class:`ParallelCriticPPO` runs the
 critic's half of each minibatch step (forward pass, value loss, backward pass, its share of
 gradient clipping and of Adam's step) on a second Python thread while the actor's half runs on the
-calling one; in rollouts, the critic's forward pass runs there beside the actor's. torch releases the GIL inside its kernels, so with one intra-op thread each the two
-halves use two cores.
+calling one; in rollouts, the critic's forward pass runs there beside the actor's. torch releases
+the GIL inside its kernels, so with one intra-op thread each the two halves use two cores.
 
 The weights are those of SB3's ``PPO.train`` to the bit (tests hold the two together):
 

@@ -10,7 +10,8 @@ Each run writes ``runs/{env_id}__{seed}__{unix_time}/``: ``config.yaml`` (resolv
 hyperparameters and arguments, package versions and CPU: ``train.runs.environment``),
 ``model.zip`` (final), ``checkpoints/model_{steps}.zip``,
 TensorBoard logs in ``tb/``, the evaluation history ``evaluations.npz`` (held-apart seeds) and
-``learning_curve.png``. ``milestones.json`` records the steps and wall time at which the
+``learning_curve.png`` (after a warm start, its first evaluation is at step 0: the clone PPO starts
+from). ``milestones.json`` records the steps and wall time at which the
 evaluation success rate first reached 95%. Every model file is one zip with its normalisation
 statistics inside (``baselines.ppo.save_ppo``), and every file is written atomically.
 
@@ -345,6 +346,7 @@ def main(args: Args) -> Path:
         args.eval_freq,
         args.eval_episodes,
         read_history(run / "evaluations.npz", done),
+        at_start=bool(args.warm_start.steps),  # what the warm start gave, on the learning curve's first point
     )
     callbacks = CallbackList(
         [
