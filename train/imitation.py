@@ -125,6 +125,12 @@ class Demonstrations:
         self.labels.append(label)
         self.weights.append(weight)
 
+    def extend(self, observations: np.ndarray, labels: Any, weights: list[float]) -> None:
+        """:meth:`append` each row of ``observations`` with its label and weight, in order."""
+        self.observations.extend(observations)
+        self.labels.extend(labels)
+        self.weights.extend(weights)
+
     def training_set(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The fitted pairs: float32 observations (raw), labels, and weights scaled to mean 1.
 
@@ -250,6 +256,20 @@ class Perturbation:
         noisy = np.clip(label + self.rng.normal(0.0, self.noise, size=np.shape(label)), -1.0, 1.0)
         return noisy.astype(np.float32), RANDOM
 
+    def rows(self, labels: Any, previous: list[Any]) -> tuple[Any, list[str]]:
+        """:meth:`__call__` on each label (row) in order, with the same draws: (what runs, which kinds).
+
+        On the flat task (no lags there) one Gaussian draw of the whole (rows, 2) array gives each
+        row's draw of its own call, in one call.
+        """
+        if self.supervisor or self.lag:
+            pairs = [self(label, before) for label, before in zip(labels, previous, strict=True)]
+            return [executed for executed, _ in pairs], [kind for _, kind in pairs]
+        if not self.noise:
+            return labels, [EXPERT] * len(labels)
+        noisy = np.clip(labels + self.rng.normal(0.0, self.noise, size=np.shape(labels)), -1.0, 1.0)
+        return noisy.astype(np.float32), [RANDOM] * len(labels)
+
 
 def pair_weight(config: WarmStart, ran_before: str | None, first_pick: bool, switched: bool) -> float:
     """Weight of a (state, expert label) pair in the cloning loss; 0 keeps it out of the fit.
@@ -297,9 +317,9 @@ def _roll_out(
         learned = None
         if clone is not None:
             learned, _ = clone.predict(scaled(normalizer, obs[None])[0], deterministic=True)
-            learned = int(learned) if supervisor else learned
-        executed, ran_before, previous = _record(
-            data, config, supervisor, obs, label, learned, perturbation, first_pick, ran_before, previous
+            learned = [int(learned) if supervisor else learned]
+        (executed,), (ran_before,), (previous,) = _record(
+            data, config, supervisor, obs[None], [label], learned, perturbation, [first_pick], [ran_before], [previous]
         )
         obs, _, terminated, truncated, info = env.step(executed)
         if terminated or truncated:
@@ -340,15 +360,15 @@ def _roll_out_worlds(
     previous: list[Any] = [None] * n
     while True:
         actions, state = expert.predict(obs, state, start)
-        labels = state.modes.tolist() if supervisor else list(actions)
+        labels = state.modes.tolist() if supervisor else actions
         learned = None if clone is None else clone.predict(scaled(normalizer, obs), deterministic=True)[0]
         executed = np.zeros(envs.action_space.shape, dtype=envs.action_space.dtype)
-        for i in range(min(n, target - len(data))):
-            mine = None if learned is None else (int(learned[i]) if supervisor else learned[i])
-            executed[i], ran_before[i], previous[i] = _record(
-                data, config, supervisor, obs[i], labels[i], mine, perturbation, supervisor and bool(start[i]),
-                ran_before[i], previous[i],
-            )  # fmt: skip
+        m = min(n, target - len(data))
+        mine = None if learned is None else (learned[:m].tolist() if supervisor else list(learned[:m]))
+        executed[:m], ran_before[:m], previous[:m] = _record(
+            data, config, supervisor, obs[:m], labels[:m], mine, perturbation, (start[:m] & supervisor).tolist(),
+            ran_before[:m], previous[:m],
+        )  # fmt: skip
         if len(data) >= target:
             return episodes, successes, seed
         obs, _, terminated, truncated, info = envs.step(executed)
@@ -368,25 +388,28 @@ def _record(
     data: Demonstrations,
     config: WarmStart,
     supervisor: bool,
-    observation: np.ndarray,
-    label: Any,
-    learned: Any | None,
+    observations: np.ndarray,
+    labels: Any,
+    learned: list[Any] | None,
     perturbation: Perturbation | None,
-    first_pick: bool,
-    ran_before: str | None,
-    previous: Any,
-) -> tuple[Any, str, Any]:
-    """Append one (state, expert label) pair, weighted; returns (what runs, which kind, the next step's previous).
+    first_picks: list[bool],
+    ran_before: list[str | None],
+    previous: list[Any],
+) -> tuple[Any, list[str], list[Any]]:
+    """Append (state, expert label) pairs, weighted, one per row in order.
 
-    What runs: the clone's ``learned`` choice if given, else the perturbed label, else the label.
-    ``previous``: the expert's own controller of the step before (supervisor task), else None.
+    Returns, per row: what runs, which kind, and the next step's ``previous``. What runs: the
+    clone's ``learned`` choice if given, else the perturbed label, else the label. ``previous``:
+    the expert's own controller of the step before (supervisor task), else None.
     """
-    switched = previous is not None and label != previous
-    data.append(observation, label, pair_weight(config, ran_before, first_pick, switched))
+    switched = [before is not None and label != before for label, before in zip(labels, previous, strict=True)]
+    weights = [pair_weight(config, *row) for row in zip(ran_before, first_picks, switched, strict=True)]
+    data.extend(observations, labels, weights)
     if learned is not None:
-        executed, ran = learned, CLONE
+        executed, ran = learned, [CLONE] * len(learned)
     elif perturbation is not None:
-        executed, ran = perturbation(label, previous)
+        executed, ran = perturbation.rows(labels, previous)
     else:
-        executed, ran = label, EXPERT
-    return executed, ran, (executed if supervisor and ran in (EXPERT, LAG) else None)
+        executed, ran = labels, [EXPERT] * len(weights)
+    kept = [e if supervisor and r in (EXPERT, LAG) else None for e, r in zip(executed, ran, strict=True)]
+    return executed, ran, kept
