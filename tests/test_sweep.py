@@ -109,11 +109,14 @@ def test_trials_start_from_the_recipe_with_the_grid_on_top(tmp_path):
     assert all(o.seed == t.seed and o.recipe is None for o, t in zip(options, trials, strict=True))
 
 
-def test_the_critic_thread_runs_where_a_trial_has_a_second_cpu(tmp_path):
-    def critic_thread(fixed=None, **kw):
-        a = args(tmp_path, **kw)
-        return sweep._train_args(a, fixed or {}, {}, 0, a.hyperparams, a.out).critic_thread
+def test_a_trial_takes_its_cpus_as_torch_threads_and_the_critic_thread_where_it_has_two(tmp_path, monkeypatch):
+    monkeypatch.setattr(sweep.os, "cpu_count", lambda: 2)
 
-    assert critic_thread(backend="sequential") and critic_thread(cpus_per_trial=2.0)
-    assert not critic_thread(cpus_per_trial=1.0)  # two trials at once on two cores: one thread each
-    assert critic_thread({"critic_thread": True}, cpus_per_trial=1.0)  # --train-args decides
+    def threads(fixed=None, **kw):
+        a = args(tmp_path, **kw)
+        trial = sweep._train_args(a, fixed or {}, {}, 0, a.hyperparams, a.out)
+        return trial.torch_threads, trial.critic_thread
+
+    assert threads(backend="sequential") == (2, True) and threads(cpus_per_trial=2.0) == (2, True)
+    assert threads(cpus_per_trial=1.0) == (1, False)  # two trials at once on two cores: one thread each
+    assert threads({"critic_thread": True}, cpus_per_trial=1.0) == (1, True)  # --train-args decides

@@ -2,6 +2,7 @@
 
 import dataclasses
 import json
+import os
 
 import gymnasium as gym
 import numpy as np
@@ -59,28 +60,37 @@ def test_train_save_reload_evaluate(tmp_path, env_id):
         assert record.metrics.steps > 0 and np.isfinite(record.metrics.path_length)
 
 
-@pytest.mark.parametrize("threads", [1, 2])
-def test_the_same_seed_trains_the_same_weights(tmp_path, threads):
-    """Warm start (DART noise), PPO and the cloning term draw only from the seed: two runs with the same
-    number of torch threads agree bit for bit (more threads split sums differently, but always alike)."""
+def test_the_weights_do_not_depend_on_the_thread_count(tmp_path):
+    """Warm start (DART noise), PPO and the cloning term draw only from the seed, and the networks are
+    initialised on one thread: runs on 1, 2 and 3 torch threads (the warm start's fit on all of them,
+    PPO on half beside the critic thread, and on all without it) agree bit for bit."""
     before = torch.get_num_threads()
     try:
         runs = [
             _train(
-                tmp_path / name,
+                tmp_path / f"{threads}-{critic}",
                 "MCA-LimitCycle-v0",
                 vec_env="dummy",
                 warm_start=WarmStart(steps=300, epochs=1, noise=0.2, coef=0.5),
                 torch_threads=threads,
+                critic_thread=critic,
             )
-            for name in ("a", "b")
+            for threads, critic in ((1, True), (2, True), (3, False), (2, False))
         ]
     finally:
         torch.set_num_threads(before)
     models = [PPO.load(run / "model.zip", device="cpu") for run in runs]
-    first, second = (model.policy.state_dict() for model in models)
-    assert all(torch.equal(first[k], second[k]) for k in first)
+    first, *others = (model.policy.state_dict() for model in models)
+    for other in others:
+        assert all(torch.equal(first[k], other[k]) for k in first)
     assert models[0].policy.optimizer.defaults["foreach"] is True  # train.ppo's Adam (ADAM_KWARGS)
+
+
+def test_thread_counts_of_the_fit_and_of_ppo():
+    assert ppo.thread_counts(ppo.Args(torch_threads=4)) == (4, 2)  # PPO's two networks: half each
+    assert ppo.thread_counts(ppo.Args(torch_threads=1)) == (1, 1)
+    assert ppo.thread_counts(ppo.Args(torch_threads=3, critic_thread=False)) == (3, 3)
+    assert ppo.thread_counts(ppo.Args())[0] == (os.cpu_count() or 1)
 
 
 def test_the_critic_thread_trains_the_weights_of_one_thread(tmp_path):
@@ -327,8 +337,8 @@ def _same_run(name, model):
     """Recipe ``name`` holds every option and hyperparameter the shipped ``model`` was trained with."""
     args, record = ppo.recipe_args(ppo.HYPERPARAMS, name), _shipped_record(model)
     saved = dict(record["args"])
-    # where and how it ran, not what it trained (the critic's thread leaves the weights as they are)
-    ignored = {"hyperparams", "runs_dir", "recipe", "progress", "resume", "critic_thread"}
+    # where and how it ran, not what it trained (threads leave the weights as they are)
+    ignored = {"hyperparams", "runs_dir", "recipe", "progress", "resume", "critic_thread", "torch_threads"}
     expected = {k: v for k, v in saved.items() if k not in ignored}
     # fields added since the model was trained are at their defaults, which keep the old behaviour
     expected["warm_start"] = {**dataclasses.asdict(WarmStart()), **expected["warm_start"]}

@@ -105,7 +105,8 @@ class Args:
     """Checkpoint every this many total steps."""
     resume: Path | None = None
     """A run folder (or a checkpoint in it) to continue from its latest checkpoint, with the run's
-    own options; only --total-timesteps, --progress, --device and --critic-thread apply."""
+    own options; only --total-timesteps, --progress, --device, --torch-threads and --critic-thread
+    apply."""
     warm_start: WarmStart = field(default_factory=WarmStart)
     """Warm start from the MCA expert and the cloning term during PPO (off with steps 0)."""
     recipe: str | None = None
@@ -115,10 +116,10 @@ class Args:
     """Show a progress bar."""
     device: str = "cpu"
     """torch device."""
-    torch_threads: int = 1
-    """CPU threads of torch in this process. The weights are a function of the seed and this number:
-    more threads split matrix products and sums differently, the same number always alike, whatever
-    the machine's load. The shipped recipes are trained with one."""
+    torch_threads: int | None = None
+    """CPU threads of torch (default: the CPU count) for the warm start's fit and, without
+    --critic-thread, for PPO; with it, PPO's two networks take half each (at least one). The
+    networks are initialised on one thread, so the weights do not depend on this number."""
     critic_thread: bool = True
     """Run the critic's forward and backward passes of each PPO minibatch on a second thread, beside
     the actor's (mca_gym.train.parallel_ppo): the same weights to the bit, faster where a second
@@ -247,10 +248,16 @@ def learning_curve(evaluations: Path, out: Path, title: str) -> None:
     save_figure(fig, out)
 
 
+def thread_counts(args: Args) -> tuple[int, int]:
+    """The thread counts of torch for the warm start's fit and for PPO (:attr:`Args.torch_threads`)."""
+    threads = args.torch_threads or os.cpu_count() or 1
+    return threads, max(1, threads // 2) if args.critic_thread else threads
+
+
 def check_args(args: Args) -> None:
     """Refuse option combinations that could not work, before anything is built or written."""
-    if args.torch_threads < 1:
-        raise SystemExit(f"--torch-threads must be >= 1, got {args.torch_threads}")
+    if args.torch_threads is not None and args.torch_threads < 1:
+        raise SystemExit(f"--torch-threads must be >= 1 (omit it for the CPU count), got {args.torch_threads}")
     for flag, value in (("--eval-freq", args.eval_freq), ("--eval-episodes", args.eval_episodes)):
         if value < 1:
             raise SystemExit(f"{flag} must be >= 1, got {value}")
@@ -279,7 +286,8 @@ def main(args: Args) -> Path:
     if args.resume is not None:
         run, args, checkpoint = open_run(args)
     check_args(args)
-    torch.set_num_threads(args.torch_threads)
+    fit_threads, ppo_threads = thread_counts(args)
+    torch.set_num_threads(1)  # the networks' orthogonal initialisation (a QR factorisation) depends on it
     hp = load_hyperparams(args.hyperparams, args.recipe or args.env_id)
     policy, policy_kwargs = policy_of(hp)  # refused here, before a run folder exists
     env_kwargs = parse_env_kwargs(args.env_kwargs)
@@ -327,6 +335,7 @@ def main(args: Args) -> Path:
             "mca_gym": mca_gym.__version__,
             "environment": environment(),
         }
+        torch.set_num_threads(fit_threads)
         if args.warm_start.steps:
             rounds, demonstrations = warm_start(model, args.env_id, args.warm_start, args.seed, env_kwargs)
             config["warm_start"] = [asdict(r) for r in rounds]
@@ -339,6 +348,7 @@ def main(args: Args) -> Path:
         regulariser = [
             CloningRegulariser(demonstrations, args.warm_start.coef, args.warm_start.critic_warmup_steps, args.seed)
         ]
+    torch.set_num_threads(ppo_threads)
     done = model.num_timesteps
     evaluator = Evaluation(
         eval_env,

@@ -56,6 +56,7 @@ def open_run(args: Any) -> tuple[Path, Any, Path]:
         total_timesteps=args.total_timesteps or config["total_timesteps"],
         progress=args.progress,
         device=args.device,
+        torch_threads=args.torch_threads,
         critic_thread=args.critic_thread,
         resume=target,
     )

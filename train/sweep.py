@@ -175,12 +175,17 @@ def _train_args(
 ) -> Args:
     """train.ppo's options for one trial: the base, --train-args, the grid point's options, and the sweep's own.
 
-    The critic's second thread (which leaves the weights as they are) is on where the trial has a
-    second CPU to itself: trials one after another, or Tune trials of 2 or more CPUs; the options
-    given override that.
+    A trial's torch threads are its CPUs: the machine's for trials one after another, else
+    ``--cpus-per-trial`` (at least one); the critic's second thread is on where it has two or more.
+    Neither changes the weights; the options given override both.
     """
-    critic_thread = sweep.backend == "sequential" or sweep.cpus_per_trial >= 2
-    options = {"critic_thread": critic_thread, **fixed, **{k: v for k, v in overrides.items() if k in OPTIONS}}
+    cpus = (os.cpu_count() or 1) if sweep.backend == "sequential" else max(1, int(sweep.cpus_per_trial))
+    options = {
+        "torch_threads": cpus,
+        "critic_thread": cpus >= 2,
+        **fixed,
+        **{k: v for k, v in overrides.items() if k in OPTIONS},
+    }
     return replace(
         with_options(base_args(sweep), options),
         seed=seed,
