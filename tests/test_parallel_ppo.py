@@ -5,6 +5,7 @@ import pytest
 pytest.importorskip("stable_baselines3")
 
 import torch  # noqa: E402
+from mca_gym.train import parallel_ppo  # noqa: E402
 from mca_gym.train.callbacks import FrozenActor  # noqa: E402
 from mca_gym.train.parallel_ppo import ParallelCriticPPO, SplitStep, split_forward, splittable  # noqa: E402
 from mca_gym.train.ppo import make_vec_env, policy_of  # noqa: E402
@@ -26,13 +27,13 @@ class _Linear(BaseFeaturesExtractor):
         return self.layer(observations)
 
 
-def _trained(cls, env_id="MCA-LimitCycle-v0", steps=1024, callback=None, **overrides):
-    """``cls`` with train.ppo's policy (the recipe's [256, 256] networks, its Adam) on 4 worlds of the
-    batched core, 256 steps per update in minibatches of 64; and its last logged values."""
+def _trained(cls, env_id="MCA-LimitCycle-v0", steps=1024, callback=None, n_envs=4, **overrides):
+    """``cls`` with train.ppo's policy (the recipe's [256, 256] networks, its Adam) on ``n_envs`` worlds of
+    the batched core, 64 steps each per update in minibatches of 64; and its last logged values."""
     policy_kwargs = {"net_arch": [256, 256], "log_std_init": -0.5, **overrides.pop("policy_kwargs", {})}
     policy, policy_kwargs = policy_of({"policy": "MlpPolicy", "policy_kwargs": policy_kwargs})
     settings = {"n_steps": 64, "batch_size": 64, "n_epochs": 3, "ent_coef": 0.01, **overrides}
-    venv = make_vec_env(env_id, 4, 0, "batched", {})
+    venv = make_vec_env(env_id, n_envs, 0, "batched", {})
     model = cls(policy, venv, seed=3, device="cpu", policy_kwargs=policy_kwargs, **settings)
     model.set_logger(Logger(None, []))  # records, writes nothing (configure would make a folder)
     logged = {}
@@ -154,3 +155,16 @@ def test_the_split_forward_pass_is_sb3s_to_the_bit(env_id):
         assert all(torch.equal(a, b) for a, b in zip(sb3, split, strict=True))
         assert [t.requires_grad for t in sb3] == [t.requires_grad for t in split]
     assert "forward" not in vars(policy)  # the rollouts' split is undone after them
+
+
+def test_rollouts_of_many_envs_split_the_forward_pass_and_give_sb3s_weights(monkeypatch):
+    calls = []
+    original = parallel_ppo.split_forward
+    monkeypatch.setattr(parallel_ppo, "split_forward", lambda *a, **k: calls.append(1) or original(*a, **k))
+    envs = parallel_ppo.SPLIT_ROLLOUT_ENVS
+    settings = {"n_envs": envs, "n_steps": 4, "batch_size": 128, "n_epochs": 2, "steps": 2 * 4 * envs}
+    _assert_same(_trained(PPO, **settings), _trained(ParallelCriticPPO, **settings))
+    assert len(calls) == 2 * 4  # each rollout step of the two updates
+    calls.clear()
+    _trained(ParallelCriticPPO, steps=256)  # 4 envs: SB3's own pass
+    assert not calls

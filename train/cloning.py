@@ -12,6 +12,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import torch
 from stable_baselines3.common.callbacks import BaseCallback
 
 if TYPE_CHECKING:
@@ -45,8 +46,6 @@ def fit(model: Any, data: Demonstrations, epochs: int, seed: int, new: int) -> f
 
     The newest ``new`` observations update VecNormalize's running statistics first.
     """
-    import torch
-
     normalizer = normalizer_of(model)
     if normalizer is not None:
         normalizer.obs_rms.update(np.array(data.observations[-new:], dtype=np.float32))
@@ -88,16 +87,19 @@ class CloningRegulariser(BaseCallback):
     ``data``) as the update took, through PPO's own optimizer and gradient clipping, so ``coef``
     weighs the term against PPO's loss. Observations are scaled with the current VecNormalize
     statistics at each step. ``start``: the end of a critic-only warm-up, when the actor
-    begins to learn. Logs ``train/bc_loss`` (the unweighted loss).
+    begins to learn. ``threads``: torch's thread count for these steps (None: as set), restored
+    after them; the weights do not depend on it. Logs ``train/bc_loss`` (the unweighted loss).
     """
 
-    def __init__(self, data: Demonstrations, coef: float, start: int, seed: int) -> None:
+    def __init__(self, data: Demonstrations, coef: float, start: int, seed: int, threads: int | None = None) -> None:
         super().__init__()
         if coef <= 0.0 or not np.isfinite(coef):
             raise ValueError(f"the cloning term's weight must be a positive number, got {coef}")
         if not len(data):
             raise ValueError("the cloning term needs demonstrations; run a warm start first")
-        self.coef, self.start = coef, start
+        if threads is not None and threads < 1:
+            raise ValueError(f"the cloning term's torch threads must be >= 1 (or None: as set), got {threads}")
+        self.coef, self.start, self.threads = coef, start, threads
         self.observations, self.labels, self.weights = data.training_set()
         self.rng = np.random.default_rng(seed)
         self.updates_seen = 0
@@ -117,11 +119,14 @@ class CloningRegulariser(BaseCallback):
         self.updates_seen = ppo._n_updates
         if self.num_timesteps < self.start:
             return
-        self._minimise(ppo.n_epochs * -(-ppo.n_steps * ppo.n_envs // ppo.batch_size))
+        before = torch.get_num_threads()
+        torch.set_num_threads(self.threads or before)
+        try:
+            self._minimise(ppo.n_epochs * -(-ppo.n_steps * ppo.n_envs // ppo.batch_size))
+        finally:
+            torch.set_num_threads(before)
 
     def _minimise(self, batches: int) -> None:
-        import torch
-
         ppo, policy = self.model, self.model.policy
         normalizer = normalizer_of(ppo)
         losses = []

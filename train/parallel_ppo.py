@@ -39,6 +39,9 @@ from torch.nn import functional as F
 
 ACTOR, CRITIC = 0, 1
 """The two halves of a minibatch step (indices into :class:`SplitStep`'s optimizers)."""
+SPLIT_ROLLOUT_ENVS = 64
+"""Rollouts split the forward pass from this many envs on: the recipe's [256, 256] networks on 2
+cores took 0.75-0.95x SB3's time per pass at 1-32 rows, 1.18x faster at 64 and 1.61x at 256."""
 
 
 def splittable(policy: Any) -> bool:
@@ -163,10 +166,12 @@ class ParallelCriticPPO(PPO):
     def collect_rollouts(self, env: Any, callback: Any, rollout_buffer: Any, n_rollout_steps: int) -> bool:
         """SB3's rollout collection, the policy's forward pass split by :func:`split_forward`.
 
-        Where the policy is not splittable or replaces SB3's ``forward``, SB3's own.
+        SB3's own where the policy is not splittable or replaces SB3's ``forward``, and with fewer
+        than :data:`SPLIT_ROLLOUT_ENVS` envs (the thread's hand-over costs more than it saves).
         """
         policy = self.policy
-        if not splittable(policy) or type(policy).forward is not ActorCriticPolicy.forward:
+        own = type(policy).forward is ActorCriticPolicy.forward
+        if not splittable(policy) or not own or env.num_envs < SPLIT_ROLLOUT_ENVS:
             return super().collect_rollouts(env, callback, rollout_buffer, n_rollout_steps)
         policy.forward = functools.partial(split_forward, policy, self._worker())  # shadows the class's
         try:

@@ -346,7 +346,9 @@ def main(args: Args) -> Path:
     if args.warm_start.coef:
         demonstrations = load_demonstrations(demonstrations_path)
         regulariser = [
-            CloningRegulariser(demonstrations, args.warm_start.coef, args.warm_start.critic_warmup_steps, args.seed)
+            CloningRegulariser(
+                demonstrations, args.warm_start.coef, args.warm_start.critic_warmup_steps, args.seed, fit_threads
+            )
         ]
     torch.set_num_threads(ppo_threads)
     done = model.num_timesteps
