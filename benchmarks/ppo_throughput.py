@@ -8,9 +8,9 @@
 
 Each kind trains the shipped recipe's PPO (``train/hyperparams/ppo.yml``) from scratch with
 rollouts of ``--rollout`` env-steps per update: ``batched`` (``mca_gym.make_sb3_vec_env``) with
-``--batched-envs`` worlds, ``dummy`` and ``subproc`` with the recipe's n_envs. torch runs ``--torch-threads`` threads
-(train.ppo's default is one, the shipped recipes' count; the weights depend on it, not on the load).
-Wall time covers ``learn`` only.
+``--batched-envs`` worlds, ``dummy`` and ``subproc`` with the recipe's n_envs. torch runs
+``--torch-threads`` threads (with the critic thread, train.ppo gives PPO half its threads: one on
+2 cores). Wall time covers ``learn`` only.
 
 ``--adam`` picks torch's Adam implementation: ``foreach`` (the multi-tensor one, what train.ppo
 uses: ``mca_gym.train.cloning.ADAM_KWARGS``), ``for-loop`` (torch's default on CPU and SB3's:
