@@ -32,7 +32,6 @@ from pathlib import Path
 from typing import Any, Literal
 
 import gymnasium as gym
-import numpy as np
 import torch
 import yaml
 from mca_gym.baselines.ppo import read_manifest
@@ -41,7 +40,14 @@ from mca_gym.train.cli import checked_env, parse_env_kwargs
 from mca_gym.train.cloning import ADAM_KWARGS, CloningRegulariser
 from mca_gym.train.imitation import WarmStart, warm_start
 from mca_gym.train.parallel_ppo import ParallelCriticPPO
-from mca_gym.train.runs import environment, load_demonstrations, open_run, save_demonstrations, save_run
+from mca_gym.train.runs import (
+    environment,
+    learning_curve,
+    load_demonstrations,
+    open_run,
+    save_demonstrations,
+    save_run,
+)
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import CallbackList
 from stable_baselines3.common.monitor import Monitor
@@ -225,27 +231,6 @@ def make_vec_env(env_id: str, n_envs: int, seed: int, kind: str, env_kwargs: dic
     venv = cls([factory(i) for i in range(n_envs)])
     venv.seed(seed)
     return venv
-
-
-def learning_curve(evaluations: Path, out: Path, title: str) -> None:
-    """Mean evaluation return and success rate against steps."""
-    from mca_gym.figures import pyplot, save_figure
-
-    data = np.load(evaluations)
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(7, 4))
-    steps = data["timesteps"]
-    ax.plot(steps, data["results"].mean(axis=1), "o-", color="tab:blue", label="mean return")
-    ax.set_xlabel("environment steps")
-    ax.set_ylabel("return", color="tab:blue")
-    if "successes" in data and len(data["successes"]):
-        twin = ax.twinx()
-        twin.plot(steps, 100 * data["successes"].mean(axis=1), "s-", color="tab:green", label="success %")
-        twin.set_ylabel("success %", color="tab:green")
-        twin.set_ylim(0, 105)  # headroom, so a curve at 100% is not drawn on the frame
-    ax.set_title(title)
-    fig.tight_layout()
-    save_figure(fig, out)
 
 
 def thread_counts(args: Args) -> tuple[int, int]:

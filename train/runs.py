@@ -1,4 +1,4 @@
-"""Run folders of ``train.ppo``: the model files, the warm start's demonstrations, and what ``--resume`` reopens.
+"""Run folders of ``train.ppo``: model files, demonstrations, the learning curve, and what ``--resume`` reopens.
 
 A run folder holds ``config.yaml`` (the run's options, written once), ``model.zip`` and
 ``checkpoints/model_{steps}.zip`` (each one self-contained zip, ``baselines.ppo.save_ppo``),
@@ -136,3 +136,24 @@ def environment() -> dict[str, Any]:
         "torch_cpu_capability": torch.backends.cpu.get_cpu_capability(),
         "numpy_cpu_features": sorted(k for k, on in features.items() if on and k.startswith(("AVX", "FMA"))),
     }
+
+
+def learning_curve(evaluations: Path, out: Path, title: str) -> None:
+    """Mean evaluation return and success rate against steps."""
+    from mca_gym.figures import pyplot, save_figure
+
+    data = np.load(evaluations)
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    steps = data["timesteps"]
+    ax.plot(steps, data["results"].mean(axis=1), "o-", color="tab:blue", label="mean return")
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("return", color="tab:blue")
+    if "successes" in data and len(data["successes"]):
+        twin = ax.twinx()
+        twin.plot(steps, 100 * data["successes"].mean(axis=1), "s-", color="tab:green", label="success %")
+        twin.set_ylabel("success %", color="tab:green")
+        twin.set_ylim(0, 105)  # headroom, so a curve at 100% is not drawn on the frame
+    ax.set_title(title)
+    fig.tight_layout()
+    save_figure(fig, out)
