@@ -127,8 +127,7 @@ def split_forward(
     The same kernels on the same inputs as SB3's, so the same bits; the action is drawn on the
     calling thread, from torch's generator, as SB3 draws it.
     """
-    features = policy.extract_features(obs)
-    pi_features, vf_features = features if isinstance(features, tuple) else (features, features)
+    pi_features, vf_features = _features(policy, obs)
     values = worker.submit(_values, policy, vf_features, torch.is_grad_enabled())  # grad mode is per thread
     try:
         distribution = policy._get_action_dist_from_latent(policy.mlp_extractor.forward_actor(pi_features))
@@ -137,6 +136,12 @@ def split_forward(
     finally:
         value = values.result()
     return actions.reshape((-1, *policy.action_space.shape)), value, log_prob  # type: ignore[misc]
+
+
+def _features(policy: ActorCriticPolicy, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """(the actor's, the critic's) features of ``obs``: one tensor twice where the extractor is shared."""
+    features = policy.extract_features(obs)
+    return features if isinstance(features, tuple) else (features, features)
 
 
 def _values(policy: ActorCriticPolicy, features: torch.Tensor, grad: bool) -> torch.Tensor:
@@ -203,8 +208,7 @@ class ParallelCriticPPO(PPO):
                 if isinstance(self.action_space, spaces.Discrete):
                     actions = rollout_data.actions.long().flatten()
                 policy.optimizer.zero_grad()
-                features = policy.extract_features(rollout_data.observations)
-                pi_features, vf_features = features if isinstance(features, tuple) else (features, features)
+                pi_features, vf_features = _features(policy, rollout_data.observations)
                 critic = worker.submit(self._critic_half, vf_features, rollout_data, clip_range_vf, split)
                 try:
                     actor = self._actor_half(pi_features, actions, rollout_data, clip_range, split)

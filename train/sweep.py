@@ -86,8 +86,8 @@ class SweepArgs:
     address: str | None = None
     """Ray cluster to run on (e.g. ray://head:10001 or auto); default: a local Ray on this machine."""
     cpus_per_trial: float = 1.0
-    """CPUs Tune reserves for each trial (each trains with one torch thread in one process, and with
-    2 or more runs PPO's critic on a second thread: train.ppo --critic-thread)."""
+    """CPUs Tune reserves for each trial (one process, as many torch threads, and with 2 or more PPO's
+    critic on a second thread: train.ppo --torch-threads, --critic-thread)."""
     max_concurrent: int = 0
     """Trials running at once (0: as many as the CPUs allow)."""
     backend: Literal["tune", "sequential"] = "tune"
