@@ -185,7 +185,12 @@ class ParallelCriticPPO(PPO):
             del policy.forward
 
     def train(self) -> None:
-        """One PPO update from the rollout buffer: SB3's ``PPO.train``, the critic's half on a second thread."""
+        """One PPO update from the rollout buffer: SB3's ``PPO.train``, the critic's half on a second thread.
+
+        That thread also gathers the next minibatch from SB3's generator while the actor's half runs
+        (the epoch's permutation is drawn on this thread, at the first); the same minibatches in the
+        same order as SB3's loop.
+        """
         if not splittable(self.policy):
             super().train()
             return
@@ -203,17 +208,22 @@ class ParallelCriticPPO(PPO):
         continue_training = True
         for epoch in range(self.n_epochs):
             approx_kl_divs = []
-            for rollout_data in self.rollout_buffer.get(self.batch_size):
+            batches = self.rollout_buffer.get(self.batch_size)
+            upcoming = next(batches, None)  # SB3 draws the epoch's permutation here, on this thread
+            while upcoming is not None:
+                rollout_data = upcoming
                 actions = rollout_data.actions
                 if isinstance(self.action_space, spaces.Discrete):
                     actions = rollout_data.actions.long().flatten()
                 policy.optimizer.zero_grad()
                 pi_features, vf_features = _features(policy, rollout_data.observations)
                 critic = worker.submit(self._critic_half, vf_features, rollout_data, clip_range_vf, split)
+                following = worker.submit(next, batches, None)  # gathered there while the actor's half runs
                 try:
                     actor = self._actor_half(pi_features, actions, rollout_data, clip_range, split)
                 finally:
                     value_loss, critic_loss = critic.result()  # joined before anything reads a gradient
+                    upcoming = following.result()
                 policy_loss, entropy_loss, clip_fraction, approx_kl_div, actor_loss = actor
                 logs["pg"].append(policy_loss)
                 logs["clip"].append(clip_fraction)
