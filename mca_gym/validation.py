@@ -139,10 +139,12 @@ def action_array(value: Any, shape: tuple[int, ...], meaning: str) -> np.ndarray
     if raw.shape != shape:
         raise ValueError(f"{name} must have shape {shape} = {meaning}, got shape {raw.shape}: {show(value)}")
     arr = raw.astype(np.float64)
+    if len(shape) == 1:  # one action: Python's test of a few floats costs less than numpy's call
+        if not all(map(math.isfinite, arr.tolist())):
+            raise ValueError(f"action must be finite, got {show(value)} (NaN or inf from the policy?)")
+        return arr
     finite = np.isfinite(arr)
     if not finite.all():
-        if len(shape) == 1:
-            raise ValueError(f"action must be finite, got {show(value)} (NaN or inf from the policy?)")
         rows = np.flatnonzero(~finite.all(axis=1))
         raise ValueError(f"actions must be finite; row(s) {rows.tolist()} hold NaN or inf: {arr[rows].tolist()}")
     return arr
