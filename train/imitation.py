@@ -253,8 +253,7 @@ class Perturbation:
         if self.supervisor:
             executed = int(self.rng.integers(3)) if self.rng.random() < self.noise else label
             return executed, EXPERT if executed == label else RANDOM
-        noisy = np.clip(label + self.rng.normal(0.0, self.noise, size=np.shape(label)), -1.0, 1.0)
-        return noisy.astype(np.float32), RANDOM
+        return self._gaussian(label), RANDOM
 
     def rows(self, labels: Any, previous: list[Any]) -> tuple[Any, list[str]]:
         """:meth:`__call__` on each label (row) in order, with the same draws: (what runs, which kinds).
@@ -267,8 +266,11 @@ class Perturbation:
             return [executed for executed, _ in pairs], [kind for _, kind in pairs]
         if not self.noise:
             return labels, [EXPERT] * len(labels)
-        noisy = np.clip(labels + self.rng.normal(0.0, self.noise, size=np.shape(labels)), -1.0, 1.0)
-        return noisy.astype(np.float32), [RANDOM] * len(labels)
+        return self._gaussian(labels), [RANDOM] * len(labels)
+
+    def _gaussian(self, labels: Any) -> np.ndarray:
+        """DART's draw on the flat task: ``labels`` (one action or rows) plus Gaussian noise, clipped to the box."""
+        return np.clip(labels + self.rng.normal(0.0, self.noise, size=np.shape(labels)), -1.0, 1.0).astype(np.float32)
 
 
 def pair_weight(config: WarmStart, ran_before: str | None, first_pick: bool, switched: bool) -> float:

@@ -308,7 +308,7 @@ class ParallelCriticPPO(PPO):
         the update early (``target_kl``) no optimizer step follows, so this gradient is never used.
         """
         policy = self.policy
-        values = policy.value_net(policy.mlp_extractor.forward_critic(features)).flatten()
+        values = _values(policy, features, True).flatten()
         if clip_range_vf is None:
             values_pred = values
         else:
