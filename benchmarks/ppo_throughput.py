@@ -41,6 +41,7 @@ from mca_gym.train.cloning import ADAM_KWARGS
 from mca_gym.train.parallel_ppo import ParallelCriticPPO
 from mca_gym.train.ppo import _PPO_KEYS, HYPERPARAMS, load_hyperparams, make_vec_env, policy_of, schedule
 from stable_baselines3 import PPO
+from stable_baselines3.common.logger import Logger
 
 import mca_gym  # noqa: F401
 
@@ -74,7 +75,9 @@ def model_for(
     policy_kwargs["optimizer_kwargs"] = {**others, **ADAM[adam]}
     if net_arch is not None:
         policy_kwargs["net_arch"] = net_arch
-    return UPDATES[update](policy, venv, seed=seed, device="cpu", policy_kwargs=policy_kwargs, **kwargs)
+    model = UPDATES[update](policy, venv, seed=seed, device="cpu", policy_kwargs=policy_kwargs, **kwargs)
+    model.set_logger(Logger(folder=None, output_formats=[]))  # SB3's default makes a folder in the temp dir
+    return model
 
 
 def rate(model: PPO, steps: int) -> float:

@@ -21,6 +21,12 @@ settings.load_profile("behaviour")
 MCA_SPECS = [s for s in gym.registry.values() if str(s.entry_point).startswith("mca_gym")]
 
 
+@pytest.fixture(autouse=True, scope="session")
+def sb3_log_folder(tmp_path_factory):
+    """SB3 makes a log folder for every model that learns without one: one folder in pytest's temp dir."""
+    os.environ.setdefault("SB3_LOGDIR", str(tmp_path_factory.mktemp("sb3")))
+
+
 @pytest.fixture(params=MCA_SPECS, ids=[s.id for s in MCA_SPECS])
 def spec(request):
     """Every env id this package registers."""
