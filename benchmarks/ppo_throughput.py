@@ -13,7 +13,7 @@ rollouts of ``--rollout`` env-steps per update: ``batched`` (``mca_gym.make_sb3_
 2 cores). Wall time covers ``learn`` only.
 
 ``--adam`` picks torch's Adam implementation: ``foreach`` (the multi-tensor one, what train.ppo
-uses: ``mca_gym.train.cloning.ADAM_KWARGS``), ``for-loop`` (torch's default on CPU and SB3's:
+uses: ``mca_gym.train.adam.ADAM_KWARGS``), ``for-loop`` (torch's default on CPU and SB3's:
 about ten small kernels per parameter tensor per step; on CPU the same weights as ``foreach`` to
 the bit) or ``fused`` (``torch.optim.Adam(fused=True)``, SB3's
 ``policy_kwargs={"optimizer_kwargs": {"fused": True}}``: one kernel per step). Fused rounds
@@ -37,7 +37,7 @@ import itertools
 import time
 
 import torch
-from mca_gym.train.cloning import ADAM_KWARGS
+from mca_gym.train.adam import ADAM_KWARGS
 from mca_gym.train.parallel_ppo import ParallelCriticPPO
 from mca_gym.train.ppo import _PPO_KEYS, HYPERPARAMS, load_hyperparams, make_vec_env, policy_of, schedule
 from stable_baselines3 import PPO

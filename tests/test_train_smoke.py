@@ -107,7 +107,7 @@ def test_the_critic_thread_trains_the_weights_of_one_thread(tmp_path):
 def test_multi_tensor_adam_gives_the_for_loop_weights_to_the_bit():
     """train.ppo's Adam (ADAM_KWARGS) against torch's default on CPU: the flat recipe's tensor shapes,
     gradients over seven orders of magnitude, 200 steps at the recipe's and the warm start's rates."""
-    from mca_gym.train.cloning import ADAM_KWARGS
+    from mca_gym.train.adam import ADAM_KWARGS
 
     shapes = [(256, 58), (256,), (256, 256), (256,), (2, 256), (2,), (1, 256), (1,), (2,), (17, 3)]
     rng = np.random.default_rng(0)

@@ -13,18 +13,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
+from mca_gym.train.adam import ADAM_KWARGS, adam_step
 from stable_baselines3.common.callbacks import BaseCallback
 
 if TYPE_CHECKING:
     from mca_gym.train.imitation import Demonstrations
-
-ADAM_KWARGS: dict[str, Any] = {"foreach": True}
-"""Keyword arguments of every ``torch.optim.Adam`` in training (PPO's and the warm start's fit).
-
-torch's multi-tensor implementation: on CPU it does the default for-loop's arithmetic, element for
-element and in the same order, so the weights are the same to the bit (a test holds the two
-together), in fewer Python calls per step. (The fused kernel is faster still but rounds differently.)
-"""
 
 
 def normalizer_of(model: Any | None) -> Any | None:
@@ -65,7 +58,7 @@ def fit(model: Any, data: Demonstrations, epochs: int, seed: int, new: int) -> f
             loss = cloning_loss(policy, obs_t[batch], labels_t[batch], weights_t[batch])
             optimizer.zero_grad()
             loss.backward()
-            optimizer.step()
+            adam_step(optimizer)
             losses.append(loss.item())
     policy.set_training_mode(False)
     return float(np.mean(losses[-10:]))
@@ -142,7 +135,7 @@ class CloningRegulariser(BaseCallback):
             policy.optimizer.zero_grad()
             (self.coef * loss).backward()
             torch.nn.utils.clip_grad_norm_(policy.parameters(), ppo.max_grad_norm)
-            policy.optimizer.step()
+            adam_step(policy.optimizer)
             losses.append(loss.item())
         policy.set_training_mode(False)
         self.logger.record("train/bc_loss", float(np.mean(losses)))

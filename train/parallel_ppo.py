@@ -17,7 +17,8 @@ The weights are those of SB3's ``PPO.train`` to the bit (tests hold the two toge
 - clipping uses torch's total norm (the norm of the per-parameter norms stacked in
   ``parameters()`` order) and factor, and Adam's arithmetic is elementwise per parameter, so two
   Adam instances over the halves, sharing the policy optimizer's state and hyperparameters, make
-  its step (:class:`SplitStep`).
+  its step (:class:`SplitStep`); :func:`adam_step` takes each half's step with torch's kernels in
+  fewer Python calls.
 
 Where the split would not hold, :meth:`ParallelCriticPPO.train` is SB3's own (:func:`splittable`);
 with an optimizer other than one plain Adam group, only the clipping and the step are SB3's.
@@ -32,6 +33,7 @@ from typing import Any
 import numpy as np
 import torch
 from gymnasium import spaces
+from mca_gym.train.adam import adam_step
 from stable_baselines3 import PPO
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.utils import explained_variance
@@ -116,7 +118,7 @@ class SplitStep:
         if grads:
             torch._foreach_mul_(grads, factor)
             optimizer.param_groups[0].update(self._hyperparameters())
-            optimizer.step()
+            adam_step(optimizer)
 
 
 def split_forward(

@@ -35,9 +35,10 @@ import gymnasium as gym
 import torch
 import yaml
 from mca_gym.baselines.ppo import read_manifest
+from mca_gym.train.adam import ADAM_KWARGS
 from mca_gym.train.callbacks import Checkpoint, Evaluation, FrozenActor, Milestone, RolloutOutcomes, read_history
 from mca_gym.train.cli import checked_env, parse_env_kwargs
-from mca_gym.train.cloning import ADAM_KWARGS, CloningRegulariser
+from mca_gym.train.cloning import CloningRegulariser
 from mca_gym.train.imitation import WarmStart, warm_start
 from mca_gym.train.parallel_ppo import ParallelCriticPPO
 from mca_gym.train.runs import (
