@@ -52,6 +52,8 @@ class EpisodeRecord:
     """Applied forward speed per step [m/s]."""
     w: np.ndarray = field(default_factory=lambda: np.empty(0))
     """Applied angular speed per step [rad/s]."""
+    episode_return: float = 0.0
+    """Sum of the env's rewards over the episode (SB3's ``evaluate_policy`` return)."""
 
 
 def has_controller_facts(records: Sequence[EpisodeRecord]) -> bool:
@@ -123,6 +125,7 @@ class _Episode:
     start: tuple[float, float]
     first: int
     wall_time: float = 0.0
+    episode_return: float = 0.0
 
     def record(
         self,
@@ -152,6 +155,7 @@ class _Episode:
             lyapunov=series["lyapunov"],
             v=series["v"],
             w=series["w"],
+            episode_return=self.episode_return,
         )
 
 
@@ -180,7 +184,8 @@ def run_episode(env: Any, policy: Policy, seed: int | None = None, options: dict
     while True:
         action, state = policy.predict(obs, state=state, episode_start=episode_start, deterministic=True)
         episode_start = np.zeros(1, dtype=bool)
-        obs, _, terminated, truncated, info = env.step(action)
+        obs, reward, terminated, truncated, info = env.step(action)
+        episode.episode_return += float(reward)
         decoded = {k: np.reshape(v, 1) for k, v in layout.speeds(obs).items()}
         facts = controller_facts(state, info, 1)
         tape.write(0, **_tape_rows(np.asarray(base.pose)[None], decoded, info["distance_to_goal"], facts, 1))
@@ -241,13 +246,15 @@ def run_episodes(
     while episodes:
         t0 = time.perf_counter()
         actions, state = policy.predict(obs, state=state, episode_start=starts, deterministic=True)
-        obs, _, terminated, truncated, info = vec_env.step(actions)
+        obs, reward, terminated, truncated, info = vec_env.step(actions)
         facts = controller_facts(state, info, n)
         oldest = min(e.first for e in episodes.values())
         tape.write(oldest, **_tape_rows(vec_env.poses, layout.speeds(obs), info["distance_to_goal"], facts, n))
         share = (time.perf_counter() - t0) / len(episodes)
-        for episode in episodes.values():
+        rewards = np.asarray(reward, dtype=float).tolist()
+        for i, episode in episodes.items():
             episode.wall_time += share
+            episode.episode_return += rewards[i]
         ended = terminated | truncated  # sub-envs past the last episode idle on, and are reset too
         for i in np.flatnonzero(ended).tolist():
             episode = episodes.pop(i, None)

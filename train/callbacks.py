@@ -12,17 +12,26 @@ import time
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import torch
-from mca_gym.baselines.ppo import save_ppo
-from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
+from mca_gym.baselines.ppo import PPOPolicy, save_ppo
+from mca_gym.train.cloning import normalizer_of
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.logger import Figure
 
+from mca_gym.evaluation import has_controller_facts, run_episodes
 from mca_gym.io import atomic_write_bytes, atomic_write_json
+from mca_gym.metrics import EpisodeMetrics, summarize
 
 FIGURE_EPISODES = 3
 """Evaluation episodes drawn in each evaluation's ``eval/trajectories`` figure."""
 HISTORY_KEYS = ("timesteps", "results", "ep_lengths", "successes")
 """Arrays of ``evaluations.npz`` (SB3's layout)."""
+EVALUATION_WORLDS = 64
+"""Evaluation episodes run at once (fewer if there are fewer episodes)."""
+EXCEPT_IMAGES = ("stdout", "log", "json", "csv")
+"""Logger outputs that cannot show a figure (TensorBoard's can)."""
 
 
 class Checkpoint(BaseCallback):
@@ -45,13 +54,19 @@ class Checkpoint(BaseCallback):
         return True
 
 
-class Evaluation(EvalCallback):
-    """SB3's ``EvalCallback`` every ``freq`` total steps, its history written atomically to ``path``.
+class Evaluation(BaseCallback):
+    """The deterministic policy on held-apart episodes every ``freq`` total steps, N worlds at once.
 
-    Besides SB3's ``eval/mean_reward`` and ``eval/success_rate`` it logs the project's metrics of
-    the evaluation episodes under ``eval/`` (:func:`log_metrics`); a run shorter than ``freq``
-    is evaluated once at its end. ``at_start``: also evaluate the policy training starts from
-    (step 0, before the first rollout), unless the history already holds an evaluation.
+    The episodes are ``mca_gym.evaluation.run_episodes``'s (the loop of ``train.evaluate``) on
+    ``env_id`` with ``env_kwargs``, seeds ``first_seed`` to ``first_seed + episodes - 1``, the same
+    at every evaluation, ``worlds`` at a time; the policy sees observations as in training (the
+    training VecNormalize's statistics, not updated). Logged under ``eval/``: SB3's
+    ``mean_reward``, ``mean_ep_length`` and ``success_rate``, the project's metrics
+    (:func:`log_metrics`, from ``mca_gym.metrics.summarize``) and a figure of the first
+    :data:`FIGURE_EPISODES` episodes; the history goes to ``path`` (SB3's ``evaluations.npz``
+    layout) atomically. A run shorter than ``freq`` is evaluated once at its end. ``at_start``:
+    also evaluate the policy training starts from (step 0, before the first rollout), unless the
+    history already holds an evaluation.
 
     ``history``: the arrays of an earlier ``evaluations.npz`` of the same run (a resume), kept
     up to the checkpoint the run resumed from.
@@ -59,63 +74,26 @@ class Evaluation(EvalCallback):
 
     def __init__(
         self,
-        eval_env: Any,
+        env_id: str,
+        env_kwargs: dict[str, Any],
+        first_seed: int,
         path: Path,
         freq: int,
         episodes: int,
         history: dict[str, np.ndarray],
         at_start: bool = False,
+        worlds: int = EVALUATION_WORLDS,
     ) -> None:
-        super().__init__(eval_env, n_eval_episodes=episodes, eval_freq=1, log_path=None, deterministic=True, verbose=0)
+        super().__init__()
+        self.env_id, self.env_kwargs, self.worlds = env_id, env_kwargs, min(worlds, episodes)
+        self.seeds = [first_seed + j for j in range(episodes)]
         self.path, self.every, self.at_start = path, freq, at_start
         self.evaluations_timesteps = [int(t) for t in history.get("timesteps", [])]
         self.evaluations_results = [list(r) for r in history.get("results", [])]
         self.evaluations_length = [list(n) for n in history.get("ep_lengths", [])]
         self.evaluations_successes = [list(s) for s in history.get("successes", [])]
         self.done = self.evaluations_timesteps[-1] // freq if self.evaluations_timesteps else 0
-        self._episodes: list[dict[str, float]] = []
-        self._optimal: dict[int, float] = {}
-        self._paths: dict[int, tuple[Any, list[Any]]] = {}
-        self._drawn: list[tuple[Any, np.ndarray, str]] = []
-
-    def _log_success_callback(self, locals_: dict[str, Any], globals_: dict[str, Any]) -> None:
-        """SB3's success count, plus each finished episode's outcome for the ``eval/`` metrics."""
-        super()._log_success_callback(locals_, globals_)
-        i, info = locals_["i"], locals_["info"]
-        if i not in self._optimal:  # the episode's first step: the env still holds its scenario
-            self._optimal[i] = float(self.eval_env.get_attr("optimal_length", [i])[0])
-            if len(self._drawn) < FIGURE_EPISODES:
-                self._paths[i] = (self.eval_env.get_attr("scenario", [i])[0], [])
-        if not locals_["done"]:  # (at done the env has already reset: its pose is the next start)
-            if i in self._paths:
-                self._paths[i][1].append(self.eval_env.get_attr("pose", [i])[0][:2])
-            return
-        if i in self._paths:
-            scenario, path = self._paths.pop(i)
-            self._drawn.append((scenario, np.array([scenario.start[:2], *path]), _outcome(info)))
-        optimal = self._optimal.pop(i)
-        success = bool(info.get("is_success", False))
-        self._episodes.append(
-            {
-                "success": success,
-                "collision": bool(info.get("collision", False)),
-                "out_of_bounds": bool(info.get("out_of_bounds", False)),
-                "timeout": bool(info.get("TimeLimit.truncated", False)),
-                "path_ratio": info["path_length"] / optimal if success and optimal > 0 else np.nan,
-                "spl": optimal / max(info["path_length"], optimal) if success and optimal > 0 else 0.0,
-                "min_clearance": float(info.get("min_clearance", np.nan)),
-                **({"switches": float(info["switches"])} if "switches" in info else {}),
-            }
-        )
-        if len(self._episodes) == self.n_eval_episodes:  # before SB3 records its own and writes them
-            log_metrics(self.logger, "eval", self._episodes)
-            if self._drawn:
-                from stable_baselines3.common.logger import Figure
-
-                from mca_gym.figures import episodes_figure
-
-                figure = Figure(episodes_figure(self._drawn), close=True)
-                self.logger.record("eval/trajectories", figure, exclude=("stdout", "log", "json", "csv"))
+        self._envs: Any = None
 
     def _on_training_start(self) -> None:
         if self.at_start and not self.evaluations_timesteps:
@@ -130,35 +108,72 @@ class Evaluation(EvalCallback):
     def _on_step(self) -> bool:
         if self.num_timesteps // self.every <= self.done:
             return True
-        self._episodes, self._optimal, self._paths, self._drawn = [], {}, {}, []
         self.done = self.num_timesteps // self.every
-        self.log_path = io.BytesIO()  # SB3 writes its npz here; it reaches the disk atomically
-        keep_going = super()._on_step()
-        atomic_write_bytes(self.path, self.log_path.getvalue())
-        self.log_path = None
-        return keep_going
+        self.evaluate()
+        return True
+
+    def evaluate(self) -> list[Any]:
+        """Run, log and record one evaluation of the current policy; returns its episode records."""
+        if self._envs is None:
+            self._envs = gym.make_vec(self.env_id, num_envs=self.worlds, autoreset_mode="Disabled", **self.env_kwargs)
+        records = run_episodes(self._envs, PPOPolicy(self.model, normalizer_of(self.model)), self.seeds)
+        returns = [r.episode_return for r in records]
+        lengths = [r.metrics.steps for r in records]
+        successes = [bool(r.metrics.success) for r in records]
+        self.evaluations_timesteps.append(self.num_timesteps)
+        self.evaluations_results.append(returns)
+        self.evaluations_length.append(lengths)
+        self.evaluations_successes.append(successes)
+        buffer = io.BytesIO()
+        np.savez(
+            buffer,
+            timesteps=self.evaluations_timesteps,
+            results=self.evaluations_results,
+            ep_lengths=self.evaluations_length,
+            successes=self.evaluations_successes,
+        )
+        atomic_write_bytes(self.path, buffer.getvalue())
+        self.logger.record("eval/mean_reward", float(np.mean(returns)))
+        self.logger.record("eval/mean_ep_length", float(np.mean(lengths)))
+        log_metrics(self.logger, "eval", [r.metrics for r in records], has_controller_facts(records))
+        from mca_gym.figures import episodes_figure  # matplotlib, when a figure is drawn
+
+        drawn = [(r.scenario, r.trajectory, _outcome(r.metrics)) for r in records[:FIGURE_EPISODES]]
+        self.logger.record("eval/trajectories", Figure(episodes_figure(drawn), close=True), exclude=EXCEPT_IMAGES)
+        self.logger.record("time/total_timesteps", self.num_timesteps, exclude="tensorboard")
+        self.logger.dump(self.num_timesteps)
+        return records
+
+    def close(self) -> None:
+        """Close the evaluation worlds (made at the first evaluation)."""
+        if self._envs is not None:
+            self._envs.close()
+            self._envs = None
 
 
-def _outcome(info: dict[str, Any]) -> str:
-    for key, name in (("is_success", "success"), ("collision", "collision"), ("out_of_bounds", "left the arena")):
-        if info.get(key):
+def _outcome(metrics: EpisodeMetrics) -> str:
+    for key, name in (("success", "success"), ("collision", "collision"), ("out_of_bounds", "left the arena")):
+        if getattr(metrics, key):
             return name
     return "timeout"
 
 
-def log_metrics(logger: Any, prefix: str, episodes: list[dict[str, float]]) -> None:
-    """Rates (success, collision, out of bounds, timeout), path ratio mean and p95, SPL, clearance, switches."""
-    table = {k: np.array([e[k] for e in episodes if k in e], dtype=float) for k in episodes[0]}
+def log_metrics(logger: Any, prefix: str, episodes: list[EpisodeMetrics], switches: bool) -> None:
+    """Rates (success, collision, out of bounds, timeout), path ratio mean and p95, SPL, clearance, switches.
+
+    From ``mca_gym.metrics.summarize`` of the episodes' metrics; switches only where the policy
+    reports its controllers (``switches``).
+    """
+    row = summarize(episodes)
     for name in ("success", "collision", "out_of_bounds", "timeout"):
-        logger.record(f"{prefix}/{name}_rate", float(table[name].mean()))
-    ratios = table["path_ratio"][np.isfinite(table["path_ratio"])]
-    if len(ratios):
-        logger.record(f"{prefix}/path_ratio_mean", float(ratios.mean()))
-        logger.record(f"{prefix}/path_ratio_p95", float(np.percentile(ratios, 95)))
-    logger.record(f"{prefix}/spl", float(table["spl"].mean()))
-    logger.record(f"{prefix}/min_clearance_mean", float(np.nanmean(table["min_clearance"])))
-    if "switches" in table:
-        logger.record(f"{prefix}/switches_mean", float(table["switches"].mean()))
+        logger.record(f"{prefix}/{name}_rate", row[f"{name}_pct"] / 100.0)
+    if np.isfinite(row["path_ratio_mean"]):
+        logger.record(f"{prefix}/path_ratio_mean", row["path_ratio_mean"])
+        logger.record(f"{prefix}/path_ratio_p95", row["path_ratio_p95"])
+    logger.record(f"{prefix}/spl", row["spl"])
+    logger.record(f"{prefix}/min_clearance_mean", row["min_clearance_mean"])
+    if switches:
+        logger.record(f"{prefix}/switches_mean", row["switches_mean"])
 
 
 def read_history(path: Path, up_to: int) -> dict[str, np.ndarray]:
@@ -196,7 +211,7 @@ class RolloutOutcomes(BaseCallback):
 class Milestone(BaseCallback):
     """Records when the evaluation success rate first reaches ``target``."""
 
-    def __init__(self, evaluator: EvalCallback, path: Path, start: float, target: float = 0.95) -> None:
+    def __init__(self, evaluator: Evaluation, path: Path, start: float, target: float = 0.95) -> None:
         """``start``: ``time.time()`` when the run began, so a warm start counts in the wall time."""
         super().__init__()
         self.evaluator, self.path, self.target, self.start = evaluator, path, target, start

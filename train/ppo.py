@@ -26,7 +26,6 @@ from __future__ import annotations
 import json
 import os
 import time
-import warnings
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, Literal
@@ -64,7 +63,7 @@ SB3_POLICIES = ("MlpPolicy", "CnnPolicy", "MultiInputPolicy")
 RECIPE_KEYS = {"options", "hyperparameters"}
 """The keys that make an entry of the hyperparameter file a recipe rather than an env id's."""
 EVAL_SEED_OFFSET = 1_000_000
-"""Evaluation episodes use seeds from here on, apart from training's."""
+"""Evaluation episodes are seeds seed + EVAL_SEED_OFFSET onward (one per episode), apart from training's."""
 MAX_SEED = 2**31
 """Seeds of a run lie below this, so every seed derived from one (envs, evaluations) fits numpy's 2**32."""
 _PPO_KEYS = (
@@ -284,7 +283,6 @@ def main(args: Args) -> Path:
         run.mkdir(parents=True, exist_ok=False)
     venv = make_vec_env(args.env_id, n_envs, args.seed, args.vec_env, env_kwargs)
     algorithm = ParallelCriticPPO if args.critic_thread else PPO
-    eval_env = make_vec_env(args.env_id, 1, args.seed + EVAL_SEED_OFFSET, "dummy", env_kwargs)
     normalize = bool(hp.get("normalize", False))
     if checkpoint is not None:
         _, statistics = read_manifest(checkpoint)
@@ -306,9 +304,6 @@ def main(args: Args) -> Path:
             policy_kwargs=policy_kwargs,
             **ppo_kwargs,
         )
-    if normalize:  # evaluation shares the training statistics, without updating them
-        eval_env = VecNormalize(eval_env, norm_obs=True, norm_reward=False, training=False)
-        eval_env.obs_rms = model.get_env().obs_rms
     regulariser = []
     demonstrations_path = run / "demonstrations.npz"
     if checkpoint is None:
@@ -338,8 +333,10 @@ def main(args: Args) -> Path:
         ]
     torch.set_num_threads(ppo_threads)
     done = model.num_timesteps
-    evaluator = Evaluation(
-        eval_env,
+    evaluator = Evaluation(  # sees observations through the training statistics, without updating them
+        args.env_id,
+        env_kwargs,
+        args.seed + EVAL_SEED_OFFSET,
         run / "evaluations.npz",
         args.eval_freq,
         args.eval_episodes,
@@ -358,18 +355,13 @@ def main(args: Args) -> Path:
     )
     started = time.time()
     if total > done:
-        with warnings.catch_warnings():
-            # Without VecNormalize, SB3 warns that the training envs and the evaluation env differ
-            # in type; that matters only for syncing normalisation statistics, which the
-            # evaluation env here shares by reference when there are any.
-            warnings.filterwarnings("ignore", message="Training and eval env are not of the same type")
-            model.learn(
-                total - done,
-                callback=callbacks,
-                progress_bar=args.progress,
-                reset_num_timesteps=checkpoint is None,
-                tb_log_name="PPO",
-            )
+        model.learn(
+            total - done,
+            callback=callbacks,
+            progress_bar=args.progress,
+            reset_num_timesteps=checkpoint is None,
+            tb_log_name="PPO",
+        )
     save_run(model, run, "model", args.env_id)
     steps = model.num_timesteps - done
     atomic_write_json(
@@ -385,7 +377,7 @@ def main(args: Args) -> Path:
     if (run / "evaluations.npz").exists():
         learning_curve(run / "evaluations.npz", run / "learning_curve.png", f"PPO on {args.env_id}, seed {args.seed}")
     venv.close()
-    eval_env.close()
+    evaluator.close()
     print(json.dumps({"run": str(run), "steps": model.num_timesteps, "seconds": round(time.time() - started, 1)}))
     return run
 
