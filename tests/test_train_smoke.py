@@ -14,7 +14,7 @@ import torch  # noqa: E402
 import yaml  # noqa: E402
 from mca_gym.baselines.ppo import load_ppo, read_manifest  # noqa: E402
 from mca_gym.train import ppo  # noqa: E402
-from mca_gym.train.callbacks import FrozenActor, Milestone  # noqa: E402
+from mca_gym.train.callbacks import Evaluation, FrozenActor, Milestone  # noqa: E402
 from mca_gym.train.imitation import WarmStart  # noqa: E402
 from stable_baselines3 import PPO  # noqa: E402
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor  # noqa: E402
@@ -322,7 +322,7 @@ def test_evaluations_log_the_project_metrics_and_a_short_run_logs_one(tmp_path):
     (events,) = (run / "tb").rglob("events.out.tfevents.*")
     tags = set(EventAccumulator(str(events)).Reload().Tags()["scalars"])
     expected = {"success_rate", "collision_rate", "out_of_bounds_rate", "timeout_rate", "spl", "min_clearance_mean"}
-    assert {f"eval/{name}" for name in expected | {"switches_mean"}} <= tags
+    assert {f"eval/{name}" for name in expected | {"switches_mean", "switches_per_obstacle_mean"}} <= tags
     assert {"rollout/success_rate", "rollout/collision_rate", "rollout/out_of_bounds_rate"} <= tags
     assert "eval/trajectories" in EventAccumulator(str(events)).Reload().Tags()["images"]
 
@@ -377,3 +377,28 @@ def test_unknown_recipe_is_named_with_the_recipes_there_are():
     assert "MCA-LimitCycle-v0" not in recipes  # env ids' entries are hyperparameters, not recipes
     with pytest.raises(ValueError, match=r"no recipe 'nope'; recipes: " + re.escape(str(recipes)) + "$"):
         ppo.recipe_args(ppo.HYPERPARAMS, "nope")
+
+
+@pytest.mark.parametrize("env_id", ["MCA-LimitCycle-v0", "MCA-LimitCycle-Supervisor-v0"])
+def test_an_evaluation_runs_the_single_envs_episodes_of_its_seeds(tmp_path, env_id):
+    from mca_gym.baselines.ppo import PPOPolicy
+    from stable_baselines3.common.logger import Logger
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    venv = VecNormalize(ppo.make_vec_env(env_id, 2, 0, "batched", {}), norm_reward=False)
+    model = PPO("MlpPolicy", venv, n_steps=64, seed=0, device="cpu")
+    model.set_logger(Logger(None, []))
+    venv.reset()
+    for _ in range(50):  # statistics away from their start, so normalising matters
+        venv.step(np.array([venv.action_space.sample() for _ in range(2)]))
+    evaluator = Evaluation(env_id, {}, 123, tmp_path / "evaluations.npz", 1, 3, {}, worlds=2)
+    evaluator.init_callback(model)
+    records = evaluator.evaluate()
+    policy = PPOPolicy(model, venv)
+    alone = [run_episode(gym.make(env_id), policy, seed=123 + j) for j in range(3)]
+    assert [r.metrics for r in records] == [r.metrics for r in alone]
+    assert [r.episode_return for r in records] == pytest.approx([r.episode_return for r in alone], abs=1e-9)
+    with np.load(tmp_path / "evaluations.npz") as history:
+        assert history["successes"].tolist() == [[bool(r.metrics.success) for r in alone]]
+        assert history["ep_lengths"].tolist() == [[r.metrics.steps for r in alone]]
+    evaluator.close()

@@ -159,10 +159,11 @@ def _outcome(metrics: EpisodeMetrics) -> str:
 
 
 def log_metrics(logger: Any, prefix: str, episodes: list[EpisodeMetrics], switches: bool) -> None:
-    """Rates (success, collision, out of bounds, timeout), path ratio mean and p95, SPL, clearance, switches.
+    """The episodes' rates, path ratio, SPL, clearance and switches under ``prefix/``.
 
-    From ``mca_gym.metrics.summarize`` of the episodes' metrics; switches only where the policy
-    reports its controllers (``switches``).
+    Success, collision, out-of-bounds and timeout rates, path ratio mean and p95, SPL, mean
+    minimum clearance and, where the policy reports its controllers (``switches``), switches
+    per episode and per avoided obstacle: ``mca_gym.metrics.summarize`` of the episodes' metrics.
     """
     row = summarize(episodes)
     for name in ("success", "collision", "out_of_bounds", "timeout"):
@@ -174,6 +175,7 @@ def log_metrics(logger: Any, prefix: str, episodes: list[EpisodeMetrics], switch
     logger.record(f"{prefix}/min_clearance_mean", row["min_clearance_mean"])
     if switches:
         logger.record(f"{prefix}/switches_mean", row["switches_mean"])
+        logger.record(f"{prefix}/switches_per_obstacle_mean", row["switches_per_obstacle_mean"])
 
 
 def read_history(path: Path, up_to: int) -> dict[str, np.ndarray]:
