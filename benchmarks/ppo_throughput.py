@@ -26,8 +26,9 @@ so the ratio shows how much of the time is the network's.
 
 ``--update`` picks the update: ``sb3`` (SB3's ``PPO.train``) or ``parallel-critic``
 (``mca_gym.train.parallel_ppo.ParallelCriticPPO``, what train.ppo uses: the critic's passes on a
-second thread, each half's Adam step by ``mca_gym.train.adam.adam_step``, the same weights). Each round measures every kind, implementation, network and
-update once, back to back, so their ratios hold on a noisy machine.
+second thread, each half's Adam step by ``mca_gym.train.adam.adam_step``, the same weights).
+Each round measures every kind, implementation, network and update once, back to back, so their
+ratios hold on a noisy machine.
 """
 
 from __future__ import annotations
