@@ -169,6 +169,15 @@ ppo-broad-demos2400k: &broad_demos2400k
     warm_start: &demos2400k_warm {steps: 2400000, epochs: 5, noise: 0.25, critic_warmup_steps: 20000, coef: 1.0, num_envs: 64}
   hyperparameters: *flat_1m
 
+# ppo-broad-demos2400k with each update's 4,096 steps gathered in 64 worlds of 64 steps instead of
+# 2 of 2,048; --seed sets the seed (docs/experiments/2026-12-18-flat-64-worlds.md).
+ppo-broad-demos2400k-64worlds:
+  options: *demos2400k_options
+  hyperparameters:
+    <<: *flat_1m
+    n_envs: 64
+    n_steps: 64
+
 # ppo-broad-demos2400k with a time penalty of -0.05 per step instead of -0.03; --seed sets the seed
 # (docs/experiments/2026-12-17-time-penalty.md).
 ppo-broad-time05:
