@@ -20,7 +20,7 @@ from mca_gym.train.cloning import normalizer_of
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import Figure
 
-from mca_gym.evaluation import has_controller_facts, run_episodes
+from mca_gym.evaluation import EpisodeRecord, has_controller_facts, run_episodes
 from mca_gym.io import atomic_write_bytes, atomic_write_json
 from mca_gym.metrics import EpisodeMetrics, summarize
 
@@ -112,7 +112,7 @@ class Evaluation(BaseCallback):
         self.evaluate()
         return True
 
-    def evaluate(self) -> list[Any]:
+    def evaluate(self) -> list[EpisodeRecord]:
         """Run, log and record one evaluation of the current policy; returns its episode records."""
         if self._envs is None:
             self._envs = gym.make_vec(self.env_id, num_envs=self.worlds, autoreset_mode="Disabled", **self.env_kwargs)
