@@ -95,6 +95,7 @@ class GLCPolicy:
         """Distance along the heading checked for safety [m]."""
         self.attraction = AttractionConfig()
         self.avoidance = replace(LimitCycleConfig(), safety_margin=self.config.safety_margin)
+        self._avoidances: dict[float, LimitCycleConfig] = {}
         self.expert = ExpertPolicy(self.env.config, layout=self.env.layout)  # drives one world at a time
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
@@ -123,8 +124,8 @@ class GLCPolicy:
             state.episodes[i] = _Follow(plan, scenario, scenario.start, planning_times=[plan.planning_time])
         else:
             follow = state.episodes[i]
-            decoded = self.env.layout.decode(obs)
-            follow.pose = unicycle_step(follow.pose, float(decoded["v"]), float(decoded["w"]), cfg.dt)
+            speeds = self.env.layout.speeds(obs)
+            follow.pose = unicycle_step(follow.pose, float(speeds["v"]), float(speeds["w"]), cfg.dt)
         follow = state.episodes[i]
         if not follow.plan.feasible or follow.use_expert:  # the reactive MCA drives instead
             action, follow.fallback = self.expert.predict(obs, follow.fallback, np.array([follow.fallback is None]))
@@ -158,13 +159,22 @@ class GLCPolicy:
                 continue
             f.prev_x_prime = x_prime
             r_c = f.scenario.obstacles[wp.obstacle][2] + f.scenario.robot_radius + self.config.safety_margin
-            lc = replace(self.avoidance, mu_rc2=wp.mu * r_c**2)
+            lc = self._avoidance(wp.mu * r_c**2)
             v, w, f.lyapunov = limit_cycle_command(f.pose, (ox, oy), r_c, wp.direction, robot.v_max, robot.w_max, lc)
             f.mode = Mode.AVOID_CW if wp.direction > 0 else Mode.AVOID_CCW
             return v, w
         v, w, f.lyapunov = lyapunov_attraction_command(f.pose, goal, robot.v_max, robot.w_max, self.attraction)
         f.mode = Mode.ATTRACTION
         return v, w
+
+    def _avoidance(self, mu_rc2: float) -> LimitCycleConfig:
+        """The avoidance config with ``mu_rc2`` [m^2]; one per value (a waypoint's holds for many steps)."""
+        lc = self._avoidances.get(mu_rc2)
+        if lc is None:
+            if len(self._avoidances) > 4096:
+                self._avoidances.clear()
+            lc = self._avoidances[mu_rc2] = replace(self.avoidance, mu_rc2=mu_rc2)
+        return lc
 
     def _unsafe_ahead(self, f: _Follow) -> bool:
         """Would the next ``lookahead`` metres of heading come within ``guard`` of an obstacle?"""

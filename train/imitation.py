@@ -1,4 +1,4 @@
-"""Warm starts of a PPO actor from the MCA expert: behaviour cloning, DART, DAgger, a cloning term.
+"""Warm starts of a PPO actor from a teacher (the MCA expert by default): cloning, DART, DAgger, a cloning term.
 
 Behaviour cloning (round 0) fits the actor to the expert's choices on states the *expert*
 visits. A clone's small errors take it to states the expert never showed it, and errors compound
@@ -25,6 +25,13 @@ al., ICML 2021), and the pair right after a random controller ran can be left ou
 each PPO update it takes as many gradient steps on the labels' weighted negative log-likelihood
 as the update took on PPO's loss.
 
+The teacher is the MCA expert unless ``WarmStart.teacher`` names another policy of
+:data:`TEACHERS`: a variant of the expert, or ``glc``, the gLC* planner on each world's known map
+followed by the reactive controllers. gLC* reads the map, which the learner does not observe (a
+privileged teacher, as in Chen, Zhou, Koltun and Kraehenbuehl, "Learning by Cheating", CoRL 2019),
+and its paths are shorter than the expert's; it labels a perturbed or clone-driven state with the
+command that follows its plan from there, replanning when the robot strays from it.
+
 Written by hand on the SB3 policy: the ``imitation`` package pins gymnasium ~0.29 and SB3 ~2.2.
 """
 
@@ -36,21 +43,24 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from mca_gym.baselines import make_policy
 from mca_gym.train.cloning import fit, normalizer_of, scaled
 
 from mca_gym import validation as check
-from mca_gym.policies import ExpertPolicy
 
 SUPERVISOR_ONLY = ("fit_after_random", "switch_weight", "lag")
 """WarmStart fields that act on controller switches, so only on the supervisor task."""
+TEACHERS = ("expert", "expert-pid", "expert-local", "expert-afresh", "glc")
+"""Policies (names of ``mca_gym.baselines.make_policy``) that can teach: they act from any state they
+are put in and expose their controller per env (``mca_gym.policies.ControllerState``)."""
 
 
 @dataclass(frozen=True)
 class WarmStart:
-    """Warm start of the actor from the MCA expert, and the cloning term during PPO; off with ``steps`` 0."""
+    """Warm start of the actor from a teacher, and the cloning term during PPO; off with ``steps`` 0."""
 
     steps: int = 0
-    """Expert transitions to clone (and, per DAgger round, clone-driven transitions to label)."""
+    """Teacher transitions to clone (and, per DAgger round, clone-driven transitions to label)."""
     epochs: int = 20
     """Epochs of behaviour cloning over the demonstrations (again after each DAgger round)."""
     noise: float = 0.0
@@ -74,6 +84,10 @@ class WarmStart:
     """Worlds the demonstrations are driven in at once: 1 drives ``gym.make`` (pymunk) one episode
     at a time; more drive the batched core (``gym.make_vec``), which gives other pairs from the
     same seed (other episodes run side by side and share the perturbation's draws)."""
+    teacher: str = "expert"
+    """Policy that drives the demonstrations and labels every state (one of ``TEACHERS``): ``expert``,
+    the MCA on the observation, or ``glc``, gLC* planning on each world's known map, which the
+    learner does not observe."""
 
     def __post_init__(self) -> None:
         check.fields(
@@ -95,6 +109,8 @@ class WarmStart:
             for name, value in (("noise", self.noise), ("dagger_rounds", self.dagger_rounds), ("coef", self.coef))
             if value
         ] + [name for name in SUPERVISOR_ONLY if getattr(self, name) != getattr(WarmStart, name)]
+        if self.teacher not in TEACHERS:
+            raise ValueError(f"warm_start.teacher must be one of {', '.join(TEACHERS)}, got {self.teacher!r}")
         if needs_demonstrations and not self.steps:
             raise ValueError(f"warm_start.{needs_demonstrations[0]} needs warm_start.steps > 0 (the demonstrations)")
 
@@ -148,7 +164,7 @@ class Demonstrations:
 
 @dataclass
 class RoundReport:
-    """What one round's driver did: the expert (round 0) or the clone."""
+    """What one round's driver did: the teacher (round 0) or the clone."""
 
     round: int
     driver: str
@@ -164,12 +180,12 @@ class RoundReport:
 def warm_start(
     model: Any, env_id: str, config: WarmStart, seed: int, env_kwargs: dict[str, Any] | None = None
 ) -> tuple[list[RoundReport], Demonstrations]:
-    """Behaviour cloning on ``config.steps`` expert transitions, then ``config.dagger_rounds`` DAgger rounds.
+    """Behaviour cloning on ``config.steps`` teacher transitions, then ``config.dagger_rounds`` DAgger rounds.
 
-    Round 0: the expert drives, perturbed by :class:`Perturbation` (DART noise, lags; draws
-    from a generator seeded with ``seed``); each DAgger round the clone drives ``config.steps``
-    steps, in one env or in ``config.num_envs`` worlds at once (:func:`_roll_out_worlds`).
-    Every state is labelled by the expert: its (v, w) action (flat task) or its controller
+    Round 0: the teacher (``config.teacher``) drives, perturbed by :class:`Perturbation` (DART
+    noise, lags; draws from a generator seeded with ``seed``); each DAgger round the clone drives
+    ``config.steps`` steps, in one env or in ``config.num_envs`` worlds at once (:func:`_roll_out_worlds`).
+    Every state is labelled by the teacher: its (v, w) action (flat task) or its controller
     (supervisor task), weighted by :func:`pair_weight`. After every round the actor
     is refitted for ``config.epochs`` epochs on all labels so far. The rollouts also feed
     VecNormalize's observation statistics, so the clone sees observations scaled as PPO will.
@@ -184,7 +200,7 @@ def warm_start(
         raise ValueError(f"warm start needs a positive number of steps, got {config.steps}")
     env, roll_out, supervisor = demonstration_env(env_id, config.num_envs, env_kwargs)
     config.check_task(supervisor, env_id)
-    expert = ExpertPolicy.for_env(env)
+    teacher = make_policy(config.teacher, env)
     data = Demonstrations()
     reports = []
     next_seed = seed + 500_000
@@ -192,13 +208,13 @@ def warm_start(
     for round_ in range(config.dagger_rounds + 1):
         clone = None if round_ == 0 else model
         episodes, successes, next_seed = roll_out(
-            env, expert, clone, supervisor, config.steps, next_seed, data, perturbation, config
+            env, teacher, clone, supervisor, config.steps, next_seed, data, perturbation, config
         )
         loss = fit(model, data, config.epochs, seed + round_, new=config.steps)
         reports.append(
             RoundReport(
                 round=round_,
-                driver="expert" if clone is None else "clone",
+                driver=config.teacher if clone is None else "clone",
                 transitions=len(data),
                 episodes=episodes,
                 success_rate=successes / episodes if episodes else float("nan"),
@@ -291,7 +307,7 @@ def pair_weight(config: WarmStart, ran_before: str | None, first_pick: bool, swi
 
 def _roll_out(
     env: gym.Env,
-    expert: ExpertPolicy,
+    teacher: Any,
     clone: Any | None,
     supervisor: bool,
     steps: int,
@@ -300,7 +316,7 @@ def _roll_out(
     perturbation: Perturbation | None = None,
     config: WarmStart | None = None,
 ) -> tuple[int, int, int]:
-    """Drive ``steps`` steps (the expert, perturbed, if ``clone`` is None), labelling every state with the expert.
+    """Drive ``steps`` steps (the teacher, perturbed, if ``clone`` is None), labelling every state with the teacher.
 
     Returns (episodes ended, successes among them, next unused seed).
     """
@@ -313,7 +329,7 @@ def _roll_out(
     ran_before, previous = None, None  # previous: the expert's own controller of the step before
     for _ in range(steps):
         first_pick = supervisor and bool(start[0])
-        action, state = expert.predict(obs, state, start)
+        action, state = teacher.predict(obs, state, start)
         start[:] = False
         label = int(state.modes[0]) if supervisor else action
         learned = None
@@ -336,7 +352,7 @@ def _roll_out(
 
 def _roll_out_worlds(
     envs: gym.vector.VectorEnv,
-    expert: ExpertPolicy,
+    teacher: Any,
     clone: Any | None,
     supervisor: bool,
     steps: int,
@@ -361,7 +377,7 @@ def _roll_out_worlds(
     ran_before: list[str | None] = [None] * n
     previous: list[Any] = [None] * n
     while True:
-        actions, state = expert.predict(obs, state, start)
+        actions, state = teacher.predict(obs, state, start)
         labels = state.modes.tolist() if supervisor else actions
         learned = None if clone is None else clone.predict(scaled(normalizer, obs), deterministic=True)[0]
         executed = np.zeros(envs.action_space.shape, dtype=envs.action_space.dtype)

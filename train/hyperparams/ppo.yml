@@ -178,6 +178,18 @@ ppo-broad-demos2400k-64worlds:
     n_envs: 64
     n_steps: 64
 
+# ppo-broad-demos2400k-64worlds with the demonstrations driven and labelled by gLC* on each world's
+# known map (warm_start.teacher: glc) instead of the MCA expert; --seed sets the seed
+# (docs/experiments/2026-12-24-glc-teacher.md).
+ppo-broad-glc-teacher:
+  options:
+    <<: *demos2400k_options
+    warm_start: {<<: *demos2400k_warm, teacher: glc}
+  hyperparameters:
+    <<: *flat_1m
+    n_envs: 64
+    n_steps: 64
+
 # ppo-broad-demos2400k with a time penalty of -0.05 per step instead of -0.03; --seed sets the seed
 # (docs/experiments/2026-12-17-time-penalty.md).
 ppo-broad-time05:
