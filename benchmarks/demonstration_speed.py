@@ -15,7 +15,7 @@ import statistics
 import time
 
 import numpy as np
-from mca_gym.train import imitation
+from mca_gym.train import imitation, rollouts
 from mca_gym.train.cli import parse_env_kwargs
 from mca_gym.train.ppo import HYPERPARAMS, recipe_args
 
@@ -25,8 +25,8 @@ from mca_gym.policies import ExpertPolicy
 
 def pairs_per_second(env_id: str, env_kwargs: dict, num_envs: int, pairs: int, noise: float, seed: int) -> float:
     """Labelled pairs per second of one collection of ``pairs`` pairs in ``num_envs`` worlds."""
-    env, roll_out, supervisor = imitation.demonstration_env(env_id, num_envs, env_kwargs)
-    perturbation = imitation.Perturbation(noise, 0.0, supervisor, np.random.default_rng(seed))
+    env, roll_out, supervisor = rollouts.demonstration_env(env_id, num_envs, env_kwargs)
+    perturbation = rollouts.Perturbation(noise, 0.0, supervisor, np.random.default_rng(seed))
     config = imitation.WarmStart(steps=pairs, noise=noise)
     data = imitation.Demonstrations()
     start = time.perf_counter()

@@ -1,4 +1,4 @@
-"""Warm starts from the expert: the WarmStart config, demonstrations, DART and lag, pair weights, losses."""
+"""Warm starts from a teacher: the WarmStart config, demonstrations, DART and lag, pair weights, losses."""
 
 import gymnasium as gym
 import numpy as np
@@ -7,7 +7,8 @@ import pytest
 pytest.importorskip("stable_baselines3")
 
 import torch  # noqa: E402
-from mca_gym.train import cloning, imitation  # noqa: E402
+from mca_gym.baselines import make_policy  # noqa: E402
+from mca_gym.train import cloning, imitation, rollouts  # noqa: E402
 from stable_baselines3 import PPO  # noqa: E402
 from stable_baselines3.common.logger import Logger  # noqa: E402
 
@@ -23,7 +24,7 @@ def test_behaviour_cloning_moves_the_actor_towards_the_expert(env_id):
     data = imitation.Demonstrations()
     env = gym.make(env_id)
     supervisor = isinstance(env.action_space, gym.spaces.Discrete)
-    imitation._roll_out(env, ExpertPolicy.for_env(env), None, supervisor, 300, 0, data)
+    rollouts.roll_out(env, ExpertPolicy.for_env(env), None, supervisor, 300, 0, data)
     obs = torch.as_tensor(np.array(data.observations, dtype=np.float32))
     labels = torch.as_tensor(np.array(data.labels))
 
@@ -44,9 +45,9 @@ def test_dart_noise_perturbs_what_runs_not_the_labels(env_id):
     env = gym.make(env_id)
     supervisor = isinstance(env.action_space, gym.spaces.Discrete)
     clean, noisy = imitation.Demonstrations(), imitation.Demonstrations()
-    imitation._roll_out(env, ExpertPolicy.for_env(env), None, supervisor, 120, 5, clean)
-    perturb = imitation.Perturbation(0.3, 0.0, supervisor, np.random.default_rng(0))
-    episodes, _, _ = imitation._roll_out(env, ExpertPolicy.for_env(env), None, supervisor, 120, 5, noisy, perturb)
+    rollouts.roll_out(env, ExpertPolicy.for_env(env), None, supervisor, 120, 5, clean)
+    perturb = rollouts.Perturbation(0.3, 0.0, supervisor, np.random.default_rng(0))
+    episodes, _, _ = rollouts.roll_out(env, ExpertPolicy.for_env(env), None, supervisor, 120, 5, noisy, perturb)
     assert episodes == 0  # one episode throughout, so the replay below needs no reset
     assert set(noisy.weights) == {1.0}  # by default every pair is fitted, with the same weight
     assert not np.allclose(clean.observations[-1], noisy.observations[-1])
@@ -62,7 +63,7 @@ def test_cloning_term_moves_only_the_actor_towards_the_labels(env_id):
     model.set_logger(Logger(folder=None, output_formats=[]))
     env = gym.make(env_id)
     data = imitation.Demonstrations()
-    imitation._roll_out(
+    rollouts.roll_out(
         env, ExpertPolicy.for_env(env), None, isinstance(env.action_space, gym.spaces.Discrete), 300, 0, data
     )
     regulariser = cloning.CloningRegulariser(data, coef=1.0, start=0, seed=0)
@@ -86,7 +87,7 @@ def test_cloning_term_follows_every_ppo_update_including_the_last():
     env = gym.make("MCA-LimitCycle-Supervisor-v0")
     model = PPO("MlpPolicy", env, n_steps=64, batch_size=32, n_epochs=1, seed=0, device="cpu")
     data = imitation.Demonstrations()
-    imitation._roll_out(env, ExpertPolicy.for_env(env), None, True, 100, 0, data)
+    rollouts.roll_out(env, ExpertPolicy.for_env(env), None, True, 100, 0, data)
     regulariser = cloning.CloningRegulariser(data, coef=1.0, start=0, seed=0)
     model.learn(total_timesteps=192, callback=regulariser)
     assert model._n_updates == 3 and regulariser.updates_seen == 3
@@ -97,9 +98,9 @@ def test_supervisor_dart_can_leave_out_pairs_whose_previous_controller_was_a_ran
     env = gym.make("MCA-LimitCycle-Supervisor-v0")
     previous = mca_gym.observation_layout(env.unwrapped).slices["previous_mode"]
     data = imitation.Demonstrations()
-    perturb = imitation.Perturbation(0.3, 0.0, True, np.random.default_rng(0))
+    perturb = rollouts.Perturbation(0.3, 0.0, True, np.random.default_rng(0))
     config = imitation.WarmStart(steps=120, noise=0.3, fit_after_random=False)
-    episodes, _, _ = imitation._roll_out(env, ExpertPolicy.for_env(env), None, True, 120, 5, data, perturb, config)
+    episodes, _, _ = rollouts.roll_out(env, ExpertPolicy.for_env(env), None, True, 120, 5, data, perturb, config)
     assert episodes == 0  # one episode: each pair's predecessor is the step before it
     for i in range(1, len(data)):
         observed = int(np.argmax(data.observations[i][previous]))
@@ -119,7 +120,7 @@ def test_supervisor_switch_weight_marks_the_experts_switches_and_the_first_pick(
     previous = mca_gym.observation_layout(env.unwrapped).slices["previous_mode"]
     data = imitation.Demonstrations()
     config = imitation.WarmStart(steps=120, switch_weight=8.0)
-    episodes, _, _ = imitation._roll_out(env, ExpertPolicy.for_env(env), None, True, 120, 5, data, config=config)
+    episodes, _, _ = rollouts.roll_out(env, ExpertPolicy.for_env(env), None, True, 120, 5, data, config=config)
     assert episodes == 0
     switches = [i for i in range(1, len(data)) if data.labels[i] != data.labels[i - 1]]
     assert switches and [i for i, w in enumerate(data.weights) if w == 8.0] == [0, *switches]
@@ -135,9 +136,9 @@ def test_lag_runs_the_old_controller_where_the_expert_switches():
     env = gym.make("MCA-LimitCycle-Supervisor-v0")
     previous = mca_gym.observation_layout(env.unwrapped).slices["previous_mode"]
     data = imitation.Demonstrations()
-    lag = imitation.Perturbation(0.0, 0.5, True, np.random.default_rng(0))
+    lag = rollouts.Perturbation(0.0, 0.5, True, np.random.default_rng(0))
     config = imitation.WarmStart(steps=1500, switch_weight=8.0, lag=0.5)
-    episodes, successes, _ = imitation._roll_out(env, ExpertPolicy.for_env(env), None, True, 1500, 5, data, lag, config)
+    episodes, successes, _ = rollouts.roll_out(env, ExpertPolicy.for_env(env), None, True, 1500, 5, data, lag, config)
     assert episodes > 0 and successes == episodes  # a one-step delay of a switch stays safe
     obs = np.array(data.observations)
     ran = np.where(obs[:, previous].max(axis=1) > 0.5, obs[:, previous].argmax(axis=1), -1)
@@ -166,6 +167,7 @@ def test_lag_runs_the_old_controller_where_the_expert_switches():
         ({"coef": 0.5}, "needs warm_start.steps"),
         ({"lag": 0.5}, "needs warm_start.steps"),
         ({"fit_after_random": False}, "needs warm_start.steps"),
+        ({"steps": 10, "teacher": "dwa"}, "warm_start.teacher must be one of expert, "),
     ],
 )
 def test_warm_start_config_refuses_what_could_not_work(fields, match):
@@ -183,12 +185,12 @@ def test_supervisor_only_fields_are_refused_on_the_flat_task(fields):
 
 def test_pair_weights_follow_what_ran_the_step_before():
     config = imitation.WarmStart(steps=10, fit_after_random=False, switch_weight=4.0)
-    assert imitation.pair_weight(config, imitation.RANDOM, False, True) == 0.0
-    assert imitation.pair_weight(config, imitation.LAG, True, True) == 1.0
-    assert imitation.pair_weight(config, imitation.EXPERT, False, True) == 4.0
-    assert imitation.pair_weight(config, None, True, False) == 4.0
-    assert imitation.pair_weight(config, imitation.EXPERT, False, False) == 1.0
-    assert imitation.pair_weight(imitation.WarmStart(steps=10), imitation.RANDOM, False, False) == 1.0
+    assert rollouts.pair_weight(config, rollouts.RANDOM, False, True) == 0.0
+    assert rollouts.pair_weight(config, rollouts.LAG, True, True) == 1.0
+    assert rollouts.pair_weight(config, rollouts.EXPERT, False, True) == 4.0
+    assert rollouts.pair_weight(config, None, True, False) == 4.0
+    assert rollouts.pair_weight(config, rollouts.EXPERT, False, False) == 1.0
+    assert rollouts.pair_weight(imitation.WarmStart(steps=10), rollouts.RANDOM, False, False) == 1.0
 
 
 def test_weighted_cloning_loss_is_the_weighted_mean_negative_log_likelihood():
@@ -210,13 +212,13 @@ def test_demonstrations_in_many_worlds_are_each_seeds_episode(env_id):
     envs = gym.make_vec(env_id, num_envs=3, autoreset_mode="Disabled")
     supervisor = isinstance(envs.single_action_space, gym.spaces.Discrete)
     batched = imitation.Demonstrations()
-    episodes, _, next_seed = imitation._roll_out_worlds(
+    episodes, _, next_seed = rollouts.roll_out_worlds(
         envs, ExpertPolicy.for_env(envs), None, supervisor, 150, 7, batched
     )
     assert (episodes, next_seed, len(batched)) == (0, 10, 150)  # 50 steps each: no episode ended
     for i in range(3):
         single, env = imitation.Demonstrations(), gym.make(env_id)
-        imitation._roll_out(env, ExpertPolicy.for_env(env), None, supervisor, 50, 7 + i, single)
+        rollouts.roll_out(env, ExpertPolicy.for_env(env), None, supervisor, 50, 7 + i, single)
         np.testing.assert_allclose(np.array(batched.observations[i::3]), np.array(single.observations), atol=1e-5)
         np.testing.assert_allclose(np.array(batched.labels[i::3]), np.array(single.labels), atol=1e-5)
 
@@ -227,9 +229,9 @@ def test_demonstrations_in_many_worlds_hand_out_new_seeds_and_repeat():
     def collect() -> tuple[tuple[int, int, int], imitation.Demonstrations]:
         envs = gym.make_vec("MCA-LimitCycle-Supervisor-v0", num_envs=4, autoreset_mode="Disabled")
         data = imitation.Demonstrations()
-        perturb = imitation.Perturbation(0.2, 0.3, True, np.random.default_rng(0))
+        perturb = rollouts.Perturbation(0.2, 0.3, True, np.random.default_rng(0))
         config = imitation.WarmStart(steps=1, noise=0.2, lag=0.3, switch_weight=4.0)
-        out = imitation._roll_out_worlds(envs, ExpertPolicy.for_env(envs), None, True, 1203, 5, data, perturb, config)
+        out = rollouts.roll_out_worlds(envs, ExpertPolicy.for_env(envs), None, True, 1203, 5, data, perturb, config)
         return out, data
 
     (episodes, successes, next_seed), data = collect()
@@ -238,3 +240,33 @@ def test_demonstrations_in_many_worlds_hand_out_new_seeds_and_repeat():
     (again, _, _), repeat = collect()
     assert again == episodes and np.array_equal(np.array(repeat.observations), np.array(data.observations))
     assert repeat.labels == data.labels and repeat.weights == data.weights
+
+
+def test_a_glc_teacher_labels_its_own_episodes_in_one_world_and_in_many():
+    """Without noise, world i's pairs are the gLC* policy's own episode of seed ``first_seed + i`` in ``gym.make``."""
+    envs = gym.make_vec("MCA-LimitCycle-v0", num_envs=2, autoreset_mode="Disabled")
+    batched = imitation.Demonstrations()
+    rollouts.roll_out_worlds(envs, make_policy("glc", envs), None, False, 160, 3, batched)
+    for i in range(2):
+        env = gym.make("MCA-LimitCycle-v0")
+        single = imitation.Demonstrations()
+        rollouts.roll_out(env, make_policy("glc", env), None, False, 80, 3 + i, single)
+        np.testing.assert_allclose(np.array(batched.observations[i::2]), np.array(single.observations), atol=1e-5)
+        np.testing.assert_allclose(np.array(batched.labels[i::2]), np.array(single.labels), atol=1e-5)
+        env = gym.make("MCA-LimitCycle-v0")
+        obs, _ = env.reset(seed=3 + i)
+        glc, expert, state, expert_state, differ = make_policy("glc", env), ExpertPolicy.for_env(env), None, None, 0
+        for t, label in enumerate(single.labels):
+            action, state = glc.predict(obs, state, np.array([t == 0]))
+            np.testing.assert_array_equal(action, label)
+            expert_action, expert_state = expert.predict(obs, expert_state, np.array([t == 0]))
+            differ += not np.allclose(expert_action, label)
+            obs, *_ = env.step(action)
+        assert differ > 0  # the labels are the planner's, not the expert's
+
+
+def test_warm_start_reports_its_teacher_as_round_zeros_driver():
+    model = PPO("MlpPolicy", gym.make("MCA-LimitCycle-v0"), n_steps=64, seed=0, device="cpu")
+    config = imitation.WarmStart(steps=120, epochs=1, noise=0.2, teacher="glc", num_envs=2)
+    reports, data = imitation.warm_start(model, "MCA-LimitCycle-v0", config, seed=0)
+    assert [r.driver for r in reports] == ["glc"] and len(data) == 120
