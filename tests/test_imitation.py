@@ -21,7 +21,7 @@ def test_behaviour_cloning_moves_the_actor_towards_the_expert(env_id):
     """The expert's own labels become more likely after cloning than under the untrained actor."""
     model = PPO("MlpPolicy", gym.make(env_id), n_steps=64, seed=0, device="cpu")
     before = {k: v.clone() for k, v in model.policy.state_dict().items()}
-    data = imitation.Demonstrations()
+    data = rollouts.Demonstrations()
     env = gym.make(env_id)
     supervisor = isinstance(env.action_space, gym.spaces.Discrete)
     rollouts.roll_out(env, ExpertPolicy.for_env(env), None, supervisor, 300, 0, data)
@@ -44,7 +44,7 @@ def test_dart_noise_perturbs_what_runs_not_the_labels(env_id):
     """With noise the expert drives elsewhere, and each label is still its clean choice there."""
     env = gym.make(env_id)
     supervisor = isinstance(env.action_space, gym.spaces.Discrete)
-    clean, noisy = imitation.Demonstrations(), imitation.Demonstrations()
+    clean, noisy = rollouts.Demonstrations(), rollouts.Demonstrations()
     rollouts.roll_out(env, ExpertPolicy.for_env(env), None, supervisor, 120, 5, clean)
     perturb = rollouts.Perturbation(0.3, 0.0, supervisor, np.random.default_rng(0))
     episodes, _, _ = rollouts.roll_out(env, ExpertPolicy.for_env(env), None, supervisor, 120, 5, noisy, perturb)
@@ -62,7 +62,7 @@ def test_cloning_term_moves_only_the_actor_towards_the_labels(env_id):
     model = PPO("MlpPolicy", gym.make(env_id), n_steps=64, seed=0, device="cpu")
     model.set_logger(Logger(folder=None, output_formats=[]))
     env = gym.make(env_id)
-    data = imitation.Demonstrations()
+    data = rollouts.Demonstrations()
     rollouts.roll_out(
         env, ExpertPolicy.for_env(env), None, isinstance(env.action_space, gym.spaces.Discrete), 300, 0, data
     )
@@ -86,7 +86,7 @@ def test_cloning_term_moves_only_the_actor_towards_the_labels(env_id):
 def test_cloning_term_follows_every_ppo_update_including_the_last():
     env = gym.make("MCA-LimitCycle-Supervisor-v0")
     model = PPO("MlpPolicy", env, n_steps=64, batch_size=32, n_epochs=1, seed=0, device="cpu")
-    data = imitation.Demonstrations()
+    data = rollouts.Demonstrations()
     rollouts.roll_out(env, ExpertPolicy.for_env(env), None, True, 100, 0, data)
     regulariser = cloning.CloningRegulariser(data, coef=1.0, start=0, seed=0)
     model.learn(total_timesteps=192, callback=regulariser)
@@ -97,7 +97,7 @@ def test_supervisor_dart_can_leave_out_pairs_whose_previous_controller_was_a_ran
     """With fit_after_random off, exactly the pairs whose observed previous controller is not the expert's go."""
     env = gym.make("MCA-LimitCycle-Supervisor-v0")
     previous = mca_gym.observation_layout(env.unwrapped).slices["previous_mode"]
-    data = imitation.Demonstrations()
+    data = rollouts.Demonstrations()
     perturb = rollouts.Perturbation(0.3, 0.0, True, np.random.default_rng(0))
     config = imitation.WarmStart(steps=120, noise=0.3, fit_after_random=False)
     episodes, _, _ = rollouts.roll_out(env, ExpertPolicy.for_env(env), None, True, 120, 5, data, perturb, config)
@@ -118,7 +118,7 @@ def test_supervisor_switch_weight_marks_the_experts_switches_and_the_first_pick(
     """
     env = gym.make("MCA-LimitCycle-Supervisor-v0")
     previous = mca_gym.observation_layout(env.unwrapped).slices["previous_mode"]
-    data = imitation.Demonstrations()
+    data = rollouts.Demonstrations()
     config = imitation.WarmStart(steps=120, switch_weight=8.0)
     episodes, _, _ = rollouts.roll_out(env, ExpertPolicy.for_env(env), None, True, 120, 5, data, config=config)
     assert episodes == 0
@@ -135,7 +135,7 @@ def test_lag_runs_the_old_controller_where_the_expert_switches():
     """After a lag the observation shows the controller the expert left, and the label is its new one."""
     env = gym.make("MCA-LimitCycle-Supervisor-v0")
     previous = mca_gym.observation_layout(env.unwrapped).slices["previous_mode"]
-    data = imitation.Demonstrations()
+    data = rollouts.Demonstrations()
     lag = rollouts.Perturbation(0.0, 0.5, True, np.random.default_rng(0))
     config = imitation.WarmStart(steps=1500, switch_weight=8.0, lag=0.5)
     episodes, successes, _ = rollouts.roll_out(env, ExpertPolicy.for_env(env), None, True, 1500, 5, data, lag, config)
@@ -211,13 +211,13 @@ def test_demonstrations_in_many_worlds_are_each_seeds_episode(env_id):
     """Without noise, world i's pairs are the expert's pairs of episode ``first_seed + i`` in ``gym.make``."""
     envs = gym.make_vec(env_id, num_envs=3, autoreset_mode="Disabled")
     supervisor = isinstance(envs.single_action_space, gym.spaces.Discrete)
-    batched = imitation.Demonstrations()
+    batched = rollouts.Demonstrations()
     episodes, _, next_seed = rollouts.roll_out_worlds(
         envs, ExpertPolicy.for_env(envs), None, supervisor, 150, 7, batched
     )
     assert (episodes, next_seed, len(batched)) == (0, 10, 150)  # 50 steps each: no episode ended
     for i in range(3):
-        single, env = imitation.Demonstrations(), gym.make(env_id)
+        single, env = rollouts.Demonstrations(), gym.make(env_id)
         rollouts.roll_out(env, ExpertPolicy.for_env(env), None, supervisor, 50, 7 + i, single)
         np.testing.assert_allclose(np.array(batched.observations[i::3]), np.array(single.observations), atol=1e-5)
         np.testing.assert_allclose(np.array(batched.labels[i::3]), np.array(single.labels), atol=1e-5)
@@ -226,9 +226,9 @@ def test_demonstrations_in_many_worlds_are_each_seeds_episode(env_id):
 def test_demonstrations_in_many_worlds_hand_out_new_seeds_and_repeat():
     """Ended episodes are replaced by the next seeds; the same seed gives the same pairs, noise included."""
 
-    def collect() -> tuple[tuple[int, int, int], imitation.Demonstrations]:
+    def collect() -> tuple[tuple[int, int, int], rollouts.Demonstrations]:
         envs = gym.make_vec("MCA-LimitCycle-Supervisor-v0", num_envs=4, autoreset_mode="Disabled")
-        data = imitation.Demonstrations()
+        data = rollouts.Demonstrations()
         perturb = rollouts.Perturbation(0.2, 0.3, True, np.random.default_rng(0))
         config = imitation.WarmStart(steps=1, noise=0.2, lag=0.3, switch_weight=4.0)
         out = rollouts.roll_out_worlds(envs, ExpertPolicy.for_env(envs), None, True, 1203, 5, data, perturb, config)
@@ -245,11 +245,11 @@ def test_demonstrations_in_many_worlds_hand_out_new_seeds_and_repeat():
 def test_a_glc_teacher_labels_its_own_episodes_in_one_world_and_in_many():
     """Without noise, world i's pairs are the gLC* policy's own episode of seed ``first_seed + i`` in ``gym.make``."""
     envs = gym.make_vec("MCA-LimitCycle-v0", num_envs=2, autoreset_mode="Disabled")
-    batched = imitation.Demonstrations()
+    batched = rollouts.Demonstrations()
     rollouts.roll_out_worlds(envs, make_policy("glc", envs), None, False, 160, 3, batched)
     for i in range(2):
         env = gym.make("MCA-LimitCycle-v0")
-        single = imitation.Demonstrations()
+        single = rollouts.Demonstrations()
         rollouts.roll_out(env, make_policy("glc", env), None, False, 80, 3 + i, single)
         np.testing.assert_allclose(np.array(batched.observations[i::2]), np.array(single.observations), atol=1e-5)
         np.testing.assert_allclose(np.array(batched.labels[i::2]), np.array(single.labels), atol=1e-5)
@@ -270,3 +270,26 @@ def test_warm_start_reports_its_teacher_as_round_zeros_driver():
     config = imitation.WarmStart(steps=120, epochs=1, noise=0.2, teacher="glc", num_envs=2)
     reports, data = imitation.warm_start(model, "MCA-LimitCycle-v0", config, seed=0)
     assert [r.driver for r in reports] == ["glc"] and len(data) == 120
+
+
+def test_demonstrations_in_processes_are_each_processs_share_on_its_seeds():
+    """Process k drives its share of the pairs on every processes-th seed from first_seed + k (rng [seed, k])."""
+    config = imitation.WarmStart(steps=301, noise=0.2, num_envs=2, processes=2)
+    data = rollouts.Demonstrations()
+    episodes, successes, next_seed = rollouts.roll_out_in_processes("MCA-LimitCycle-v0", None, config, 3, 40, data)
+    expected, total = rollouts.Demonstrations(), [0, 0, 0]
+    for k, share in enumerate([151, 150]):
+        envs = gym.make_vec("MCA-LimitCycle-v0", num_envs=2, autoreset_mode="Disabled")
+        perturb = rollouts.Perturbation(0.2, 0.0, False, np.random.default_rng([3, k]))
+        out = rollouts.roll_out_worlds(
+            envs, ExpertPolicy.for_env(envs), None, False, share, 40 + k, expected, perturb, config, seed_step=2
+        )
+        total = [total[0] + out[0], total[1] + out[1], max(total[2], out[2])]
+    assert len(data) == 301 and (episodes, successes, next_seed) == tuple(total)
+    np.testing.assert_array_equal(np.array(data.observations), np.array(expected.observations))
+    np.testing.assert_array_equal(np.array(data.labels), np.array(expected.labels))
+    assert data.weights == expected.weights
+    first = gym.make_vec("MCA-LimitCycle-v0", num_envs=2, autoreset_mode="Disabled").reset(seed=[40, 42])[0]
+    second = gym.make_vec("MCA-LimitCycle-v0", num_envs=2, autoreset_mode="Disabled").reset(seed=[41, 43])[0]
+    np.testing.assert_array_equal(np.array(data.observations[:2]), first)  # process 0's worlds: seeds 40 and 42
+    np.testing.assert_array_equal(np.array(data.observations[151:153]), second)  # process 1's: 41 and 43

@@ -17,7 +17,7 @@ from mca_gym.train.adam import ADAM_KWARGS, adam_step
 from stable_baselines3.common.callbacks import BaseCallback
 
 if TYPE_CHECKING:
-    from mca_gym.train.imitation import Demonstrations
+    from mca_gym.train.rollouts import Demonstrations
 
 
 def normalizer_of(model: Any | None) -> Any | None:

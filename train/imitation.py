@@ -37,13 +37,13 @@ Written by hand on the SB3 policy: the ``imitation`` package pins gymnasium ~0.2
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from mca_gym.baselines import make_policy
 from mca_gym.train.cloning import fit
-from mca_gym.train.rollouts import Perturbation, demonstration_env
+from mca_gym.train.rollouts import Demonstrations, Perturbation, demonstration_env, roll_out_in_processes
 
 from mca_gym import validation as check
 
@@ -83,6 +83,10 @@ class WarmStart:
     """Worlds the demonstrations are driven in at once: 1 drives ``gym.make`` (pymunk) one episode
     at a time; more drive the batched core (``gym.make_vec``), which gives other pairs from the
     same seed (other episodes run side by side and share the perturbation's draws)."""
+    processes: int = 1
+    """Processes the teacher's demonstrations are driven in at once, each with ``num_envs`` worlds
+    and every ``processes``-th seed; 1 drives them in this process. More give other pairs from the
+    same seed (other episodes, other draws); DAgger rounds run in this process."""
     teacher: str = "expert"
     """Policy that drives the demonstrations and labels every state (one of ``TEACHERS``): ``expert``,
     the MCA on the observation, or ``glc``, gLC* planning on each world's known map, which the
@@ -101,6 +105,7 @@ class WarmStart:
                 "switch_weight": check.Interval(0.0, 1e6, low_open=True),
                 "lag": check.Interval(0.0, 1.0, high_open=True),  # 1 would never let the expert switch
                 "num_envs": check.Interval(1, 4096),
+                "processes": check.Interval(1, 64),
             },
         )
         needs_demonstrations = [
@@ -121,44 +126,6 @@ class WarmStart:
                 f"warm_start.{changed[0]} acts on controller switches, so it applies to the supervisor task only, "
                 f"not to {env_id}"
             )
-
-
-@dataclass
-class Demonstrations:
-    """Raw observations and the expert's labels, aggregated over rounds."""
-
-    observations: list[np.ndarray] = field(default_factory=list)
-    labels: list[Any] = field(default_factory=list)
-    weights: list[float] = field(default_factory=list)
-    """Weight of each pair in the cloning loss; 0 leaves it out (``mca_gym.train.rollouts.pair_weight``)."""
-
-    def __len__(self) -> int:
-        return len(self.observations)
-
-    def append(self, observation: np.ndarray, label: Any, weight: float = 1.0) -> None:
-        self.observations.append(observation)
-        self.labels.append(label)
-        self.weights.append(weight)
-
-    def extend(self, observations: np.ndarray, labels: Any, weights: list[float]) -> None:
-        """:meth:`append` each row of ``observations`` with its label and weight, in order."""
-        self.observations.extend(observations)
-        self.labels.extend(labels)
-        self.weights.extend(weights)
-
-    def training_set(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The fitted pairs: float32 observations (raw), labels, and weights scaled to mean 1.
-
-        Mean 1 keeps the loss on the scale of an unweighted one, so learning rates and the
-        cloning term's ``coef`` mean the same with or without weights.
-        """
-        weights = np.array(self.weights, dtype=np.float32)
-        keep = weights > 0.0
-        return (
-            np.array(self.observations, dtype=np.float32)[keep],
-            np.array(self.labels)[keep],
-            weights[keep] / weights[keep].mean(),
-        )
 
 
 @dataclass
@@ -206,9 +173,12 @@ def warm_start(
     perturbation = Perturbation(config.noise, config.lag, supervisor, np.random.default_rng(seed))
     for round_ in range(config.dagger_rounds + 1):
         clone = None if round_ == 0 else model
-        episodes, successes, next_seed = roll_out(
-            env, teacher, clone, supervisor, config.steps, next_seed, data, perturbation, config
-        )
+        if clone is None and config.processes > 1:
+            episodes, successes, next_seed = roll_out_in_processes(env_id, env_kwargs, config, seed, next_seed, data)
+        else:
+            episodes, successes, next_seed = roll_out(
+                env, teacher, clone, supervisor, config.steps, next_seed, data, perturbation, config
+            )
         loss = fit(model, data, config.epochs, seed + round_, new=config.steps)
         reports.append(
             RoundReport(

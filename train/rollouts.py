@@ -9,16 +9,57 @@ vector env; both record (observation, label, weight) pairs into
 
 from __future__ import annotations
 
+import multiprocessing
 from collections.abc import Callable
-from dataclasses import dataclass
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
+from mca_gym.baselines import make_policy
 from mca_gym.train.cloning import normalizer_of, scaled
 
 if TYPE_CHECKING:
-    from mca_gym.train.imitation import Demonstrations, WarmStart
+    from mca_gym.train.imitation import WarmStart
+
+
+@dataclass
+class Demonstrations:
+    """Raw observations and the teacher's labels, aggregated over rounds."""
+
+    observations: list[np.ndarray] = field(default_factory=list)
+    labels: list[Any] = field(default_factory=list)
+    weights: list[float] = field(default_factory=list)
+    """Weight of each pair in the cloning loss; 0 leaves it out (:func:`pair_weight`)."""
+
+    def __len__(self) -> int:
+        return len(self.observations)
+
+    def append(self, observation: np.ndarray, label: Any, weight: float = 1.0) -> None:
+        self.observations.append(observation)
+        self.labels.append(label)
+        self.weights.append(weight)
+
+    def extend(self, observations: np.ndarray, labels: Any, weights: list[float]) -> None:
+        """:meth:`append` each row of ``observations`` with its label and weight, in order."""
+        self.observations.extend(observations)
+        self.labels.extend(labels)
+        self.weights.extend(weights)
+
+    def training_set(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The fitted pairs: float32 observations (raw), labels, and weights scaled to mean 1.
+
+        Mean 1 keeps the loss on the scale of an unweighted one, so learning rates and the
+        cloning term's ``coef`` mean the same with or without weights.
+        """
+        weights = np.array(self.weights, dtype=np.float32)
+        keep = weights > 0.0
+        return (
+            np.array(self.observations, dtype=np.float32)[keep],
+            np.array(self.labels)[keep],
+            weights[keep] / weights[keep].mean(),
+        )
 
 
 def demonstration_env(
@@ -113,10 +154,12 @@ def roll_out(
     data: Demonstrations,
     perturbation: Perturbation | None = None,
     config: WarmStart | None = None,
+    seed_step: int = 1,
 ) -> tuple[int, int, int]:
     """Drive ``steps`` steps (the teacher, perturbed, if ``clone`` is None), labelling every state with the teacher.
 
-    Returns (episodes ended, successes among them, next unused seed).
+    Episodes take the seeds ``first_seed``, ``first_seed + seed_step``, ... Returns (episodes
+    ended, successes among them, next unused seed).
     """
     normalizer = normalizer_of(clone)
     seed = first_seed
@@ -140,11 +183,11 @@ def roll_out(
         if terminated or truncated:
             episodes += 1
             successes += bool(info.get("is_success", False))
-            seed += 1
+            seed += seed_step
             obs, _ = env.reset(seed=seed)
             start[:] = True
             ran_before, previous = None, None
-    return episodes, successes, seed + 1
+    return episodes, successes, seed + seed_step
 
 
 def roll_out_worlds(
@@ -157,17 +200,19 @@ def roll_out_worlds(
     data: Demonstrations,
     perturbation: Perturbation | None = None,
     config: WarmStart | None = None,
+    seed_step: int = 1,
 ) -> tuple[int, int, int]:
     """:func:`roll_out` in the N worlds of ``envs`` at once (made with ``autoreset_mode="Disabled"``).
 
-    Each new episode takes the next unused seed, given out in world order; at every step the
-    worlds' pairs enter ``data`` in world order, and the perturbation draws for them in that
-    order. Stops at ``steps`` pairs. Returns (episodes ended, successes, next unused seed).
+    Each new episode takes the next unused seed of ``first_seed``, ``first_seed + seed_step``,
+    ..., given out in world order; at every step the worlds' pairs enter ``data`` in world order,
+    and the perturbation draws for them in that order. Stops at ``steps`` pairs. Returns
+    (episodes ended, successes, next unused seed).
     """
     normalizer = normalizer_of(clone)
     n, target = envs.num_envs, len(data) + steps
-    obs, _ = envs.reset(seed=list(range(first_seed, first_seed + n)))
-    seed = first_seed + n
+    obs, _ = envs.reset(seed=list(range(first_seed, first_seed + n * seed_step, seed_step)))
+    seed = first_seed + n * seed_step
     state, start = None, np.ones(n, dtype=bool)
     episodes = successes = 0
     ran_before: list[str | None] = [None] * n
@@ -193,9 +238,48 @@ def roll_out_worlds(
             successes += int(np.count_nonzero(info["is_success"][ended]))
             new_seeds: list[int | None] = [None] * n
             for i in ended.tolist():
-                new_seeds[i], seed = seed, seed + 1
+                new_seeds[i], seed = seed, seed + seed_step
                 ran_before[i] = previous[i] = None
             obs, _ = envs.reset(seed=new_seeds, options={"reset_mask": start})
+
+
+def roll_out_in_processes(
+    env_id: str, env_kwargs: dict[str, Any] | None, config: WarmStart, seed: int, first_seed: int, data: Demonstrations
+) -> tuple[int, int, int]:
+    """The teacher's ``config.steps`` demonstrations, perturbed, driven in ``config.processes`` processes at once.
+
+    Process k drives ``config.num_envs`` worlds (:func:`demonstration_env`) on the seeds
+    ``first_seed + k``, ``first_seed + k + processes``, ..., with a perturbation drawing from a
+    generator seeded with ``[seed, k]``, for its share of the pairs (the first ``steps % processes``
+    processes one more). Their pairs enter ``data`` process by process. Returns (episodes ended,
+    successes, next seed no process used).
+    """
+    p = config.processes
+    shares = [config.steps // p + (k < config.steps % p) for k in range(p)]
+    with ProcessPoolExecutor(p, mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = [
+            pool.submit(_drive_share, env_id, env_kwargs, config, seed, k, shares[k], first_seed) for k in range(p)
+        ]
+        results = [future.result() for future in futures]
+    for _, _, _, observations, labels, weights in results:
+        data.extend(observations, labels, weights.tolist())
+    return sum(r[0] for r in results), sum(r[1] for r in results), max(r[2] for r in results)
+
+
+def _drive_share(
+    env_id: str, env_kwargs: dict[str, Any] | None, config: WarmStart, seed: int, k: int, steps: int, first_seed: int
+) -> tuple[int, int, int, np.ndarray, np.ndarray, np.ndarray]:
+    """Process k's share of :func:`roll_out_in_processes`: (episodes, successes, next seed, and its pairs)."""
+    env, drive, supervisor = demonstration_env(env_id, config.num_envs, env_kwargs)
+    teacher = make_policy(config.teacher, env)
+    perturbation = Perturbation(config.noise, config.lag, supervisor, np.random.default_rng([seed, k]))
+    data = Demonstrations()
+    episodes, successes, next_seed = drive(
+        env, teacher, None, supervisor, steps, first_seed + k, data, perturbation, config, seed_step=config.processes
+    )
+    env.close()
+    observations = np.array(data.observations, dtype=np.float32)
+    return episodes, successes, next_seed, observations, np.array(data.labels), np.array(data.weights)
 
 
 def _record(

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import yaml
 from mca_gym.baselines.ppo import read_manifest, save_ppo
-from mca_gym.train.imitation import Demonstrations
+from mca_gym.train.rollouts import Demonstrations
 
 from mca_gym.io import atomic_write_bytes, remove_stale_temporaries
 
