@@ -5,7 +5,9 @@ episode_start, deterministic)``. Names: ``expert`` (limit-cycle MCA, Lyapunov at
 ``expert-pid`` (same, PID attraction), ``expert-local`` (same, with the purely local side rule
 ``direction_rule="visible-extent"`` instead of the shortest path through the sensed map),
 ``expert-afresh`` (same, deciding each cluster's side afresh at every step, ``hold_direction=False``),
-``glc`` (gLC* plan on the known map, followed by the reactive controllers), ``ppo`` and
+``glc`` (gLC* plan on the known map, followed by the reactive controllers), ``glc-expert-margin``
+(the same, planning with the expert's safety margin M_s = 0.2 m instead of the teaching code's
+0.14 m), ``ppo`` and
 ``ppo-supervisor`` (the shipped PPO models of ``baselines/models``; ``ppo:PATH`` and
 ``ppo-supervisor:PATH`` load a model zip of one's own; ``ppo-ensemble:A,B,C`` and
 ``ppo-supervisor-ensemble:A,B,...`` combine several, ``baselines.ensemble``), ``random`` (uniform actions, seeded),
@@ -59,6 +61,7 @@ POLICIES: dict[str, Callable[[Any], Any]] = {
     "expert-afresh": lambda env: ExpertPolicy.for_env(env, config=SupervisorConfig(hold_direction=False)),
     "random": lambda env: RandomPolicy(getattr(env, "single_action_space", env.action_space), seed=0),
     "glc": lambda env: _glc(env),
+    "glc-expert-margin": lambda env: _glc(env, expert_margin=True),
     "ppo": lambda env: _shipped_ppo("ppo", env),
     "ppo-supervisor": lambda env: _shipped_ppo("ppo-supervisor", env),
     "dwa": lambda env: _local("dwa", env),
@@ -67,10 +70,14 @@ POLICIES: dict[str, Callable[[Any], Any]] = {
 """Factories ``env -> policy``; later modules add entries with :func:`register_policy`."""
 
 
-def _glc(env: Any) -> Any:
+def _glc(env: Any, expert_margin: bool = False) -> Any:
+    """gLC*'s policy; with ``expert_margin``, planning with the expert's M_s (``LimitCycleConfig.safety_margin``)."""
     from mca_gym.baselines.glc import GLCPolicy  # the planner's follower reads the map: built on demand
 
-    return GLCPolicy(env)
+    from mca_gym.controllers.limit_cycle import LimitCycleConfig
+    from mca_gym.planning.config import GLCConfig
+
+    return GLCPolicy(env, GLCConfig(safety_margin=LimitCycleConfig().safety_margin) if expert_margin else None)
 
 
 def _local(name: str, env: Any) -> Any:

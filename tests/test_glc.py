@@ -107,6 +107,24 @@ def test_glc_policy_follows_the_plan_in_the_env():
         assert set(np.unique(record.modes)) <= {0, 1, 2}
 
 
+def test_glc_with_the_experts_margin_keeps_the_experts_clearance():
+    """``glc-expert-margin`` plans with M_s = 0.2 m, so it keeps farther from obstacles than ``glc`` (0.14 m)."""
+    from mca_gym.baselines import make_policy
+
+    from mca_gym.controllers.limit_cycle import LimitCycleConfig
+    from mca_gym.evaluation import run_episodes
+
+    envs = gym.make_vec("MCA-LimitCycle-v0", num_envs=8, autoreset_mode="Disabled")
+    wide = make_policy("glc-expert-margin", envs)
+    assert wide.config.safety_margin == LimitCycleConfig().safety_margin == 0.2
+    clearance = {}
+    for name in ("glc", "glc-expert-margin"):
+        records = run_episodes(envs, make_policy(name, envs), list(range(8)))
+        assert all(r.metrics.success for r in records)
+        clearance[name] = min(r.metrics.min_clearance for r in records)
+    assert clearance["glc-expert-margin"] > clearance["glc"] + 0.03
+
+
 @pytest.mark.parametrize("s", [CLOCKWISE, COUNTER_CLOCKWISE])
 def test_a_segment_steps_along_the_limit_cycle_field_onto_its_orbit(s):
     """Each step moves speed * dt along the field; the run turns in the sense s and settles on R_c."""

@@ -49,7 +49,7 @@ from mca_gym import validation as check
 
 SUPERVISOR_ONLY = ("fit_after_random", "switch_weight", "lag")
 """WarmStart fields that act on controller switches, so only on the supervisor task."""
-TEACHERS = ("expert", "expert-pid", "expert-local", "expert-afresh", "glc")
+TEACHERS = ("expert", "expert-pid", "expert-local", "expert-afresh", "glc", "glc-expert-margin")
 """Policies (names of ``mca_gym.baselines.make_policy``) that can teach: they act from any state they
 are put in and expose their controller per env (``mca_gym.policies.ControllerState``)."""
 
@@ -90,7 +90,7 @@ class WarmStart:
     teacher: str = "expert"
     """Policy that drives the demonstrations and labels every state (one of ``TEACHERS``): ``expert``,
     the MCA on the observation, or ``glc``, gLC* planning on each world's known map, which the
-    learner does not observe."""
+    learner does not observe (``glc-expert-margin``: with the expert's safety margin)."""
 
     def __post_init__(self) -> None:
         check.fields(

@@ -173,7 +173,7 @@ ppo-broad-demos2400k: &broad_demos2400k
 # 2 of 2,048; --seed sets the seed (docs/experiments/2026-12-18-flat-64-worlds.md).
 ppo-broad-demos2400k-64worlds:
   options: *demos2400k_options
-  hyperparameters:
+  hyperparameters: &flat_1m_64worlds
     <<: *flat_1m
     n_envs: 64
     n_steps: 64
@@ -185,10 +185,16 @@ ppo-broad-glc-teacher:
   options:
     <<: *demos2400k_options
     warm_start: {<<: *demos2400k_warm, teacher: glc}
-  hyperparameters:
-    <<: *flat_1m
-    n_envs: 64
-    n_steps: 64
+  hyperparameters: *flat_1m_64worlds
+
+# ppo-broad-glc-teacher with gLC* planning at the expert's safety margin (0.2 m instead of 0.14 m;
+# teacher: glc-expert-margin), its demonstrations driven in 2 processes; --seed sets the seed
+# (docs/experiments/2026-12-24-glc-teacher-expert-margin.md).
+ppo-broad-glc-margin:
+  options:
+    <<: *demos2400k_options
+    warm_start: {<<: *demos2400k_warm, teacher: glc-expert-margin, processes: 2}
+  hyperparameters: *flat_1m_64worlds
 
 # ppo-broad-demos2400k with a time penalty of -0.05 per step instead of -0.03; --seed sets the seed
 # (docs/experiments/2026-12-17-time-penalty.md).
