@@ -196,6 +196,15 @@ ppo-broad-glc-margin:
     warm_start: {<<: *demos2400k_warm, teacher: glc-expert-margin, processes: 2}
   hyperparameters: *flat_1m_64worlds
 
+# ppo-broad-glc-margin with one DAgger round after the cloning (the clone drives 2.4M steps, gLC*
+# labels them, the actor is refitted on all 4.8M pairs); --seed sets the seed
+# (docs/experiments/2026-12-24-glc-teacher-dagger.md).
+ppo-broad-glc-dagger:
+  options:
+    <<: *demos2400k_options
+    warm_start: {<<: *demos2400k_warm, teacher: glc-expert-margin, processes: 2, dagger_rounds: 1}
+  hyperparameters: *flat_1m_64worlds
+
 # ppo-broad-demos2400k with a time penalty of -0.05 per step instead of -0.03; --seed sets the seed
 # (docs/experiments/2026-12-17-time-penalty.md).
 ppo-broad-time05:
