@@ -19,7 +19,6 @@ import statistics
 import time
 
 import numpy as np
-from mca_gym.baselines import make_policy
 from mca_gym.train import imitation, rollouts
 from mca_gym.train.cli import parse_env_kwargs
 from mca_gym.train.ppo import HYPERPARAMS, recipe_args
@@ -34,9 +33,9 @@ def pairs_per_second(env_id: str, env_kwargs: dict, config: imitation.WarmStart,
         start = time.perf_counter()
         rollouts.roll_out_in_processes(env_id, env_kwargs, config, seed, seed, data)
         return config.steps / (time.perf_counter() - start)
-    env, roll_out, supervisor = rollouts.demonstration_env(env_id, config.num_envs, env_kwargs)
-    perturbation = rollouts.Perturbation(config.noise, 0.0, supervisor, np.random.default_rng(seed))
-    teacher = make_policy(config.teacher, env)
+    env, roll_out, supervisor, teacher, perturbation = rollouts.teaching(
+        env_id, config, env_kwargs, np.random.default_rng(seed)
+    )
     start = time.perf_counter()
     roll_out(env, teacher, None, supervisor, config.steps, seed, data, perturbation, config)
     return config.steps / (time.perf_counter() - start)

@@ -41,9 +41,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from mca_gym.baselines import make_policy
 from mca_gym.train.cloning import fit
-from mca_gym.train.rollouts import Demonstrations, Perturbation, demonstration_env, roll_out_in_processes
+from mca_gym.train.rollouts import Demonstrations, roll_out_in_processes, teaching
 
 from mca_gym import validation as check
 
@@ -164,13 +163,11 @@ def warm_start(
     """
     if config.steps <= 0:
         raise ValueError(f"warm start needs a positive number of steps, got {config.steps}")
-    env, roll_out, supervisor = demonstration_env(env_id, config.num_envs, env_kwargs)
+    env, roll_out, supervisor, teacher, perturbation = teaching(env_id, config, env_kwargs, np.random.default_rng(seed))
     config.check_task(supervisor, env_id)
-    teacher = make_policy(config.teacher, env)
     data = Demonstrations()
     reports = []
     next_seed = seed + 500_000
-    perturbation = Perturbation(config.noise, config.lag, supervisor, np.random.default_rng(seed))
     for round_ in range(config.dagger_rounds + 1):
         clone = None if round_ == 0 else model
         if clone is None and config.processes > 1:

@@ -1,10 +1,9 @@
 """Driving demonstrations: a teacher (or the clone) drives, the teacher labels every state.
 
 :func:`roll_out` drives one ``gym.make`` env, :func:`roll_out_worlds` the N worlds of a batched
-vector env; both record (observation, label, weight) pairs into
-``mca_gym.train.imitation.Demonstrations``. What runs instead of the teacher's choice is
-:class:`Perturbation`'s (DART noise, supervisor lags), how much each pair counts
-:func:`pair_weight`'s. The methods and their sources: ``mca_gym.train.imitation``.
+vector env; both record (observation, label, weight) pairs into :class:`Demonstrations`. What
+runs instead of the teacher's choice is :class:`Perturbation`'s (DART noise, supervisor lags),
+how much each pair counts :func:`pair_weight`'s. The methods and their sources: ``mca_gym.train.imitation``.
 """
 
 from __future__ import annotations
@@ -76,6 +75,19 @@ def demonstration_env(
         env = gym.make_vec(env_id, num_envs=num_envs, autoreset_mode="Disabled", **(env_kwargs or {}))
         driver = roll_out_worlds
     return env, driver, isinstance(getattr(env, "single_action_space", env.action_space), gym.spaces.Discrete)
+
+
+def teaching(
+    env_id: str, config: WarmStart, env_kwargs: dict[str, Any] | None, rng: np.random.Generator
+) -> tuple[Any, Callable[..., tuple[int, int, int]], bool, Any, Perturbation]:
+    """What a teacher's roll-out needs, as ``config`` sets it up.
+
+    Returns (env, its driver, whether it is the supervisor task, the teacher ``config.teacher`` on
+    that env, the perturbation of ``config`` drawing from ``rng``).
+    """
+    env, driver, supervisor = demonstration_env(env_id, config.num_envs, env_kwargs)
+    perturbation = Perturbation(config.noise, config.lag, supervisor, rng)
+    return env, driver, supervisor, make_policy(config.teacher, env), perturbation
 
 
 EXPERT, RANDOM, LAG, CLONE = "expert", "random", "lag", "clone"
@@ -270,9 +282,9 @@ def _drive_share(
     env_id: str, env_kwargs: dict[str, Any] | None, config: WarmStart, seed: int, k: int, steps: int, first_seed: int
 ) -> tuple[int, int, int, np.ndarray, np.ndarray, np.ndarray]:
     """Process k's share of :func:`roll_out_in_processes`: (episodes, successes, next seed, and its pairs)."""
-    env, drive, supervisor = demonstration_env(env_id, config.num_envs, env_kwargs)
-    teacher = make_policy(config.teacher, env)
-    perturbation = Perturbation(config.noise, config.lag, supervisor, np.random.default_rng([seed, k]))
+    env, drive, supervisor, teacher, perturbation = teaching(
+        env_id, config, env_kwargs, np.random.default_rng([seed, k])
+    )
     data = Demonstrations()
     episodes, successes, next_seed = drive(
         env, teacher, None, supervisor, steps, first_seed + k, data, perturbation, config, seed_step=config.processes
