@@ -54,20 +54,28 @@ class SensorConfig:
     n_beams: int = 32
     """Number of lidar beams, evenly spaced counter-clockwise from the heading."""
     lidar_range: float = 5.0
-    """Lidar maximum range [m]; also the range within which obstacles fill a slot."""
+    """Lidar maximum range [m]."""
+    obstacle_range: float | None = None
+    """Surface distance [m] within which an obstacle fills a slot; None: ``lidar_range``. A range
+    beyond the arena's diagonal shows the policy the whole map (k slots permitting)."""
     goal_range: float = 15.0
     """Goal distance normalisation [m]; farther goals read 1.0 (bearing stays exact)."""
     radius_scale: float = 2.0
     """Largest representable obstacle or robot radius [m] (normalisation)."""
 
     def __post_init__(self) -> None:
-        ranges = dict.fromkeys(("lidar_range", "goal_range", "radius_scale"), check.SCALE)
+        ranges = dict.fromkeys(("lidar_range", "obstacle_range", "goal_range", "radius_scale"), check.SCALE)
         check.fields(self, {**ranges, "n_obstacles": _COUNT, "n_beams": _COUNT})
+
+    @property
+    def slot_range(self) -> float:
+        """Surface distance [m] within which an obstacle fills a slot: ``obstacle_range``, else ``lidar_range``."""
+        return self.lidar_range if self.obstacle_range is None else self.obstacle_range
 
     @property
     def position_scale(self) -> float:
         """Normalisation of obstacle centre coordinates [m]: a centre is at most this far."""
-        return self.lidar_range + self.radius_scale
+        return self.slot_range + self.radius_scale
 
 
 @dataclass(frozen=True)

@@ -28,7 +28,7 @@ def scales(sensor: SensorConfig, robot: RobotConfig) -> np.ndarray:
     reach = sensor.lidar_range * (1.0 + _RANGE_SLACK) + _RANGE_SLACK
     return np.array(
         [sensor.goal_range, 1.0 / robot.v_max, 1.0 / robot.w_max, sensor.radius_scale, sensor.position_scale,
-         sensor.lidar_range, reach],
+         sensor.lidar_range, reach, sensor.slot_range],
     )  # fmt: skip
 
 
@@ -77,7 +77,7 @@ def observe_world(
         order: (max(k, 1),) int64 scratch.
         rays: (3, B) scratch (ranges, world-frame directions).
     """
-    goal_range, inv_v, inv_w, radius_scale, position_scale, lidar_range, reach = constants
+    goal_range, inv_v, inv_w, radius_scale, position_scale, lidar_range, reach, slot_range = constants
     c, s = math.cos(theta), math.sin(theta)
     gx, gy = goal_x - x, goal_y - y
     goal_distance = math.hypot(gx, gy)
@@ -129,9 +129,9 @@ def observe_world(
     for j in range(n_beams):
         out[lidar_start + j] = min(max(ranges[j], 0.0), lidar_range) * (1.0 / lidar_range)
 
-    filled = 0  # the k nearest circles within lidar range, ties in index order (a stable sort)
+    filled = 0  # the k nearest circles within the slot range, ties in index order (a stable sort)
     for i in range(len(radii)):
-        if surface[i] > lidar_range or n_slots == 0:
+        if surface[i] > slot_range or n_slots == 0:
             continue
         if filled < n_slots:
             p = filled

@@ -10,8 +10,10 @@ Layout (defaults k = 5 obstacle slots, n = 32 beams; 58 floats)::
     5              robot_radius      robot disc radius [m]                         / radius_scale
     6 + 4i .. +3   obstacle_i        x, y of centre in robot frame [m], radius     / position_scale, / radius_scale
                                      [m], present mask (1 or 0); sorted by
-                                     surface distance, slots beyond lidar range
-                                     or past the last obstacle are all zero
+                                     surface distance; slots past the last
+                                     obstacle within the slot range
+                                     (sensor.slot_range: lidar_range unless
+                                     obstacle_range is set) are all zero
     6 + 4k + j     lidar_j           range along beam j [m], beam angle            / lidar_range
                                      2 pi j / n counter-clockwise from heading;
                                      hits obstacles and the arena bounds

@@ -192,7 +192,8 @@ def representable(scenario: Any, radius_scale: float) -> Any:
 def fields(obj: Any, ranges: Mapping[str, Interval] | None = None) -> None:
     """Check every field of a frozen dataclass against its type hint, and the named ones against a range.
 
-    ``float`` fields take any finite real number (stored as float), ``int`` fields integers only,
+    ``float`` fields take any finite real number (stored as float), ``float | None`` fields that or
+    None, ``int`` fields integers only,
     ``tuple[float, ...]`` and ``tuple[int, ...]`` sequences of that length, nested dataclasses
     their own type. A range applies to each element of a tuple field.
     """
@@ -201,8 +202,10 @@ def fields(obj: Any, ranges: Mapping[str, Interval] | None = None) -> None:
     for f, hint in _hints(cls):
         name = f"{cls.__name__}.{f}"
         value, valid = getattr(obj, f), ranges.get(f)
-        if hint is float:
+        if hint is float or (hint == float | None and value is not None):
             value = real(value, name, valid)
+        elif hint == float | None:
+            pass
         elif hint is int:
             value = integer(value, name, valid)
         elif hint is bool or hint is str:

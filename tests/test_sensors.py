@@ -66,6 +66,28 @@ def test_obstacle_slots_sorted_masked_and_padded():
     np.testing.assert_allclose(d["goal"], [-4.0, 4.0], atol=1e-5)
 
 
+def test_obstacle_range_fills_slots_beyond_the_lidar_and_leaves_the_lidar_alone():
+    scenario = Scenario(
+        obstacles=((3.0, 5.0, 0.5), (8.0, 5.0, 1.0), (5.0, 7.0, 0.3), (9.5, 9.5, 0.2)),
+        start=(5.0, 5.0, math.pi / 2),
+        goal=(1.0, 1.0),
+    )
+    near, far = (Sensors(SensorConfig(n_obstacles=5, obstacle_range=r), RobotConfig()) for r in (None, 8.0))
+    assert (near.cfg.slot_range, far.cfg.slot_range, far.cfg.position_scale) == (5.0, 8.0, 10.0)
+    obs = []
+    for sensors in (near, far):
+        sensors.set_scene(scenario.obstacle_array, scenario.goal, scenario.bounds, scenario.robot_radius)
+        obs.append(sensors.observe(5.0, 5.0, math.pi / 2, 0.0, 0.0)[0])
+    d_near, d_far = near.layout.decode(obs[0]), far.layout.decode(obs[1])
+    assert d_near["obstacle_mask"].sum() == 3 and d_far["obstacle_mask"].tolist() == [True] * 4 + [False]
+    # the fourth, 5.86 m away: world (9.5, 9.5) from (5, 5) facing +y -> robot frame (4.5, -4.5)
+    np.testing.assert_allclose(d_far["obstacles"], [*d_near["obstacles"][:3], [4.5, -4.5, 0.2], [0, 0, 0]], atol=1e-5)
+    np.testing.assert_array_equal(d_far["lidar"], d_near["lidar"])
+    np.testing.assert_array_equal(obs[1][near.layout.slices["lidar"]], obs[0][near.layout.slices["lidar"]])
+    with pytest.raises(ValueError, match="obstacle_range"):
+        SensorConfig(obstacle_range=0.0)
+
+
 def test_speeds_are_the_decoded_speeds_and_refuse_a_wrong_size():
     env = gym.make("MCA-LimitCycle-v0")
     obs, _ = env.reset(seed=3)

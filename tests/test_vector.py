@@ -20,10 +20,10 @@ from mca_gym.vector import MCAVectorEnv
 from mca_gym.vector_supervisor import MCASupervisorVectorEnv
 
 
-def _lockstep(env_id, n, seed, steps, actions_for):
-    """Step a vector env and n single envs with the same actions; returns outcome counts."""
-    vec = gym.make_vec(env_id, num_envs=n)
-    singles = [gym.make(env_id) for _ in range(n)]
+def _lockstep(env_id, n, seed, steps, actions_for, **kwargs):
+    """Step a vector env and n single envs (both made with ``kwargs``) with the same actions; returns outcome counts."""
+    vec = gym.make_vec(env_id, num_envs=n, **kwargs)
+    singles = [gym.make(env_id, **kwargs) for _ in range(n)]
     obs_v, _ = vec.reset(seed=seed)
     obs_s = np.stack([e.reset(seed=seed + i)[0] for i, e in enumerate(singles)])
     np.testing.assert_array_equal(obs_v, obs_s)
@@ -64,6 +64,12 @@ def _random_actions(n, seed, forward_bias=True):
 def test_random_actions_give_the_single_envs_episodes():
     outcomes = _lockstep("MCA-LimitCycle-v0", 16, 100, 900, _random_actions(16, 0))
     assert outcomes["collision"] > 5 and outcomes["out_of_bounds"] > 0  # both endings were exercised
+
+
+def test_a_whole_map_sensor_gives_the_single_envs_episodes():
+    sensor = {"n_obstacles": 12, "obstacle_range": 16.0}
+    outcomes = _lockstep("MCA-LimitCycle-Dense-v0", 8, 300, 300, _random_actions(8, 3), config={"sensor": sensor})
+    assert outcomes["collision"] > 0
 
 
 def test_slow_random_actions_reach_the_time_limit():

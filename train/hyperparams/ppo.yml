@@ -205,6 +205,20 @@ ppo-broad-glc-dagger:
     warm_start: {<<: *demos2400k_warm, teacher: glc-expert-margin, processes: 2, dagger_rounds: 1}
   hyperparameters: *flat_1m_64worlds
 
+# ppo-broad-glc-margin with every obstacle of the map in the observation: 12 slots (the most either
+# generator draws) filled within 16 m (beyond an 11 m arena's diagonal), so 86 floats instead of 58;
+# the lidar is unchanged; --seed sets the seed (docs/experiments/2026-12-24-glc-teacher-whole-map.md).
+ppo-broad-glc-map:
+  options:
+    <<: *demos2400k_options
+    env_kwargs:
+      config:
+        reward: {time: -0.03}
+        randomization: *broad
+        sensor: {n_obstacles: 12, obstacle_range: 16.0}
+    warm_start: {<<: *demos2400k_warm, teacher: glc-expert-margin, processes: 2}
+  hyperparameters: *flat_1m_64worlds
+
 # ppo-broad-demos2400k with a time penalty of -0.05 per step instead of -0.03; --seed sets the seed
 # (docs/experiments/2026-12-17-time-penalty.md).
 ppo-broad-time05:
