@@ -7,7 +7,8 @@ episode_start, deterministic)``. Names: ``expert`` (limit-cycle MCA, Lyapunov at
 ``expert-afresh`` (same, deciding each cluster's side afresh at every step, ``hold_direction=False``),
 ``glc`` (gLC* plan on the known map, followed by the reactive controllers), ``glc-expert-margin``
 (the same, planning with the expert's safety margin M_s = 0.2 m instead of the teaching code's
-0.14 m), ``ppo`` and
+0.14 m), ``glc-closed-gaps`` (``glc-expert-margin`` planning round every pair of obstacles whose
+surfaces are less than 2 (R_R + M_s) + :data:`GAP_CLOSING` apart), ``ppo`` and
 ``ppo-supervisor`` (the shipped PPO models of ``baselines/models``; ``ppo:PATH`` and
 ``ppo-supervisor:PATH`` load a model zip of one's own; ``ppo-ensemble:A,B,C`` and
 ``ppo-supervisor-ensemble:A,B,...`` combine several, ``baselines.ensemble``), ``random`` (uniform actions, seeded),
@@ -62,6 +63,7 @@ POLICIES: dict[str, Callable[[Any], Any]] = {
     "random": lambda env: RandomPolicy(getattr(env, "single_action_space", env.action_space), seed=0),
     "glc": lambda env: _glc(env),
     "glc-expert-margin": lambda env: _glc(env, expert_margin=True),
+    "glc-closed-gaps": lambda env: _glc(env, expert_margin=True, gap_closing=GAP_CLOSING),
     "ppo": lambda env: _shipped_ppo("ppo", env),
     "ppo-supervisor": lambda env: _shipped_ppo("ppo-supervisor", env),
     "dwa": lambda env: _local("dwa", env),
@@ -70,14 +72,20 @@ POLICIES: dict[str, Callable[[Any], Any]] = {
 """Factories ``env -> policy``; later modules add entries with :func:`register_policy`."""
 
 
-def _glc(env: Any, expert_margin: bool = False) -> Any:
+GAP_CLOSING = 0.4
+"""Width [m] that ``glc-closed-gaps`` adds to the narrowest gap gLC* could thread, 2 (R_R + M_s):
+narrower gaps between two obstacle surfaces are closed."""
+
+
+def _glc(env: Any, expert_margin: bool = False, gap_closing: float | None = None) -> Any:
     """gLC*'s policy; with ``expert_margin``, planning with the expert's M_s (``LimitCycleConfig.safety_margin``)."""
     from mca_gym.baselines.glc import GLCPolicy  # the planner's follower reads the map: built on demand
 
     from mca_gym.controllers.limit_cycle import LimitCycleConfig
     from mca_gym.planning.config import GLCConfig
 
-    return GLCPolicy(env, GLCConfig(safety_margin=LimitCycleConfig().safety_margin) if expert_margin else None)
+    config = GLCConfig(safety_margin=LimitCycleConfig().safety_margin) if expert_margin else None
+    return GLCPolicy(env, config, gap_closing=gap_closing)
 
 
 def _local(name: str, env: Any) -> Any:

@@ -32,6 +32,7 @@ from mca_gym.controllers import Mode
 from mca_gym.controllers.attraction import AttractionConfig, lyapunov_attraction_command
 from mca_gym.controllers.limit_cycle import LimitCycleConfig, limit_cycle_command, obstacle_frame
 from mca_gym.controllers.supervisor import heading_intrusion
+from mca_gym.planning.gaps import closed_gaps
 from mca_gym.planning.glc import GLCConfig, Plan, glc_star
 from mca_gym.planning.lc_segment import PlanningScene
 from mca_gym.policies import ControllerState, ExpertPolicy, policy_inputs
@@ -56,6 +57,15 @@ class _Follow:
     """The reactive expert's state once it took over."""
     use_expert: bool = False
     """Set when replanning did not restore a safe course: the expert drives from then on."""
+    real: Scenario | None = None
+    """The env's map, when ``scenario`` is the planned one with gaps closed."""
+    owners: tuple[int, ...] = ()
+    """For each virtual obstacle of ``scenario`` (after the real ones), the real obstacle it closes a gap beside."""
+
+    def real_obstacle(self, j: int) -> int:
+        """The real obstacle behind index ``j`` of the planned map."""
+        n_real = len(self.scenario.obstacles) - len(self.owners)
+        return j if j < n_real else self.owners[j - n_real]
 
 
 @dataclass
@@ -72,7 +82,7 @@ class GLCState(ControllerState):
         if e.use_expert or not e.plan.feasible:
             return e.mode, e.lyapunov, int(e.fallback.avoided[0]) if e.fallback is not None else -1
         wp = e.plan.waypoints[e.index] if e.index < len(e.plan.waypoints) else None
-        return e.mode, e.lyapunov, wp.obstacle if wp is not None and wp.kind == "limit-cycle" else -1
+        return e.mode, e.lyapunov, e.real_obstacle(wp.obstacle) if wp is not None and wp.kind == "limit-cycle" else -1
 
 
 class GLCPolicy:
@@ -85,9 +95,18 @@ class GLCPolicy:
         replan_distance: float = 0.5,
         guard: float = 0.1,
         lookahead: float = 0.3,
+        gap_closing: float | None = None,
     ) -> None:
+        """Plan with ``config`` and follow (see the module docstring).
+
+        ``gap_closing`` [m]: plan on the map with every gap narrower than 2 (R_R + M_s) + ``gap_closing``
+        between two obstacle surfaces closed (:func:`mca_gym.planning.gaps.closed_gaps`); None: the map as it is.
+        """
+        if gap_closing is not None and not (math.isfinite(gap_closing) and gap_closing >= 0.0):
+            raise ValueError(f"gap_closing must be a finite width >= 0 [m] or None, got {gap_closing}")
         self.env = env.unwrapped
         self.config = config or GLCConfig()
+        self.gap_closing = gap_closing
         self.replan_distance = replan_distance
         self.guard = guard
         """Clearance [m] below which the heading counts as unsafe (the plan keeps M_s - 0.01)."""
@@ -119,9 +138,12 @@ class GLCPolicy:
     def _act(self, state: GLCState, i: int, obs: np.ndarray, starting: bool) -> np.ndarray:
         cfg = self.env.config
         if starting:
-            scenario = self._scenario(i)
+            real = self._scenario(i)
+            scenario, owners = self._planned_map(real)
             plan = glc_star(scenario, self.config)
-            state.episodes[i] = _Follow(plan, scenario, scenario.start, planning_times=[plan.planning_time])
+            follow = _Follow(plan, scenario, scenario.start, planning_times=[plan.planning_time], owners=owners)
+            follow.real = real if scenario is not real else None
+            state.episodes[i] = follow
         else:
             follow = state.episodes[i]
             speeds = self.env.layout.speeds(obs)
@@ -133,6 +155,14 @@ class GLCPolicy:
             return action
         v, w = self._command(follow)
         return from_command(v, w, cfg.robot)
+
+    def _planned_map(self, scenario: Scenario) -> tuple[Scenario, tuple[int, ...]]:
+        """The map the plan is made on, and the real obstacle behind each virtual one (see ``gap_closing``)."""
+        if self.gap_closing is None:
+            return scenario, ()
+        inflation = scenario.robot_radius + self.config.safety_margin
+        keep = inflation - self.config.collision_tolerance
+        return closed_gaps(scenario, 2.0 * inflation + self.gap_closing, keep)
 
     def _command(self, f: _Follow) -> tuple[float, float]:
         robot, dt = self.env.config.robot, self.env.config.dt
@@ -191,13 +221,16 @@ class GLCPolicy:
         return bool(f.scene.visible(np.array([f.pose[:2]]))[0])
 
     def _replan(self, f: _Follow) -> None:
-        scenario = replace(f.scenario, start=(f.pose[0], f.pose[1], f.pose[2]))
+        real = replace(f.real or f.scenario, start=(f.pose[0], f.pose[1], f.pose[2]))
+        scenario, owners = self._planned_map(real)  # gaps closed afresh: none beside the robot's pose
         plan = glc_star(scenario, self.config)
         f.planning_times.append(plan.planning_time)
         f.replans += 1
         f.since_replan = 0.0
         if plan.feasible:
             f.plan, f.index, f.prev_x_prime = plan, 0, -math.inf
+            if owners != f.owners or scenario.obstacles != f.scenario.obstacles:
+                f.scenario, f.owners, f.scene = scenario, owners, None
 
 
 def _distance_to(path: np.ndarray, p: tuple[float, float]) -> float:

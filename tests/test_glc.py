@@ -150,3 +150,72 @@ def test_a_segment_into_a_circle_records_the_hit_and_fails():
     (seg,) = scene.simulate((2.0, 5.0, 0.0), 0, CLOCKWISE, np.array([8.0 / float(scene.r_c[0]) ** 2]))
     assert seg.hits == {1} and not math.isfinite(seg.cost)
     assert len(seg.path) == 1  # an infeasible segment keeps only its start
+
+
+def test_closed_gaps_puts_a_touching_circle_in_each_narrow_gap_only():
+    from mca_gym.planning.gaps import closed_gaps
+
+    scenario = Scenario(
+        obstacles=((4.0, 5.0, 0.5), (5.5, 5.0, 0.5), (8.0, 5.0, 0.5), (5.5, 5.6, 0.3)),
+        start=(1.0, 1.0, 0.0),
+        goal=(9.0, 9.0),
+    )
+    closed, owners = closed_gaps(scenario, width=1.2, keep=0.39)
+    assert closed.obstacles[:4] == scenario.obstacles  # the real indices are unchanged
+    # 0-1: gap 0.5, closed at its midpoint; 1-2: gap 1.5, open; 1-3 overlap: nothing to close; 0-3 gap 0.77
+    gap_03 = math.hypot(1.5, 0.6) - 0.8
+    t = (0.5 + gap_03 / 2) / math.hypot(1.5, 0.6)
+    expected = [(4.75, 5.0, 0.25), (4.0 + 1.5 * t, 5.0 + 0.6 * t, gap_03 / 2)]
+    np.testing.assert_allclose(closed.obstacles[4:], expected, atol=1e-12)
+    assert owners == (0, 0)
+    for ox, oy, r in closed.obstacles[4:]:  # each virtual circle touches both surfaces of its pair
+        touching = [math.hypot(ox - x, oy - y) - rr - r for x, y, rr in scenario.obstacles]
+        assert sorted(abs(d) for d in touching)[1] < 1e-12
+    # a gap beside the start stays open: the robot starts in it
+    inside = Scenario(obstacles=scenario.obstacles[:2], start=(4.75, 4.5, 0.0), goal=(9.0, 9.0))
+    assert closed_gaps(inside, 1.2, 0.39)[0] is inside
+    with pytest.raises(ValueError, match="width"):
+        closed_gaps(scenario, 0.0, 0.39)
+
+
+def test_closed_gaps_send_the_plan_round_the_pair():
+    """A gap of 0.9 m between two obstacles is open to gLC* (R_R + M_s = 0.4 m each side) but closed at +0.4 m."""
+    from mca_gym.planning.gaps import closed_gaps
+
+    scenario = Scenario(obstacles=((5.0, 3.55, 1.0), (5.0, 6.45, 1.0)), start=(1.0, 5.0, 0.0), goal=(9.0, 5.0))
+    cfg = GLCConfig(safety_margin=0.2)
+
+    def between(path):  # does the path cross the segment joining the two centres (x = 5, 3.55 < y < 6.45)?
+        k = np.flatnonzero(np.diff(np.sign(path[:, 0] - 5.0)))
+        return any(3.55 < y < 6.45 for y in path[k, 1])
+
+    open_plan = glc_star(scenario, cfg)
+    closed, _ = closed_gaps(scenario, 2 * (0.2 + 0.2) + 0.4, 0.39)
+    closed_plan = glc_star(closed, cfg)
+    assert open_plan.feasible and closed_plan.feasible
+    assert between(open_plan.path) and not between(closed_plan.path)
+    assert closed_plan.length > open_plan.length
+
+
+def test_glc_closed_gaps_drives_its_episodes_and_reports_real_obstacles():
+    from mca_gym.baselines import GAP_CLOSING, make_policy
+    from mca_gym.baselines.glc import GLCPolicy
+
+    from mca_gym.evaluation import run_episodes
+
+    envs = gym.make_vec("MCA-LimitCycle-Dense-v0", num_envs=8, autoreset_mode="Disabled")
+    policy = make_policy("glc-closed-gaps", envs)
+    assert policy.gap_closing == GAP_CLOSING == 0.4 and policy.config.safety_margin == 0.2
+    records = run_episodes(envs, policy, list(range(16)))
+    assert sum(r.metrics.success for r in records) >= 15
+    state = policy.predict(envs.reset(seed=0)[0])[1]
+    n_real = [len(s.obstacles) for s in envs.unwrapped.scenarios]
+    assert any(f.owners for f in state.episodes)  # dense maps have narrow gaps
+    assert all(len(f.scenario.obstacles) - len(f.owners) == n for f, n in zip(state.episodes, n_real, strict=True))
+    assert all(
+        f.real_obstacle(j) < n
+        for f, n in zip(state.episodes, n_real, strict=True)
+        for j in range(len(f.scenario.obstacles))
+    )
+    with pytest.raises(ValueError, match="gap_closing"):
+        GLCPolicy(envs, gap_closing=-0.1)

@@ -219,6 +219,15 @@ ppo-broad-glc-map:
     warm_start: {<<: *demos2400k_warm, teacher: glc-expert-margin, processes: 2}
   hyperparameters: *flat_1m_64worlds
 
+# ppo-broad-glc-margin taught by gLC* planning round every pair of obstacles whose surfaces are less
+# than 2 (R_R + M_s) + 0.4 m apart (teacher: glc-closed-gaps); --seed sets the seed
+# (docs/experiments/2026-12-24-glc-teacher-closed-gaps.md).
+ppo-broad-glc-gaps:
+  options:
+    <<: *demos2400k_options
+    warm_start: {<<: *demos2400k_warm, teacher: glc-closed-gaps, processes: 2}
+  hyperparameters: *flat_1m_64worlds
+
 # ppo-broad-demos2400k with a time penalty of -0.05 per step instead of -0.03; --seed sets the seed
 # (docs/experiments/2026-12-17-time-penalty.md).
 ppo-broad-time05:
