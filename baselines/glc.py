@@ -26,6 +26,7 @@ import gymnasium as gym
 import numpy as np
 
 import mca_gym  # noqa: F401
+from mca_gym import validation as check
 from mca_gym.actions import from_command
 from mca_gym.cli import run
 from mca_gym.controllers import Mode
@@ -44,6 +45,9 @@ from mca_gym.scenarios import Scenario
 class _Follow:
     plan: Plan
     scenario: Scenario
+    """The map the plan was made on: ``real``, with virtual obstacles after its own if gaps are closed."""
+    real: Scenario
+    """The env's map."""
     pose: tuple[float, float, float]
     index: int = 0
     prev_x_prime: float = -math.inf
@@ -57,14 +61,12 @@ class _Follow:
     """The reactive expert's state once it took over."""
     use_expert: bool = False
     """Set when replanning did not restore a safe course: the expert drives from then on."""
-    real: Scenario | None = None
-    """The env's map, when ``scenario`` is the planned one with gaps closed."""
     owners: tuple[int, ...] = ()
     """For each virtual obstacle of ``scenario`` (after the real ones), the real obstacle it closes a gap beside."""
 
     def real_obstacle(self, j: int) -> int:
         """The real obstacle behind index ``j`` of the planned map."""
-        n_real = len(self.scenario.obstacles) - len(self.owners)
+        n_real = len(self.real.obstacles)
         return j if j < n_real else self.owners[j - n_real]
 
 
@@ -102,11 +104,9 @@ class GLCPolicy:
         ``gap_closing`` [m]: plan on the map with every gap narrower than 2 (R_R + M_s) + ``gap_closing``
         between two obstacle surfaces closed (:func:`mca_gym.planning.gaps.closed_gaps`); None: the map as it is.
         """
-        if gap_closing is not None and not (math.isfinite(gap_closing) and gap_closing >= 0.0):
-            raise ValueError(f"gap_closing must be a finite width >= 0 [m] or None, got {gap_closing}")
+        self.gap_closing = None if gap_closing is None else check.real(gap_closing, "gap_closing", check.NON_NEGATIVE)
         self.env = env.unwrapped
         self.config = config or GLCConfig()
-        self.gap_closing = gap_closing
         self.replan_distance = replan_distance
         self.guard = guard
         """Clearance [m] below which the heading counts as unsafe (the plan keeps M_s - 0.01)."""
@@ -141,9 +141,9 @@ class GLCPolicy:
             real = self._scenario(i)
             scenario, owners = self._planned_map(real)
             plan = glc_star(scenario, self.config)
-            follow = _Follow(plan, scenario, scenario.start, planning_times=[plan.planning_time], owners=owners)
-            follow.real = real if scenario is not real else None
-            state.episodes[i] = follow
+            state.episodes[i] = _Follow(
+                plan, scenario, real, scenario.start, planning_times=[plan.planning_time], owners=owners
+            )
         else:
             follow = state.episodes[i]
             speeds = self.env.layout.speeds(obs)
@@ -221,8 +221,9 @@ class GLCPolicy:
         return bool(f.scene.visible(np.array([f.pose[:2]]))[0])
 
     def _replan(self, f: _Follow) -> None:
-        real = replace(f.real or f.scenario, start=(f.pose[0], f.pose[1], f.pose[2]))
-        scenario, owners = self._planned_map(real)  # gaps closed afresh: none beside the robot's pose
+        scenario, owners = self._planned_map(
+            replace(f.real, start=(f.pose[0], f.pose[1], f.pose[2]))
+        )  # gaps closed afresh: none beside the robot's pose
         plan = glc_star(scenario, self.config)
         f.planning_times.append(plan.planning_time)
         f.replans += 1

@@ -207,7 +207,7 @@ def test_glc_closed_gaps_drives_its_episodes_and_reports_real_obstacles():
     policy = make_policy("glc-closed-gaps", envs)
     assert policy.gap_closing == GAP_CLOSING == 0.4 and policy.config.safety_margin == 0.2
     records = run_episodes(envs, policy, list(range(16)))
-    assert sum(r.metrics.success for r in records) >= 15
+    assert all(r.metrics.success and not r.metrics.collision for r in records)
     state = policy.predict(envs.reset(seed=0)[0])[1]
     n_real = [len(s.obstacles) for s in envs.unwrapped.scenarios]
     assert any(f.owners for f in state.episodes)  # dense maps have narrow gaps

@@ -19,10 +19,11 @@ def closed_gaps(scenario: Scenario, width: float, keep: float) -> tuple[Scenario
     """``scenario`` with a virtual obstacle in every gap narrower than ``width`` [m] between two obstacle surfaces.
 
     The virtual circle lies on the segment joining the two centres and touches both surfaces (its
-    radius is half the gap), so a plan that keeps ``keep`` > 0 from every surface cannot pass between
-    the two: a path between them crosses that segment, and the three circles cover it. Overlapping or touching obstacles need no virtual circle. A virtual circle
-    that would come within ``keep`` of the start or the goal is left out: the robot starts or ends in
-    that gap. Virtual obstacles follow the real ones, whose indices are unchanged.
+    radius is half the gap), so a plan that keeps ``keep`` > 0 from every surface cannot pass
+    between the two: a path between them crosses that segment, and the three circles cover it.
+    Overlapping or touching obstacles need no virtual circle. A virtual circle that would come
+    within ``keep`` of the start or the goal is left out: the robot starts or ends in that gap.
+    Virtual obstacles follow the real ones, whose indices are unchanged.
 
     Returns:
         The map with its virtual obstacles, and for each virtual obstacle the index of the first
