@@ -31,3 +31,9 @@ def sb3_log_folder(tmp_path_factory):
 def spec(request):
     """Every env id this package registers."""
     return request.param
+
+
+def pytest_collection_modifyitems(items):
+    """The install tests first: they take the longest, so under pytest-xdist (``-n``) they start at once
+    and the other workers run the rest beside them. Without xdist, only the order changes."""
+    items.sort(key=lambda item: item.path.name != "test_wheel.py")  # stable: the rest keep their order
