@@ -43,3 +43,24 @@ def test_the_update_is_train_ppos_unless_asked():
         model = ppo_throughput.model_for("batched", "MCA-LimitCycle-v0", 4, 256, 0, update=update)
         assert type(model) is cls
         model.get_env().close()
+
+
+def test_the_floor_times_the_recipes_passes_and_leaves_the_model_as_it_was():
+    from concurrent.futures import ThreadPoolExecutor
+
+    import torch
+    from mca_gym.benchmarks import update_floor
+
+    model = ppo_throughput.model_for("batched", "MCA-LimitCycle-v0", 4, 256, 0)
+    weights = [p.detach().clone() for p in model.policy.parameters()]
+    with ThreadPoolExecutor(max_workers=1) as worker:
+        assert update_floor.kernels_time(model, 2, None) > 0
+        assert update_floor.kernels_time(model, 2, worker) > 0
+        assert update_floor.product_rate(16, 2, worker) > 0
+    assert all(torch.equal(p, w) for p, w in zip(model.policy.parameters(), weights, strict=True))  # no step taken
+    update, rollout = update_floor.update_and_rollout(model, 2)
+    assert update > 0 and rollout > 0 and model.num_timesteps == 2 * 256
+    assert "train" not in vars(model) and "collect_rollouts" not in vars(model)  # the class's methods again
+    model.get_env().close()
+    with pytest.raises(SystemExit):
+        update_floor.parse_args(["--updates", "0"])

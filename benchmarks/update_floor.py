@@ -1,0 +1,152 @@
+"""The floor under PPO's env-steps/s on this machine: the recipe's networks' kernels alone.
+
+    python -m benchmarks.update_floor                     # flat recipe, 256 worlds, 3 rounds
+    python -m benchmarks.update_floor --batched-envs 64 --rounds 5
+
+One PPO update of the recipe (``train/hyperparams/ppo.yml``: ``--rollout`` env-steps, its batch
+size and epochs) is ``n_epochs * ceil(rollout / batch_size)`` minibatch steps. Each runs the
+actor's and the critic's MLPs forward and backward on ``batch_size`` rows. This measures, per
+update:
+
+- ``kernels, one thread``: only those passes (SB3's own modules, loss = the outputs' sum), both
+  networks on one thread: no PPO loss, no Adam step, no minibatch gathering;
+- ``kernels, two threads``: the same, the critic's on a second thread, as
+  ``mca_gym.train.parallel_ppo.ParallelCriticPPO`` runs it;
+- ``update`` and ``rollout``: train.ppo's whole update (``ParallelCriticPPO.train``) and rollout
+  collection (``--batched-envs`` worlds of the batched core), timed inside ``learn``.
+
+``bound`` is ``rollout / (rollout time + kernels on two threads)``: the env-steps/s PPO would reach
+if everything but the networks' passes and the rollout cost nothing. The matrix-product rows show
+whether the two cores multiply faster together than one alone (their floating-point units may be
+shared). torch runs one intra-op thread per Python thread, as train.ppo does on 2 cores.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
+
+import torch
+from mca_gym.benchmarks.ppo_throughput import model_for
+from stable_baselines3 import PPO
+
+
+def product_rate(size: int, repeats: int, worker: ThreadPoolExecutor | None = None) -> float:
+    """GFLOP/s of ``size`` x ``size`` float32 matrix products on this thread, with ``worker`` doing the same."""
+    a, b = torch.randn(size, size), torch.randn(size, size)
+
+    def run() -> float:
+        start = time.perf_counter()
+        for _ in range(repeats):
+            a @ b
+        return 2 * size**3 * repeats / (time.perf_counter() - start) / 1e9
+
+    run()  # warm-up
+    beside = worker.submit(run) if worker is not None else None
+    rate = run()
+    if beside is not None:
+        beside.result()
+    return rate
+
+
+def network_passes(model: PPO) -> tuple[Callable[[torch.Tensor], None], Callable[[torch.Tensor], None]]:
+    """(actor's, critic's) forward and backward pass on a minibatch of observations, SB3's modules."""
+    policy = model.policy
+
+    def actor(obs: torch.Tensor) -> None:
+        policy.action_net(policy.mlp_extractor.forward_actor(obs)).sum().backward()
+
+    def critic(obs: torch.Tensor) -> None:
+        policy.value_net(policy.mlp_extractor.forward_critic(obs)).sum().backward()
+
+    return actor, critic
+
+
+def kernels_time(model: PPO, steps: int, worker: ThreadPoolExecutor | None) -> float:
+    """Seconds of ``steps`` minibatch passes of both networks; the critic's on ``worker`` if given."""
+    actor, critic = network_passes(model)
+    obs = torch.randn(model.batch_size, *model.observation_space.shape)
+    start = time.perf_counter()
+    for _ in range(steps):
+        model.policy.zero_grad(set_to_none=True)
+        if worker is None:
+            actor(obs)
+            critic(obs)
+        else:
+            done = worker.submit(critic, obs)
+            actor(obs)
+            done.result()
+    return time.perf_counter() - start
+
+
+def update_and_rollout(model: PPO, updates: int) -> tuple[float, float]:
+    """Mean seconds of one ``train`` and of one rollout collection over ``updates`` updates of ``learn``."""
+    spent = {"train": 0.0, "collect_rollouts": 0.0}
+
+    def timed(name: str) -> Callable[..., Any]:
+        method = getattr(model, name)
+
+        def run(*args: Any, **kwargs: Any) -> Any:
+            start = time.perf_counter()
+            out = method(*args, **kwargs)
+            spent[name] += time.perf_counter() - start
+            return out
+
+        return run
+
+    model.train, model.collect_rollouts = timed("train"), timed("collect_rollouts")  # shadow the methods
+    try:
+        model.learn(updates * model.n_steps * model.n_envs)
+    finally:
+        del model.train, model.collect_rollouts
+    return spent["train"] / updates, spent["collect_rollouts"] / updates
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--env-id", default="MCA-LimitCycle-v0", help="registered env id (a key of ppo.yml)")
+    parser.add_argument("--rollout", type=int, default=4096, help="env-steps per PPO update")
+    parser.add_argument("--batched-envs", type=int, default=256, help="worlds of the batched core in the rollout")
+    parser.add_argument("--updates", type=int, default=8, help="PPO updates timed per round")
+    parser.add_argument("--rounds", type=int, default=3, help="rounds of every measurement, back to back")
+    args = parser.parse_args(argv)
+    if min(args.rollout, args.batched_envs, args.updates, args.rounds) < 1:
+        raise SystemExit("--rollout, --batched-envs, --updates and --rounds must be >= 1")
+    return args
+
+
+def main() -> None:
+    args = parse_args()
+    torch.set_num_threads(1)
+    worker = ThreadPoolExecutor(max_workers=1)
+    worker.submit(torch.set_num_threads, 1).result()
+    model = model_for("batched", args.env_id, args.batched_envs, args.rollout, 0)
+    steps = model.n_epochs * math.ceil(args.rollout / model.batch_size)
+    print(
+        f"PPO on {args.env_id}: {args.rollout} env-steps per update, {steps} minibatch steps of "
+        f"{model.batch_size} rows, {args.batched_envs} worlds"
+    )
+    print("| round | matmul 256, one thread [GFLOP/s] | two threads at once, each | kernels, one thread [ms] "
+          "| kernels, two threads [ms] | update [ms] | rollout [ms] | bound [env-steps/s] | measured |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|---|")
+    for round_ in range(1, args.rounds + 1):
+        alone, together = product_rate(256, 400), product_rate(256, 400, worker)
+        one = kernels_time(model, steps, None) * 1e3
+        two = kernels_time(model, steps, worker) * 1e3
+        update, rollout = (1e3 * t for t in update_and_rollout(model, args.updates))
+        bound, measured = (args.rollout / (rollout + t) * 1e3 for t in (two, update))
+        print(
+            f"| {round_} | {alone:.1f} | {together:.1f} | {one:.0f} | {two:.0f} | {update:.0f} | {rollout:.0f} "
+            f"| {bound:,.0f} | {measured:,.0f} |",
+            flush=True,
+        )
+    model.get_env().close()
+    worker.shutdown()
+
+
+if __name__ == "__main__":
+    main()
