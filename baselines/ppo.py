@@ -1,17 +1,21 @@
 """Trained PPO policies behind the ``predict`` contract, and the one model file they come in.
 
 A model file is one zip, written atomically by :func:`save_ppo`: SB3's own archive (so plain
-``PPO.load`` reads it) plus two entries SB3 ignores, ``mca_gym.json`` (a manifest: the format,
-the step count, whether observations were normalised) and, for a normalised run,
-``vecnormalize.pkl`` (the VecNormalize statistics). :func:`load_ppo` refuses a file whose
-manifest promises statistics that are missing. Zips without a manifest (plain SB3 models, or
-``train.ppo`` runs before the manifest) are read with a ``{stem}_vecnormalize.pkl`` beside them
-if there is one, else as unnormalised, with a warning. The shipped models live in
-``baselines/models/`` (each with its model card, ``ppo_flat.md`` and ``ppo_supervisor.md``).
+``PPO.load`` reads it) plus two entries SB3 ignores, ``mca_gym.json`` (a manifest: the format, the
+step count, whether observations were normalised, and the env config's sections that give the
+observation and the action their meaning, ``observation``) and, for a normalised run,
+``vecnormalize.pkl`` (the VecNormalize statistics). :func:`load_ppo` refuses a file whose manifest
+promises statistics that are missing, and an env whose sensor or robot differs from the model's (the
+same number of floats can mean other things: :func:`observation_config`). Zips without a manifest
+(plain SB3 models, or ``train.ppo`` runs before the manifest) are read with a
+``{stem}_vecnormalize.pkl`` beside them if there is one, else as unnormalised, with a warning. The
+shipped models live in ``baselines/models/`` (each with its model card, ``ppo_flat.md`` and
+``ppo_supervisor.md``).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import json
 import pickle
@@ -84,10 +88,44 @@ def spaces_match(ours: Any, theirs: Any) -> bool:
     return ours.shape == theirs.shape and type(ours) is type(theirs)
 
 
+OBSERVATION_SECTIONS = ("sensor", "robot")
+"""The ``EnvConfig`` sections an observation is computed from (what each float means and its scale;
+the robot's limits also scale the action)."""
+
+
+def observation_config(env: Any) -> dict[str, Any] | None:
+    """The sections of ``env``'s config in :data:`OBSERVATION_SECTIONS`, as JSON gives them back.
+
+    ``env``: an mca-gym env or vector env (wrapped or not), or an SB3 ``VecEnv`` over them; None
+    for an env without an mca-gym config.
+    """
+    config = _config_of(env)
+    if config is None:
+        return None
+    sections = {name: dataclasses.asdict(getattr(config, name)) for name in OBSERVATION_SECTIONS}
+    return json.loads(json.dumps(sections))  # tuples as lists, as a manifest reads back
+
+
+def _config_of(env: Any) -> Any | None:
+    """The ``EnvConfig`` of an env, a vector env or an SB3 ``VecEnv`` (its first sub-env's), or None."""
+    from mca_gym.config import EnvConfig
+
+    if env is None:
+        return None
+    config = getattr(getattr(env, "unwrapped", env), "config", None)
+    if config is None and hasattr(env, "get_attr"):  # an SB3 VecEnv, or VecNormalize around one
+        try:
+            config = env.get_attr("config", [0])[0]
+        except (AttributeError, ValueError, IndexError):
+            return None
+    return config if isinstance(config, EnvConfig) else None
+
+
 def save_ppo(model: Any, path: str | Path, manifest: dict[str, Any] | None = None) -> Path:
     """Atomically write ``model`` (with its VecNormalize statistics, if its env has them) as one zip.
 
-    ``manifest``: extra JSON fields stored in ``mca_gym.json`` (e.g. the env id).
+    ``manifest``: extra JSON fields stored in ``mca_gym.json`` (e.g. the env id). The observation's
+    config (:func:`observation_config`) is recorded where the model's env has an mca-gym config.
     """
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -95,10 +133,12 @@ def save_ppo(model: Any, path: str | Path, manifest: dict[str, Any] | None = Non
     model.save(buffer)
     venv = model.get_env()
     statistics = pickle.dumps(venv) if isinstance(venv, VecNormalize) else None  # without its inner envs
+    observation = observation_config(venv)
     info = {
         "format": FORMAT,
         "num_timesteps": int(model.num_timesteps),
         "normalized": statistics is not None,
+        **({} if observation is None else {"observation": observation}),
         **(manifest or {}),
     }
     with zipfile.ZipFile(buffer, "a", compression=zipfile.ZIP_DEFLATED) as archive:
@@ -159,18 +199,49 @@ def read_manifest(path: str | Path) -> tuple[dict[str, Any] | None, Any | None]:
         raise ValueError(f"the normalisation statistics of PPO model {path} cannot be read: {err!r}") from None
 
 
+def check_observation(path: str | Path, recorded: Any, env: Any) -> None:
+    """Refuse ``env`` if its observation's config is not the one recorded in model ``path``'s manifest.
+
+    Nothing is checked where either is unknown (no record, or an env without an mca-gym config).
+
+    Raises:
+        ValueError: the fields that differ, with the config that makes the model's env.
+    """
+    ours = observation_config(env)
+    if recorded is None or ours is None or recorded == ours:
+        return
+    if not isinstance(recorded, dict):
+        raise ValueError(f"PPO model {path} has a broken observation record in {MANIFEST}: {recorded!r}")
+    differ = [
+        f"{section}.{key} {recorded.get(section, {}).get(key)!r} (the env: {value!r})"
+        for section, fields in ours.items()
+        for key, value in fields.items()
+        if recorded.get(section, {}).get(key) != value
+    ]
+    wanted = {section: recorded[section] for section in OBSERVATION_SECTIONS if recorded.get(section) != ours[section]}
+    raise ValueError(
+        f"PPO model {path} was trained on observations with {', '.join(differ)}: the same floats would mean "
+        f"other things. Make the env with config={json.dumps(wanted)} (train.evaluate: --env-kwargs "
+        f"'{json.dumps({'config': wanted})}')"
+    )
+
+
 def load_ppo(path: str | Path, device: str = "cpu", env: Any | None = None) -> PPOPolicy:
     """Load a PPO model zip with its normalisation statistics; with ``env``, check the model fits it.
 
     Raises:
         FileNotFoundError: the zip is missing; the message says how to train or fetch one.
-        ValueError: the file is broken or incomplete (see :func:`read_manifest`), or the model's
-            observation or action space is not ``env``'s (trained on another task or layout).
+        ValueError: the file is broken or incomplete (see :func:`read_manifest`); the model's
+            observation or action space is not ``env``'s (trained on another task or layout); or
+            its manifest records a sensor or robot that ``env``'s config does not have. Model
+            files without that record (the shipped ones, older runs) are checked by their spaces
+            alone.
     """
     from stable_baselines3 import PPO
 
     path = Path(path)
-    _, normalizer = read_manifest(path)
+    manifest, normalizer = read_manifest(path)
+    check_observation(path, (manifest or {}).get("observation"), env)
     try:
         model = PPO.load(path, device=device)
     except Exception as err:  # SB3 raises AssertionError, RuntimeError, KeyError ... on a damaged archive

@@ -220,3 +220,35 @@ def test_the_helpers():
     with pytest.raises(ValueError, match="row\\(s\\) \\[1\\] hold NaN"):
         action_array([[0, 0], [np.nan, 0]], (2, 2), "(num_envs, (v, w))")
     assert keys(None, "options", ["a"]) == {}
+
+
+def test_a_model_refuses_an_env_whose_observation_means_other_things(tmp_path):
+    """Same 58 floats, another sensor: a model saved from one env refuses the other, naming the field."""
+    pytest.importorskip("stable_baselines3")
+    from mca_gym.baselines import make_policy
+    from mca_gym.baselines.ppo import load_ppo, observation_config, read_manifest, save_ppo
+    from stable_baselines3 import PPO
+
+    import mca_gym
+
+    far = {"config": {"sensor": {"obstacle_range": 16.0}}}
+    venv = mca_gym.make_sb3_vec_env("MCA-LimitCycle-v0", 2, env_kwargs=far)
+    path = save_ppo(PPO("MlpPolicy", venv, n_steps=8, batch_size=8, device="cpu"), tmp_path / "far.zip")
+    venv.close()
+    manifest, _ = read_manifest(path)
+    assert manifest["observation"]["sensor"]["obstacle_range"] == 16.0
+    assert manifest["observation"] == observation_config(gym.make("MCA-LimitCycle-v0", **far))
+    assert manifest["observation"] == observation_config(gym.make_vec("MCA-LimitCycle-v0", num_envs=3, **far))
+    plain = gym.make("MCA-LimitCycle-v0")
+    assert plain.observation_space == gym.make("MCA-LimitCycle-v0", **far).observation_space  # the same floats
+    for load in (lambda env: load_ppo(path, env=env), lambda env: make_policy(f"ppo:{path}", env)):
+        with pytest.raises(ValueError, match=r"sensor\.obstacle_range 16\.0 \(the env: None\).*--env-kwargs"):
+            load(plain)
+        with pytest.raises(ValueError, match="obstacle_range"):
+            load(gym.make_vec("MCA-LimitCycle-v0", num_envs=2))
+        assert load(gym.make("MCA-LimitCycle-v0", **far)) is not None
+        assert load(gym.make_vec("MCA-LimitCycle-v0", num_envs=2, **far)) is not None
+    assert load_ppo(path).model is not None  # no env, nothing to check
+    slow = gym.make("MCA-LimitCycle-v0", config={**far["config"], "robot": {"v_max": 0.4}})
+    with pytest.raises(ValueError, match=r"robot\.v_max 0\.5 \(the env: 0\.4\)"):
+        load_ppo(path, env=slow)
