@@ -234,7 +234,7 @@ def load_ppo(path: str | Path, device: str = "cpu", env: Any | None = None) -> P
         ValueError: the file is broken or incomplete (see :func:`read_manifest`); the model's
             observation or action space is not ``env``'s (trained on another task or layout); or
             its manifest records a sensor or robot that ``env``'s config does not have. Model
-            files without that record (the shipped ones, older runs) are checked by their spaces
+            files without that record (older runs, plain SB3 zips) are checked by their spaces
             alone.
     """
     from stable_baselines3 import PPO

@@ -249,6 +249,11 @@ def test_a_model_refuses_an_env_whose_observation_means_other_things(tmp_path):
         assert load(gym.make("MCA-LimitCycle-v0", **far)) is not None
         assert load(gym.make_vec("MCA-LimitCycle-v0", num_envs=2, **far)) is not None
     assert load_ppo(path).model is not None  # no env, nothing to check
+    for shipped in ("ppo", "ppo-supervisor"):  # their records: the registered ids' defaults
+        env_id = "MCA-LimitCycle-Supervisor-v0" if shipped == "ppo-supervisor" else "MCA-LimitCycle-v0"
+        assert make_policy(shipped, gym.make(env_id)) is not None
+        with pytest.raises(ValueError, match=r"sensor\.obstacle_range None \(the env: 16\.0\)"):
+            make_policy(shipped, gym.make(env_id, **far))
     slow = gym.make("MCA-LimitCycle-v0", config={**far["config"], "robot": {"v_max": 0.4}})
     with pytest.raises(ValueError, match=r"robot\.v_max 0\.5 \(the env: 0\.4\)"):
         load_ppo(path, env=slow)
