@@ -12,7 +12,7 @@ pytest.importorskip("stable_baselines3")
 
 import torch  # noqa: E402
 import yaml  # noqa: E402
-from mca_gym.baselines.ppo import load_ppo, read_manifest  # noqa: E402
+from mca_gym.baselines.ppo import load_ppo, observation_config, read_manifest  # noqa: E402
 from mca_gym.train import ppo  # noqa: E402
 from mca_gym.train.callbacks import Evaluation, FrozenActor, Milestone  # noqa: E402
 from mca_gym.train.imitation import WarmStart  # noqa: E402
@@ -51,6 +51,8 @@ def test_train_save_reload_evaluate(tmp_path, env_id):
     manifest, statistics = read_manifest(run / "model.zip")
     assert manifest["normalized"] == normalised == (statistics is not None)
     assert manifest["num_timesteps"] == 2048 and manifest["env_id"] == env_id
+    for saved in (manifest, read_manifest(run / "checkpoints" / "model_1024.zip")[0]):  # what the floats meant
+        assert saved["observation"] == observation_config(gym.make(env_id))
     assert any((run / "tb").rglob("events.out.tfevents.*"))
     policy = load_ppo(run / "model.zip")
     assert (policy.normalizer is not None) == normalised
