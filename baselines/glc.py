@@ -32,7 +32,7 @@ from mca_gym.cli import run
 from mca_gym.controllers import Mode
 from mca_gym.controllers.attraction import AttractionConfig, lyapunov_attraction_command
 from mca_gym.controllers.limit_cycle import LimitCycleConfig, limit_cycle_command, obstacle_frame
-from mca_gym.controllers.supervisor import heading_intrusion
+from mca_gym.controllers.supervisor import any_heading_intrusion
 from mca_gym.planning.gaps import closed_gaps
 from mca_gym.planning.glc import GLCConfig, Plan, glc_star
 from mca_gym.planning.lc_segment import PlanningScene
@@ -211,9 +211,7 @@ class GLCPolicy:
         x, y, theta = f.pose
         c, s = math.cos(theta), math.sin(theta)
         rr = f.scenario.robot_radius + self.guard
-        return any(
-            heading_intrusion(ox - x, oy - y, c, s, r + rr, self.lookahead) > 0.0 for ox, oy, r in f.scenario.obstacles
-        )
+        return any_heading_intrusion(x, y, c, s, f.scenario.obstacle_array, rr, self.lookahead)
 
     def _target_visible(self, f: _Follow) -> bool:
         if f.scene is None:

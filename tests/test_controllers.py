@@ -161,3 +161,29 @@ class TestDirectionRule:
 
     def test_head_on_is_clockwise(self):
         assert avoidance_direction((0.0, 0.0), (5.0, 0.0), (10.0, 0.0)) == CLOCKWISE
+
+
+def test_a_heading_enters_a_disc_ahead_and_not_one_behind_or_beside():
+    from mca_gym.controllers.supervisor import any_heading_intrusion, heading_intrusion
+
+    # heading +x from the origin, 2 m of lookahead
+    assert heading_intrusion(1.5, 0.3, 1.0, 0.0, 0.5, 2.0) == pytest.approx(0.2)  # passes 0.3 m from the centre
+    assert heading_intrusion(-1.0, 0.0, 1.0, 0.0, 0.5, 2.0) == pytest.approx(-0.5)  # behind: closest at the start
+    assert heading_intrusion(3.0, 0.0, 1.0, 0.0, 0.5, 2.0) == pytest.approx(-0.5)  # beyond the lookahead
+    discs = np.array([[-1.0, 0.0, 0.5], [3.0, 0.0, 0.5], [1.5, 0.3, 0.2]])
+    assert not any_heading_intrusion(0.0, 0.0, 1.0, 0.0, discs, 0.0, 2.0)  # 0.3 m from the path, radius 0.2
+    assert any_heading_intrusion(0.0, 0.0, 1.0, 0.0, discs, 0.15, 2.0)  # grown by 0.15: 0.35 > 0.3
+    assert not any_heading_intrusion(0.0, 0.0, 1.0, 0.0, np.zeros((0, 3)), 1.0, 2.0)
+
+
+@settings(max_examples=200)
+@given(
+    st.lists(st.tuples(*[st.floats(-5, 5)] * 2, st.floats(0.05, 1.5)), max_size=8),
+    st.floats(-5, 5), st.floats(-5, 5), st.floats(-math.pi, math.pi), st.floats(0, 0.5), st.floats(0, 3),
+)  # fmt: skip
+def test_the_batched_heading_test_is_the_scalar_one_disc_by_disc(discs, x, y, theta, margin, lookahead):
+    from mca_gym.controllers.supervisor import any_heading_intrusion, heading_intrusion
+
+    c, s = math.cos(theta), math.sin(theta)
+    scalar = any(heading_intrusion(ox - x, oy - y, c, s, r + margin, lookahead) > 0.0 for ox, oy, r in discs)
+    assert any_heading_intrusion(x, y, c, s, np.array(discs, dtype=float).reshape(-1, 3), margin, lookahead) == scalar

@@ -195,6 +195,22 @@ def heading_intrusion(rx: float, ry: float, c: float, s: float, r_c: float, look
 
 
 @_jit
+def any_heading_intrusion(
+    x: float, y: float, c: float, s: float, obstacles: np.ndarray, margin: float, lookahead: float
+) -> bool:
+    """Whether the next ``lookahead`` metres of heading (c, s) from (x, y) [m] enter a disc of ``obstacles``.
+
+    ``obstacles``: (M, 3) x, y, r [m], each disc grown by ``margin`` [m]; :func:`heading_intrusion`
+    of each in turn, the first positive one ends the search.
+    """
+    for i in range(len(obstacles)):
+        ox, oy, r = obstacles[i, 0], obstacles[i, 1], obstacles[i, 2]
+        if heading_intrusion(ox - x, oy - y, c, s, r + margin, lookahead) > 0.0:
+            return True
+    return False
+
+
+@_jit
 def _attract(m: MemoryArrays, i: int, gx: float, gy: float, rules: Rules) -> tuple[float, float]:
     """The attraction command toward (gx, gy) [m]; records V1."""
     x, y, theta = m.pose[i, 0], m.pose[i, 1], m.pose[i, 2]

@@ -7,6 +7,7 @@ mu values are simulated in one call of a compiled (numba) kernel.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -90,7 +91,7 @@ class PlanningScene:
             step, max_steps, extra, self.centres, self.unsafe, self.inner_bounds, bool(cfg.shortcuts),
             (float(self.target[0]), float(self.target[1])),
         )  # fmt: skip
-        hits = [set(np.flatnonzero(row).tolist()) for row in hit]
+        hits = [{j for j, entered in enumerate(row) if entered} for row in hit.tolist()]
         out: list[Segment] = []
         pt_y = s * r_c  # tangent point (0, +R_c) for cw, (0, -R_c) for ccw, in the obstacle frame
         for i in range(k):
@@ -207,7 +208,7 @@ def optimal_segment(
     """
     cfg = scene.cfg
     r_c2 = float(scene.r_c[j]) ** 2
-    grid = np.geomspace(cfg.mu_rc2_range[0], cfg.mu_rc2_range[1], cfg.coarse_samples) / r_c2
+    grid = _coarse_grid(*cfg.mu_rc2_range, cfg.coarse_samples) / r_c2
     evaluated = list(zip(grid.tolist(), scene.simulate(config, j, s, grid), strict=True))
 
     def score(seg: Segment | None) -> float:
@@ -233,6 +234,14 @@ def optimal_segment(
         return None, evaluated
     best = next(seg for mu, seg in evaluated if mu == best_mu)
     return (best_mu, best), evaluated
+
+
+@functools.lru_cache(maxsize=64)
+def _coarse_grid(low: float, high: float, samples: int) -> np.ndarray:
+    """``np.geomspace(low, high, samples)`` [m^2], made once per range (read-only)."""
+    grid = np.geomspace(low, high, samples)
+    grid.flags.writeable = False
+    return grid
 
 
 @njit(cache=True, error_model="numpy")
