@@ -100,10 +100,12 @@ def observation_config(env: Any) -> dict[str, Any] | None:
     for an env without an mca-gym config.
     """
     config = _config_of(env)
-    if config is None:
-        return None
-    sections = {name: dataclasses.asdict(getattr(config, name)) for name in OBSERVATION_SECTIONS}
-    return json.loads(json.dumps(sections))  # tuples as lists, as a manifest reads back
+    return None if config is None else _sections(config)
+
+
+def _sections(config: Any) -> dict[str, Any]:
+    """:data:`OBSERVATION_SECTIONS` of an ``EnvConfig``, as JSON gives them back (tuples as lists)."""
+    return json.loads(json.dumps({name: dataclasses.asdict(getattr(config, name)) for name in OBSERVATION_SECTIONS}))
 
 
 def _config_of(env: Any) -> Any | None:
@@ -202,23 +204,32 @@ def read_manifest(path: str | Path) -> tuple[dict[str, Any] | None, Any | None]:
 def check_observation(path: str | Path, recorded: Any, env: Any) -> None:
     """Refuse ``env`` if its observation's config is not the one recorded in model ``path``'s manifest.
 
-    Nothing is checked where either is unknown (no record, or an env without an mca-gym config).
+    Nothing is checked where either is unknown (no record, or an env without an mca-gym config). A
+    field the record lacks (saved before the field existed) counts as the field's default, the
+    behaviour a new field keeps.
 
     Raises:
-        ValueError: the fields that differ, with the config that makes the model's env.
+        ValueError: the record is broken, or the fields that differ, with the config that makes
+            the model's env.
     """
+    from mca_gym.config import EnvConfig
+
     ours = observation_config(env)
-    if recorded is None or ours is None or recorded == ours:
+    if recorded is None or ours is None:
         return
-    if not isinstance(recorded, dict):
+    if not isinstance(recorded, dict) or not all(isinstance(recorded.get(s, {}), dict) for s in OBSERVATION_SECTIONS):
         raise ValueError(f"PPO model {path} has a broken observation record in {MANIFEST}: {recorded!r}")
+    defaults = _sections(EnvConfig())
+    theirs = {s: {**defaults[s], **recorded.get(s, {})} for s in OBSERVATION_SECTIONS}
+    if theirs == ours:
+        return
     differ = [
-        f"{section}.{key} {recorded.get(section, {}).get(key)!r} (the env: {value!r})"
-        for section, fields in ours.items()
-        for key, value in fields.items()
-        if recorded.get(section, {}).get(key) != value
+        f"{s}.{key} {theirs[s].get(key, 'unknown')!r} (the env: {ours[s].get(key, 'unknown')!r})"
+        for s in OBSERVATION_SECTIONS
+        for key in sorted(set(theirs[s]) | set(ours[s]))
+        if theirs[s].get(key, "unknown") != ours[s].get(key, "unknown")
     ]
-    wanted = {section: recorded[section] for section in OBSERVATION_SECTIONS if recorded.get(section) != ours[section]}
+    wanted = {s: theirs[s] for s in OBSERVATION_SECTIONS if theirs[s] != ours[s]}
     raise ValueError(
         f"PPO model {path} was trained on observations with {', '.join(differ)}: the same floats would mean "
         f"other things. Make the env with config={json.dumps(wanted)} (train.evaluate: --env-kwargs "

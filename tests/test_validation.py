@@ -226,7 +226,7 @@ def test_a_model_refuses_an_env_whose_observation_means_other_things(tmp_path):
     """Same 58 floats, another sensor: a model saved from one env refuses the other, naming the field."""
     pytest.importorskip("stable_baselines3")
     from mca_gym.baselines import make_policy
-    from mca_gym.baselines.ppo import load_ppo, observation_config, read_manifest, save_ppo
+    from mca_gym.baselines.ppo import check_observation, load_ppo, observation_config, read_manifest, save_ppo
     from stable_baselines3 import PPO
 
     import mca_gym
@@ -254,6 +254,13 @@ def test_a_model_refuses_an_env_whose_observation_means_other_things(tmp_path):
         assert make_policy(shipped, gym.make(env_id)) is not None
         with pytest.raises(ValueError, match=r"sensor\.obstacle_range None \(the env: 16\.0\)"):
             make_policy(shipped, gym.make(env_id, **far))
+    older = {"sensor": {k: v for k, v in manifest["observation"]["sensor"].items() if k != "obstacle_range"}}
+    check_observation(path, older, plain)  # saved before the field: its default, what the env has
+    with pytest.raises(ValueError, match=r"sensor\.obstacle_range None \(the env: 16\.0\)"):
+        check_observation(path, older, gym.make("MCA-LimitCycle-v0", **far))
+    for broken in ("sensor", {"sensor": [1, 2]}):
+        with pytest.raises(ValueError, match="broken observation record"):
+            check_observation(path, broken, plain)
     slow = gym.make("MCA-LimitCycle-v0", config={**far["config"], "robot": {"v_max": 0.4}})
     with pytest.raises(ValueError, match=r"robot\.v_max 0\.5 \(the env: 0\.4\)"):
         load_ppo(path, env=slow)
