@@ -22,7 +22,17 @@ def run(*cmd, cwd=None, timeout=900):
 OUTSIDE = {"mca_gym/baselines/": "baselines/", "mca_gym/train/": "train/", "mca_gym/benchmarks/": "benchmarks/"}
 """The installed packages whose modules live outside ``mca_gym/`` in the checkout (pyproject's package-dir)."""
 NOT_SOURCE = shutil.ignore_patterns(
-    ".git", ".venv*", "build", "dist", "runs", "out", "*.egg-info", "__pycache__", "*_cache", "hypothesis_examples"
+    ".git",
+    ".venv*",
+    "build",
+    "dist",
+    "runs",
+    "out",
+    "*.egg-info",
+    "__pycache__",
+    "*_cache",
+    ".hypothesis",
+    "hypothesis_examples",
 )
 """What the copy of the checkout leaves out: what is not source, or what tests running beside it may write."""
 
