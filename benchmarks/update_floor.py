@@ -15,6 +15,10 @@ update:
 - ``update`` and ``rollout``: train.ppo's whole update (``ParallelCriticPPO.train``) and rollout
   collection (``--batched-envs`` worlds of the batched core), timed inside ``learn``.
 
+A second table splits train.ppo's minibatch step: the actor's half (forward pass, PPO's loss,
+backward pass) and Adam step on the calling thread, the critic's on the second (which also
+gathers the next minibatch); the slower thread's share is the step's critical path.
+
 ``bound`` is ``rollout / (rollout time + kernels on two threads)``: the env-steps/s PPO would reach
 if everything but the networks' passes and the rollout cost nothing. The matrix-product rows show
 whether the two cores multiply faster together than one alone (their floating-point units may be
@@ -24,14 +28,16 @@ shared). torch runs one intra-op thread per Python thread, as train.ppo does on 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import torch
 from mca_gym.benchmarks.ppo_throughput import model_for
+from mca_gym.train.parallel_ppo import ParallelCriticPPO, SplitStep
 from stable_baselines3 import PPO
 
 
@@ -83,27 +89,69 @@ def kernels_time(model: PPO, steps: int, worker: ThreadPoolExecutor | None) -> f
     return time.perf_counter() - start
 
 
+_MISSING = object()
+
+
+@contextlib.contextmanager
+def timing(
+    owner: Any, names: tuple[str, ...], spent: dict[str, float], label: Callable[[str, tuple], str] | None = None
+) -> Iterator[dict[str, float]]:
+    """Shadow ``owner``'s methods ``names`` (an object's or a class's) with ones adding their seconds to ``spent``.
+
+    ``label(name, args)`` keys the time (default: the name). The methods are restored on exit.
+    """
+    saved = {name: vars(owner).get(name, _MISSING) for name in names}
+    for name in names:
+        method = getattr(owner, name)
+
+        def run(*args: Any, _method: Callable = method, _name: str = name, **kwargs: Any) -> Any:
+            start = time.perf_counter()
+            try:
+                return _method(*args, **kwargs)
+            finally:
+                key = _name if label is None else label(_name, args)
+                spent[key] = spent.get(key, 0.0) + time.perf_counter() - start
+
+        setattr(owner, name, run)
+    try:
+        yield spent
+    finally:
+        for name, value in saved.items():
+            if value is _MISSING:
+                delattr(owner, name)
+            else:
+                setattr(owner, name, value)
+
+
 def update_and_rollout(model: PPO, updates: int) -> tuple[float, float]:
     """Mean seconds of one ``train`` and of one rollout collection over ``updates`` updates of ``learn``."""
-    spent = {"train": 0.0, "collect_rollouts": 0.0}
-
-    def timed(name: str) -> Callable[..., Any]:
-        method = getattr(model, name)
-
-        def run(*args: Any, **kwargs: Any) -> Any:
-            start = time.perf_counter()
-            out = method(*args, **kwargs)
-            spent[name] += time.perf_counter() - start
-            return out
-
-        return run
-
-    model.train, model.collect_rollouts = timed("train"), timed("collect_rollouts")  # shadow the methods
-    try:
+    with timing(model, ("train", "collect_rollouts"), {}) as spent:
         model.learn(updates * model.n_steps * model.n_envs)
-    finally:
-        del model.train, model.collect_rollouts
     return spent["train"] / updates, spent["collect_rollouts"] / updates
+
+
+PARTS = ("minibatch step", "actor half", "actor step", "critic half", "critic step")
+"""What :func:`minibatch_parts` times: the whole step, and each half's passes and Adam step."""
+
+
+def minibatch_parts(model: ParallelCriticPPO, updates: int) -> dict[str, float]:
+    """Milliseconds per minibatch step of each of :data:`PARTS` in ``updates`` updates of train.ppo's ``train``.
+
+    The calling thread runs the actor's half and step; the critic thread the critic's half, its
+    step and the gathering of the next minibatch.
+    """
+    spent: dict[str, float] = {}
+    halves = ("actor", "critic")
+    model.learn(model.n_steps * model.n_envs)  # a full rollout buffer
+    with (
+        timing(model, ("_actor_half", "_critic_half", "train"), spent),
+        timing(SplitStep, ("step",), spent, lambda _, args: f"{halves[args[1]]} step"),
+    ):
+        for _ in range(updates):
+            model.train()
+    steps = updates * model.n_epochs * math.ceil(model.n_steps * model.n_envs / model.batch_size)
+    names = {"train": "minibatch step", "_actor_half": "actor half", "_critic_half": "critic half"}
+    return {names.get(key, key): 1e3 * value / steps for key, value in spent.items()}
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -144,6 +192,12 @@ def main() -> None:
             f"| {bound:,.0f} | {measured:,.0f} |",
             flush=True,
         )
+    print(f"\ntrain.ppo's update, ms per minibatch step ({args.updates} updates per round):")
+    print("| round | " + " | ".join(PARTS) + " |")
+    print("|---|" + "---|" * len(PARTS))
+    for round_ in range(1, args.rounds + 1):
+        parts = minibatch_parts(model, args.updates)
+        print(f"| {round_} | " + " | ".join(f"{parts[name]:.2f}" for name in PARTS) + " |", flush=True)
     model.get_env().close()
     worker.shutdown()
 

@@ -61,6 +61,13 @@ def test_the_floor_times_the_recipes_passes_and_leaves_the_model_as_it_was():
     update, rollout = update_floor.update_and_rollout(model, 2)
     assert update > 0 and rollout > 0 and model.num_timesteps == 2 * 256
     assert "train" not in vars(model) and "collect_rollouts" not in vars(model)  # the class's methods again
+    from mca_gym.train.parallel_ppo import SplitStep
+
+    step = SplitStep.step
+    parts = update_floor.minibatch_parts(model, 1)
+    assert sorted(parts) == sorted(update_floor.PARTS) and min(parts.values()) > 0
+    assert parts["minibatch step"] > parts["actor half"] > 0
+    assert SplitStep.step is step and not {"train", "_actor_half", "_critic_half"} & set(vars(model))
     model.get_env().close()
     with pytest.raises(SystemExit):
         update_floor.parse_args(["--updates", "0"])
