@@ -1,9 +1,9 @@
 """The observation of one world and of N worlds, compiled: one formula for ``Sensors`` and ``BatchSensors``.
 
-:func:`observe_world` writes the layout of :mod:`mca_gym.sensors` for one robot pose; the single
-env calls it directly and :func:`observe_worlds` calls it for each selected row of a batch, so the
-two paths give the same bits. Everything is exact geometry (ray-circle and ray-box intersections,
-no ray marching) in float64, rounded once into the float32 observation.
+:func:`observe_worlds` writes the layout of :mod:`mca_gym.sensors` for the selected rows of a batch
+of worlds; the single env calls it on a batch of one, so the two paths give the same bits.
+Everything is exact geometry (ray-circle and ray-box intersections, no ray marching) in float64,
+rounded once into the float32 observation.
 
 Compiled with numba (``cache=True``: the machine code is kept beside the module after the first
 import, so later processes load it instead of compiling).
@@ -24,134 +24,12 @@ whose surface lies at the range itself is never skipped by rounding."""
 
 
 def scales(sensor: SensorConfig, robot: RobotConfig) -> np.ndarray:
-    """The constants :func:`observe_world` reads, packed in its order (float64 array)."""
+    """The constants :func:`observe_worlds` reads, packed in its order (float64 array)."""
     reach = sensor.lidar_range * (1.0 + _RANGE_SLACK) + _RANGE_SLACK
     return np.array(
         [sensor.goal_range, 1.0 / robot.v_max, 1.0 / robot.w_max, sensor.radius_scale, sensor.position_scale,
          sensor.lidar_range, reach, sensor.slot_range],
     )  # fmt: skip
-
-
-@njit(cache=True, error_model="numpy")
-def observe_world(
-    out: np.ndarray,
-    x: float,
-    y: float,
-    theta: float,
-    v: float,
-    w: float,
-    goal_x: float,
-    goal_y: float,
-    bounds: np.ndarray,
-    robot_radius: float,
-    centres: np.ndarray,
-    radii: np.ndarray,
-    valid: np.ndarray,
-    beams: np.ndarray,
-    constants: np.ndarray,
-    n_slots: int,
-    surface: np.ndarray,
-    order: np.ndarray,
-    rays: np.ndarray,
-) -> tuple[float, float]:
-    """Write one observation into ``out`` (zeroed, float32); returns (nearest surface [m], goal distance [m]).
-
-    Args:
-        out: (D,) float32, all zero on entry; entries past the lidar are left alone.
-        x: position x [m].
-        y: position y [m].
-        theta: heading [rad].
-        v: forward speed [m/s].
-        w: angular speed [rad/s].
-        goal_x: goal x [m].
-        goal_y: goal y [m].
-        bounds: (4,) arena x0, y0, x1, y1 [m].
-        robot_radius: [m].
-        centres: (M, 2) circle centres [m].
-        radii: (M,) circle radii [m].
-        valid: (M,) which circles exist (the rest is padding).
-        beams: (2, B) beam unit vectors in the robot frame.
-        constants: :func:`scales`.
-        n_slots: obstacle slots k.
-        surface: (M,) scratch.
-        order: (max(k, 1),) int64 scratch.
-        rays: (3, B) scratch (ranges, world-frame directions).
-    """
-    goal_range, inv_v, inv_w, radius_scale, position_scale, lidar_range, reach, slot_range = constants
-    c, s = math.cos(theta), math.sin(theta)
-    gx, gy = goal_x - x, goal_y - y
-    goal_distance = math.hypot(gx, gy)
-    out[0] = min(goal_distance / goal_range, 1.0)
-    if goal_distance > 0.0:
-        out[1] = (c * gx + s * gy) / goal_distance
-        out[2] = (c * gy - s * gx) / goal_distance
-    else:
-        out[1] = 1.0
-    out[3] = v * inv_v
-    out[4] = w * inv_w
-    out[5] = robot_radius / radius_scale
-
-    nearest = math.inf
-    for i in range(len(radii)):
-        if valid[i]:
-            rx, ry, r = centres[i, 0] - x, centres[i, 1] - y, radii[i]
-            # (|p|^2 - r^2) + r^2, not |p|^2: the rounding every published observation was made with
-            surface[i] = math.sqrt((rx * rx + ry * ry - r * r) + r * r) - r
-            nearest = min(nearest, surface[i])
-        else:
-            surface[i] = math.inf
-
-    x0, y0, x1, y1 = bounds[0], bounds[1], bounds[2], bounds[3]
-    n_beams = beams.shape[1]
-    ranges, dir_x, dir_y = rays[0], rays[1], rays[2]
-    for j in range(n_beams):
-        dx = c * beams[0, j] - s * beams[1, j]  # beam direction in the world frame
-        dy = s * beams[0, j] + c * beams[1, j]
-        dir_x[j], dir_y[j] = dx, dy
-        # the 1e-300 shift keeps an axis-aligned beam from dividing by zero, changing nothing else;
-        # inside the arena the positive wall range is ahead, and the nearer axis is hit first
-        inv_x, inv_y = 1.0 / (dx + 1e-300), 1.0 / (dy + 1e-300)
-        ranges[j] = min(max((x0 - x) * inv_x, (x1 - x) * inv_x), max((y0 - y) * inv_y, (y1 - y) * inv_y))
-    for i in range(len(radii)):
-        if not surface[i] <= reach:  # a farther circle cannot lower a clipped range
-            continue
-        rx, ry, r = centres[i, 0] - x, centres[i, 1] - y, radii[i]
-        offset_sq = rx * rx + ry * ry - r * r  # |p|^2 - r^2
-        tangent = math.sqrt(max(offset_sq, 0.0))
-        # every beam is tested: cheaper than finding the few within asin(r / d) of the bearing
-        # (two transcendental calls per circle), and the test below is exact for the others
-        for j in range(n_beams):
-            along = rx * dir_x[j] + ry * dir_y[j]  # projection of the centre on the beam
-            # ahead iff the projection exceeds the tangent length; the nearer root of |t d - p| = r
-            if along >= tangent:
-                ranges[j] = min(ranges[j], along - math.sqrt(max(along * along - offset_sq, 0.0)))
-    lidar_start = 6 + 4 * n_slots
-    for j in range(n_beams):
-        out[lidar_start + j] = min(max(ranges[j], 0.0), lidar_range) * (1.0 / lidar_range)
-
-    filled = 0  # the k nearest circles within the slot range, ties in index order (a stable sort)
-    for i in range(len(radii)):
-        if surface[i] > slot_range or n_slots == 0:
-            continue
-        if filled < n_slots:
-            p = filled
-            filled += 1
-        elif surface[order[n_slots - 1]] > surface[i]:
-            p = n_slots - 1
-        else:
-            continue
-        while p > 0 and surface[order[p - 1]] > surface[i]:
-            order[p] = order[p - 1]
-            p -= 1
-        order[p] = i
-    for q in range(filled):
-        i = order[q]
-        rx, ry = centres[i, 0] - x, centres[i, 1] - y
-        out[6 + 4 * q] = (rx * c + ry * s) / position_scale  # centre in the robot frame
-        out[7 + 4 * q] = (ry * c - rx * s) / position_scale
-        out[8 + 4 * q] = radii[i] / radius_scale
-        out[9 + 4 * q] = 1.0
-    return nearest, goal_distance
 
 
 @njit(cache=True, error_model="numpy")
@@ -173,17 +51,107 @@ def observe_worlds(
     constants: np.ndarray,
     n_slots: int,
 ) -> None:
-    """:func:`observe_world` for the rows ``rows`` of a batch, in place: obs (N, D) rows zeroed first.
+    """Write the observation of each world in ``rows`` into its row of ``obs``, in place.
 
-    pose (N, 3); v, w (N,); goal (N, 2); bounds (N, 4); robot_radius (N,); centres (N, M, 2);
-    radii, valid (N, M); nearest, goal_distance (N,) [m] written for those rows.
+    One loop over the rows, every array indexed by row inside it: a per-row function call taking
+    the rows' arrays costs numba a reference count per array and call, more than half the work.
+
+    Args:
+        obs: (N, D) float32; the selected rows are zeroed first, entries past the lidar left zero.
+        nearest: (N,) written for the rows: distance to the nearest obstacle surface [m] (inf: none).
+        goal_distance: (N,) written for the rows [m].
+        rows: (R,) int64 row indices.
+        pose: (N, 3) x [m], y [m], heading [rad].
+        v: (N,) forward speed [m/s].
+        w: (N,) angular speed [rad/s].
+        goal: (N, 2) goal [m].
+        bounds: (N, 4) arena x0, y0, x1, y1 [m].
+        robot_radius: (N,) [m].
+        centres: (N, M, 2) circle centres [m].
+        radii: (N, M) circle radii [m].
+        valid: (N, M) which circles exist (the rest is padding).
+        beams: (2, B) beam unit vectors in the robot frame.
+        constants: :func:`scales`.
+        n_slots: obstacle slots k.
     """
-    surface = np.empty(radii.shape[1])
+    goal_range, inv_v, inv_w, radius_scale, position_scale, lidar_range, reach, slot_range = constants
+    n_circles, n_beams = radii.shape[1], beams.shape[1]
+    surface = np.empty(n_circles)
     order = np.empty(max(n_slots, 1), dtype=np.int64)
-    rays = np.empty((3, beams.shape[1]))
+    rays = np.empty((3, n_beams))  # per beam: range, world-frame direction x, y
+    lidar_start = 6 + 4 * n_slots
     for n in rows:
         obs[n, :] = 0.0
-        nearest[n], goal_distance[n] = observe_world(
-            obs[n], pose[n, 0], pose[n, 1], pose[n, 2], v[n], w[n], goal[n, 0], goal[n, 1], bounds[n],
-            robot_radius[n], centres[n], radii[n], valid[n], beams, constants, n_slots, surface, order, rays,
-        )  # fmt: skip
+        x, y = pose[n, 0], pose[n, 1]
+        c, s = math.cos(pose[n, 2]), math.sin(pose[n, 2])
+        gx, gy = goal[n, 0] - x, goal[n, 1] - y
+        distance = math.hypot(gx, gy)
+        goal_distance[n] = distance
+        obs[n, 0] = min(distance / goal_range, 1.0)
+        if distance > 0.0:
+            obs[n, 1] = (c * gx + s * gy) / distance
+            obs[n, 2] = (c * gy - s * gx) / distance
+        else:
+            obs[n, 1] = 1.0
+        obs[n, 3] = v[n] * inv_v
+        obs[n, 4] = w[n] * inv_w
+        obs[n, 5] = robot_radius[n] / radius_scale
+
+        closest = math.inf
+        for i in range(n_circles):
+            if valid[n, i]:
+                rx, ry, r = centres[n, i, 0] - x, centres[n, i, 1] - y, radii[n, i]
+                # (|p|^2 - r^2) + r^2, not |p|^2: the rounding every published observation was made with
+                surface[i] = math.sqrt((rx * rx + ry * ry - r * r) + r * r) - r
+                closest = min(closest, surface[i])
+            else:
+                surface[i] = math.inf
+        nearest[n] = closest
+
+        x0, y0, x1, y1 = bounds[n, 0], bounds[n, 1], bounds[n, 2], bounds[n, 3]
+        for j in range(n_beams):
+            dx = c * beams[0, j] - s * beams[1, j]  # beam direction in the world frame
+            dy = s * beams[0, j] + c * beams[1, j]
+            rays[1, j], rays[2, j] = dx, dy
+            # the 1e-300 shift keeps an axis-aligned beam from dividing by zero, changing nothing else;
+            # inside the arena the positive wall range is ahead, and the nearer axis is hit first
+            inv_x, inv_y = 1.0 / (dx + 1e-300), 1.0 / (dy + 1e-300)
+            rays[0, j] = min(max((x0 - x) * inv_x, (x1 - x) * inv_x), max((y0 - y) * inv_y, (y1 - y) * inv_y))
+        for i in range(n_circles):
+            if not surface[i] <= reach:  # a farther circle cannot lower a clipped range
+                continue
+            rx, ry, r = centres[n, i, 0] - x, centres[n, i, 1] - y, radii[n, i]
+            offset_sq = rx * rx + ry * ry - r * r  # |p|^2 - r^2
+            tangent = math.sqrt(max(offset_sq, 0.0))
+            # every beam is tested: cheaper than finding the few within asin(r / d) of the bearing
+            # (two transcendental calls per circle), and the test below is exact for the others
+            for j in range(n_beams):
+                along = rx * rays[1, j] + ry * rays[2, j]  # projection of the centre on the beam
+                # ahead iff the projection exceeds the tangent length; the nearer root of |t d - p| = r
+                if along >= tangent:
+                    rays[0, j] = min(rays[0, j], along - math.sqrt(max(along * along - offset_sq, 0.0)))
+        for j in range(n_beams):
+            obs[n, lidar_start + j] = min(max(rays[0, j], 0.0), lidar_range) * (1.0 / lidar_range)
+
+        filled = 0  # the k nearest circles within the slot range, ties in index order (a stable sort)
+        for i in range(n_circles):
+            if surface[i] > slot_range or n_slots == 0:
+                continue
+            if filled < n_slots:
+                p = filled
+                filled += 1
+            elif surface[order[n_slots - 1]] > surface[i]:
+                p = n_slots - 1
+            else:
+                continue
+            while p > 0 and surface[order[p - 1]] > surface[i]:
+                order[p] = order[p - 1]
+                p -= 1
+            order[p] = i
+        for q in range(filled):
+            i = order[q]
+            rx, ry = centres[n, i, 0] - x, centres[n, i, 1] - y
+            obs[n, 6 + 4 * q] = (rx * c + ry * s) / position_scale  # centre in the robot frame
+            obs[n, 7 + 4 * q] = (ry * c - rx * s) / position_scale
+            obs[n, 8 + 4 * q] = radii[n, i] / radius_scale
+            obs[n, 9 + 4 * q] = 1.0
