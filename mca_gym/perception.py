@@ -155,3 +155,36 @@ def observe_worlds(
             obs[n, 7 + 4 * q] = (ry * c - rx * s) / position_scale
             obs[n, 8 + 4 * q] = radii[n, i] / radius_scale
             obs[n, 9 + 4 * q] = 1.0
+
+
+@njit(cache=True, error_model="numpy")
+def observe_world(
+    out: np.ndarray,
+    x: float,
+    y: float,
+    theta: float,
+    v: float,
+    w: float,
+    goal: np.ndarray,
+    bounds: np.ndarray,
+    robot_radius: np.ndarray,
+    centres: np.ndarray,
+    radii: np.ndarray,
+    valid: np.ndarray,
+    beams: np.ndarray,
+    constants: np.ndarray,
+    n_slots: int,
+    state: np.ndarray,
+) -> tuple[float, float]:
+    """:func:`observe_worlds` for one world, its pose and speeds as numbers; returns (nearest, goal distance) [m].
+
+    ``out``: (D,) float32. ``goal`` (1, 2), ``bounds`` (1, 4), ``robot_radius`` (1,), ``centres``
+    (1, M, 2), ``radii`` and ``valid`` (1, M): the world as a batch of one. ``state``: (1, 7)
+    float64 scratch (pose, v, w, then the two distances).
+    """
+    state[0, 0], state[0, 1], state[0, 2], state[0, 3], state[0, 4] = x, y, theta, v, w
+    observe_worlds(
+        out.reshape(1, out.shape[0]), state[:, 5], state[:, 6], np.zeros(1, dtype=np.int64), state[:, :3],
+        state[:, 3], state[:, 4], goal, bounds, robot_radius, centres, radii, valid, beams, constants, n_slots,
+    )  # fmt: skip
+    return state[0, 5], state[0, 6]

@@ -138,16 +138,14 @@ class Sensors:
 
     Call :meth:`set_scene` once per episode, then :meth:`observe` every step. Everything is
     exact geometry (ray-circle and ray-box intersections, no ray marching), computed by
-    :func:`mca_gym.perception.observe_worlds` on a batch of one world, the kernel
-    :class:`BatchSensors` runs on N.
+    :func:`mca_gym.perception.observe_world`: the kernel :class:`BatchSensors` runs on N
+    worlds (:func:`mca_gym.perception.observe_worlds`), on a batch of one.
     """
 
     def __init__(self, sensor: SensorConfig, robot: RobotConfig, previous_mode: bool = False) -> None:
         """``previous_mode``: leave the layout's three previous-controller entries (zero) for the env."""
         self.layout, self.cfg, self._beams, self._constants = _kernel_inputs(sensor, robot, previous_mode)
-        self._row = np.zeros(1, dtype=np.int64)
-        self._pose, self._v, self._w = np.zeros((1, 3)), np.zeros(1), np.zeros(1)
-        self._nearest, self._goal_distance = np.zeros(1), np.zeros(1)
+        self._state = np.zeros((1, 7))  # the kernel's scratch
         self.set_scene(np.zeros((0, 3)), (0.0, 0.0), (0.0, 0.0, 1.0, 1.0), 0.0)
 
     def set_scene(
@@ -165,15 +163,12 @@ class Sensors:
 
     def observe(self, x: float, y: float, theta: float, v: float, w: float) -> tuple[np.ndarray, float, float]:
         """Observation (float32, in [-1, 1]), distance [m] to the nearest obstacle surface, goal distance [m]."""
-        out = np.empty((1, self.layout.size), dtype=np.float32)
-        pose = self._pose
-        pose[0, 0], pose[0, 1], pose[0, 2], self._v[0], self._w[0] = x, y, theta, v, w
-        perception.observe_worlds(
-            out, self._nearest, self._goal_distance, self._row, pose, self._v, self._w, self._goal, self._bounds,
-            self._robot_radius, self._centres, self._radii, self._valid, self._beams, self._constants,
-            self.cfg.n_obstacles,
+        out = np.empty(self.layout.size, dtype=np.float32)
+        nearest, goal_distance = perception.observe_world(
+            out, x, y, theta, v, w, self._goal, self._bounds, self._robot_radius, self._centres, self._radii,
+            self._valid, self._beams, self._constants, self.cfg.n_obstacles, self._state,
         )  # fmt: skip
-        return out[0], self._nearest.item(), self._goal_distance.item()
+        return out, nearest, goal_distance
 
 
 class BatchSensors:
