@@ -59,7 +59,8 @@ ppo-default:
 
 # The same runs on a broader training distribution: per episode, the dense generator with
 # probability 0.5, robot radius 0.1-0.35 m, obstacle radii x 0.7-1.3, square arenas of 8-11 m
-# (the goal distance stays within the observation's 15 m), start-goal distance >= 4-7 m.
+# (the goal distance stays within the observation's 15 m), start-goal distance >= 4-7 m
+# (docs/experiments/2026-12-15-broad-distribution.md).
 ppo-broad:
   options:
     env_id: MCA-LimitCycle-v0
