@@ -28,7 +28,9 @@ so the ratio shows how much of the time is the network's.
 (``mca_gym.train.parallel_ppo.ParallelCriticPPO``, what train.ppo uses: the critic's passes on a
 second thread, each half's Adam step by ``mca_gym.train.adam.adam_step``, the same weights).
 Each round measures every kind, implementation, network and update once, back to back, so their
-ratios hold on a noisy machine.
+ratios hold on a noisy machine. Each row also gives the GFLOP/s of 256 x 256 float32 matrix
+products on one thread just before it (:func:`product_rate`): this machine's speed at that moment,
+which moves the rates of all rows.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ from __future__ import annotations
 import argparse
 import itertools
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import torch
 from mca_gym.train.adam import ADAM_KWARGS
@@ -120,6 +123,24 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return args
 
 
+def product_rate(size: int, repeats: int, worker: ThreadPoolExecutor | None = None) -> float:
+    """GFLOP/s of ``size`` x ``size`` float32 matrix products on this thread, with ``worker`` doing the same."""
+    a, b = torch.randn(size, size), torch.randn(size, size)
+
+    def run() -> float:
+        start = time.perf_counter()
+        for _ in range(repeats):
+            a @ b
+        return 2 * size**3 * repeats / (time.perf_counter() - start) / 1e9
+
+    run()  # warm-up
+    beside = worker.submit(run) if worker is not None else None
+    rate = run()
+    if beside is not None:
+        beside.result()
+    return rate
+
+
 def main() -> None:
     args = parse_args()
     torch.set_num_threads(args.torch_threads)
@@ -130,17 +151,21 @@ def main() -> None:
         f"PPO on {args.env_id}: {args.steps} env-steps per kind, {args.rollout} env-steps per update, "
         f"{args.torch_threads} torch thread(s)"
     )
-    print("| round | vec env | envs | Adam | hidden layers | update | env-steps/s |")
-    print("|---|---|---|---|---|---|---|")
+    print("| round | vec env | envs | Adam | hidden layers | update | env-steps/s | matmul 256 before [GFLOP/s] |")
+    print("|---|---|---|---|---|---|---|---|")
     for round_ in range(1, args.rounds + 1):
         for kind in args.kinds:
             n = args.batched_envs if kind == "batched" else recipe_envs
             for adam in args.adam:
                 for arch, update in itertools.product(args.net_arch, args.update):
                     model = model_for(kind, args.env_id, n, args.rollout, args.seed, adam, arch, update)
+                    speed = product_rate(256, 400)  # this machine's arithmetic just before the row
                     value = rate(model, args.steps)
                     shown = recipe_arch if arch is None else arch
-                    print(f"| {round_} | {kind} | {n} | {adam} | {shown} | {update} | {value:,.0f} |", flush=True)
+                    print(
+                        f"| {round_} | {kind} | {n} | {adam} | {shown} | {update} | {value:,.0f} | {speed:.1f} |",
+                        flush=True,
+                    )
 
 
 def _net_arch(text: str) -> list[int] | None:

@@ -36,27 +36,9 @@ from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import torch
-from mca_gym.benchmarks.ppo_throughput import model_for
+from mca_gym.benchmarks.ppo_throughput import model_for, product_rate
 from mca_gym.train.parallel_ppo import ParallelCriticPPO, SplitStep
 from stable_baselines3 import PPO
-
-
-def product_rate(size: int, repeats: int, worker: ThreadPoolExecutor | None = None) -> float:
-    """GFLOP/s of ``size`` x ``size`` float32 matrix products on this thread, with ``worker`` doing the same."""
-    a, b = torch.randn(size, size), torch.randn(size, size)
-
-    def run() -> float:
-        start = time.perf_counter()
-        for _ in range(repeats):
-            a @ b
-        return 2 * size**3 * repeats / (time.perf_counter() - start) / 1e9
-
-    run()  # warm-up
-    beside = worker.submit(run) if worker is not None else None
-    rate = run()
-    if beside is not None:
-        beside.result()
-    return rate
 
 
 def network_passes(model: PPO) -> tuple[Callable[[torch.Tensor], None], Callable[[torch.Tensor], None]]:

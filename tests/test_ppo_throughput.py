@@ -56,7 +56,7 @@ def test_the_floor_times_the_recipes_passes_and_leaves_the_model_as_it_was():
     with ThreadPoolExecutor(max_workers=1) as worker:
         assert update_floor.kernels_time(model, 2, None) > 0
         assert update_floor.kernels_time(model, 2, worker) > 0
-        assert update_floor.product_rate(16, 2, worker) > 0
+        assert ppo_throughput.product_rate(16, 2, worker) > 0
     assert all(torch.equal(p, w) for p, w in zip(model.policy.parameters(), weights, strict=True))  # no step taken
     update, rollout = update_floor.update_and_rollout(model, 2)
     assert update > 0 and rollout > 0 and model.num_timesteps == 2 * 256
