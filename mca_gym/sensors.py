@@ -138,8 +138,8 @@ class Sensors:
 
     Call :meth:`set_scene` once per episode, then :meth:`observe` every step. Everything is
     exact geometry (ray-circle and ray-box intersections, no ray marching), computed by
-    :func:`mca_gym.perception.observe_world`: the kernel :class:`BatchSensors` runs on N
-    worlds (:func:`mca_gym.perception.observe_worlds`), on a batch of one.
+    :func:`mca_gym.perception.observe_world`, which runs :class:`BatchSensors`'s kernel
+    (:func:`mca_gym.perception.observe_worlds`) on a batch of one world.
     """
 
     def __init__(self, sensor: SensorConfig, robot: RobotConfig, previous_mode: bool = False) -> None:
@@ -152,7 +152,7 @@ class Sensors:
         self, obstacles: np.ndarray, goal: tuple[float, float], bounds: tuple[float, ...], robot_radius: float
     ) -> None:
         """Cache the episode's geometry: obstacles (N, 3) [m], goal [m], bounds [m], robot radius [m]."""
-        # the radii were checked against radius_scale (validation.representable); one world's rows
+        # the radii were checked against radius_scale (validation.representable); (1, ...) arrays: a batch of one
         obstacles = np.asarray(obstacles, dtype=float)
         self._centres = np.ascontiguousarray(obstacles[None, :, :2])
         self._radii = np.ascontiguousarray(obstacles[None, :, 2])
