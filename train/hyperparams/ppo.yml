@@ -229,6 +229,14 @@ ppo-broad-glc-gaps:
     warm_start: {<<: *demos2400k_warm, teacher: glc-closed-gaps, processes: 2}
   hyperparameters: *flat_1m_64worlds
 
+# ppo-broad-glc-gaps with the cloning term during PPO weighted 0.3 instead of 1.0; --seed sets the
+# seed (docs/experiments/2026-12-24-glc-teacher-cloning-weight.md).
+ppo-broad-glc-gaps-coef03:
+  options:
+    <<: *demos2400k_options
+    warm_start: {<<: *demos2400k_warm, teacher: glc-closed-gaps, processes: 2, coef: 0.3}
+  hyperparameters: *flat_1m_64worlds
+
 # ppo-broad-demos2400k with a time penalty of -0.05 per step instead of -0.03; --seed sets the seed
 # (docs/experiments/2026-12-17-time-penalty.md).
 ppo-broad-time05:
