@@ -237,6 +237,16 @@ ppo-broad-glc-gaps-coef03:
     warm_start: {<<: *demos2400k_warm, teacher: glc-closed-gaps, processes: 2, coef: 0.3}
   hyperparameters: *flat_1m_64worlds
 
+# ppo-broad-glc-gaps trained twice as long (2M PPO steps; the learning rate decays over them);
+# --seed sets the seed (docs/experiments/2026-12-24-glc-teacher-two-million-steps.md).
+ppo-broad-glc-gaps-2m:
+  options:
+    <<: *demos2400k_options
+    warm_start: {<<: *demos2400k_warm, teacher: glc-closed-gaps, processes: 2}
+  hyperparameters:
+    <<: *flat_1m_64worlds
+    n_timesteps: !!float 2e6
+
 # ppo-broad-demos2400k with a time penalty of -0.05 per step instead of -0.03; --seed sets the seed
 # (docs/experiments/2026-12-17-time-penalty.md).
 ppo-broad-time05:
