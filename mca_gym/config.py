@@ -62,9 +62,15 @@ class SensorConfig:
     """Goal distance normalisation [m]; farther goals read 1.0 (bearing stays exact)."""
     radius_scale: float = 2.0
     """Largest representable obstacle or robot radius [m] (normalisation)."""
+    gap_range: float | None = None
+    """Per obstacle slot, one more entry: the surface gap [m] from that obstacle to the nearest other
+    one within the slot range, / ``gap_range``, clipped to [-1, 1] (negative: the two overlap; 1: a
+    gap of at least ``gap_range``, or no other); None: no such entries."""
 
     def __post_init__(self) -> None:
-        ranges = dict.fromkeys(("lidar_range", "obstacle_range", "goal_range", "radius_scale"), check.SCALE)
+        ranges = dict.fromkeys(
+            ("lidar_range", "obstacle_range", "goal_range", "radius_scale", "gap_range"), check.SCALE
+        )
         check.fields(self, {**ranges, "n_obstacles": _COUNT, "n_beams": _COUNT})
 
     @property

@@ -28,7 +28,7 @@ def scales(sensor: SensorConfig, robot: RobotConfig) -> np.ndarray:
     reach = sensor.lidar_range * (1.0 + _RANGE_SLACK) + _RANGE_SLACK
     return np.array(
         [sensor.goal_range, 1.0 / robot.v_max, 1.0 / robot.w_max, sensor.radius_scale, sensor.position_scale,
-         sensor.lidar_range, reach, sensor.slot_range],
+         sensor.lidar_range, reach, sensor.slot_range, 0.0 if sensor.gap_range is None else 1.0 / sensor.gap_range],
     )  # fmt: skip
 
 
@@ -57,7 +57,8 @@ def observe_worlds(
     the rows' arrays costs numba a reference count per array and call, more than half the work.
 
     Args:
-        obs: (N, D) float32; the selected rows are zeroed first, entries past the lidar left zero.
+        obs: (N, D) float32; the selected rows are zeroed first, entries past the lidar (and the
+            slots' gaps, with ``gap_range``) left zero.
         nearest: (N,) written for the rows: distance to the nearest obstacle surface [m] (inf: none).
         goal_distance: (N,) written for the rows [m].
         rows: (R,) int64 row indices.
@@ -74,7 +75,7 @@ def observe_worlds(
         constants: :func:`scales`.
         n_slots: obstacle slots k.
     """
-    goal_range, inv_v, inv_w, radius_scale, position_scale, lidar_range, reach, slot_range = constants
+    goal_range, inv_v, inv_w, radius_scale, position_scale, lidar_range, reach, slot_range, inv_gap = constants
     n_circles, n_beams = radii.shape[1], beams.shape[1]
     surface = np.empty(n_circles)
     order = np.empty(max(n_slots, 1), dtype=np.int64)
@@ -155,6 +156,15 @@ def observe_worlds(
             obs[n, 7 + 4 * q] = (ry * c - rx * s) / position_scale
             obs[n, 8 + 4 * q] = radii[n, i] / radius_scale
             obs[n, 9 + 4 * q] = 1.0
+        if inv_gap > 0.0:  # each slot's surface gap to the nearest other circle within the slot range
+            for q in range(filled):
+                i = order[q]
+                gap = math.inf
+                for j in range(n_circles):
+                    if j != i and surface[j] <= slot_range:  # padding reads inf
+                        d = math.hypot(centres[n, j, 0] - centres[n, i, 0], centres[n, j, 1] - centres[n, i, 1])
+                        gap = min(gap, d - radii[n, i] - radii[n, j])
+                obs[n, lidar_start + n_beams + q] = min(max(gap * inv_gap, -1.0), 1.0)
 
 
 @njit(cache=True, error_model="numpy")

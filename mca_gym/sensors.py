@@ -17,7 +17,11 @@ Layout (defaults k = 5 obstacle slots, n = 32 beams; 58 floats)::
     6 + 4k + j     lidar_j           range along beam j [m], beam angle            / lidar_range
                                      2 pi j / n counter-clockwise from heading;
                                      hits obstacles and the arena bounds
-    6 + 4k + n + m previous_mode_m   supervisor task only: 1 if controller m ran   -
+    6 + 4k + n + i obstacle_gap_i    with sensor.gap_range only: surface gap [m]   / gap_range, clipped to [-1, 1]
+                                     from obstacle_i to the nearest other one
+                                     within the slot range (negative: overlap;
+                                     1 when none); 0 for an empty slot
+    .. + m         previous_mode_m   supervisor task only: 1 if controller m ran   -
                                      in the last step (m = 0 attraction, 1 avoid
                                      cw, 2 avoid ccw), all 0 after reset
 
@@ -49,12 +53,17 @@ class ObservationLayout:
     @cached_property
     def size(self) -> int:
         """Observation length."""
-        return 6 + 4 * self.sensor.n_obstacles + self.sensor.n_beams + (3 if self.previous_mode else 0)
+        return self.slices["lidar"].stop + self._gap_entries + (3 if self.previous_mode else 0)
+
+    @cached_property
+    def _gap_entries(self) -> int:
+        return 0 if self.sensor.gap_range is None else self.sensor.n_obstacles
 
     @cached_property
     def slices(self) -> dict[str, slice]:
         """Field name -> slice of the flat observation."""
         k, n = self.sensor.n_obstacles, self.sensor.n_beams
+        end = 6 + 4 * k + n + self._gap_entries
         return {
             "goal_distance": slice(0, 1),
             "goal_bearing": slice(1, 3),
@@ -63,7 +72,8 @@ class ObservationLayout:
             "robot_radius": slice(5, 6),
             "obstacles": slice(6, 6 + 4 * k),
             "lidar": slice(6 + 4 * k, 6 + 4 * k + n),
-            **({"previous_mode": slice(6 + 4 * k + n, 6 + 4 * k + n + 3)} if self.previous_mode else {}),
+            **({"obstacle_gaps": slice(6 + 4 * k + n, end)} if self._gap_entries else {}),
+            **({"previous_mode": slice(end, end + 3)} if self.previous_mode else {}),
         }
 
     @cached_property
@@ -102,7 +112,8 @@ class ObservationLayout:
             goal_range, the bearing is exact); ``goal_distance`` (...) [m]; ``v`` [m/s];
             ``w`` [rad/s]; ``robot_radius`` [m]; ``obstacles`` (..., k, 3) centre x, y [m] and
             radius [m] in the robot frame; ``obstacle_mask`` (..., k) bool; ``lidar`` (..., n) [m];
-            with ``previous_mode``, ``previous_mode`` (...) int, -1 after a reset.
+            with ``gap_range``, ``obstacle_gaps`` (..., k) [m] (clipped to +-gap_range); with
+            ``previous_mode``, ``previous_mode`` (...) int, -1 after a reset.
         """
         obs = self._checked(obs)
         s, sc = self.slices, self.sensor
@@ -119,6 +130,8 @@ class ObservationLayout:
             "obstacle_mask": slots[..., 3] > 0.5,
             "lidar": obs[..., s["lidar"]] * sc.lidar_range,
         }
+        if self._gap_entries:
+            fields["obstacle_gaps"] = obs[..., s["obstacle_gaps"]] * sc.gap_range
         if self.previous_mode:
             one_hot = obs[..., s["previous_mode"]]
             fields["previous_mode"] = np.where(one_hot.max(axis=-1) > 0.5, one_hot.argmax(axis=-1), -1)

@@ -88,6 +88,29 @@ def test_obstacle_range_fills_slots_beyond_the_lidar_and_leaves_the_lidar_alone(
         SensorConfig(obstacle_range=0.0)
 
 
+def test_gap_entries_give_each_slots_surface_gap_to_its_nearest_neighbour():
+    # from (0, 0) facing +x: A (2.5 m to its surface), B 0.5 m beyond A, C overlapping B, D 8 m off
+    obstacles = np.array([[3.0, 0.0, 0.5], [4.5, 0.0, 0.5], [4.5, 1.2, 0.8], [0.0, 8.5, 0.5]])
+    plain, gaps = (Sensors(SensorConfig(gap_range=g), RobotConfig()) for g in (None, 2.0))
+    obs = []
+    for sensors in (plain, gaps):
+        sensors.set_scene(obstacles, (9.0, 9.0), (-1.0, -1.0, 10.0, 10.0), 0.2)
+        obs.append(sensors.observe(0.0, 0.0, 0.0, 0.0, 0.0)[0])
+    layout = gaps.layout
+    assert layout.size == plain.layout.size + 5 and "obstacle_gaps" not in plain.layout.slices
+    np.testing.assert_array_equal(obs[1][: plain.layout.size], obs[0])  # the gaps only follow the lidar
+    d = layout.decode(obs[1])
+    # slots by surface distance: A 2.5, B 4.0, C 3.84 -> A, C, B; D lies beyond the 5 m slot range
+    np.testing.assert_allclose(d["obstacles"][:3, 2], [0.5, 0.8, 0.5], atol=1e-6)
+    # A-B 1.5 - 1.0 = 0.5 (A-C: 1.92 - 1.3 = 0.62); B-C overlap: 1.2 - 1.3 = -0.1; empty slots 0
+    np.testing.assert_allclose(d["obstacle_gaps"], [0.5, -0.1, -0.1, 0.0, 0.0], atol=1e-6)
+    lone = Sensors(SensorConfig(gap_range=0.25), RobotConfig())
+    lone.set_scene(obstacles[[0, 3]], (9.0, 9.0), (-1.0, -1.0, 10.0, 10.0), 0.2)
+    assert lone.layout.decode(lone.observe(0.0, 0.0, 0.0, 0.0, 0.0)[0])["obstacle_gaps"][0] == 0.25  # none in range
+    with pytest.raises(ValueError, match="gap_range"):
+        SensorConfig(gap_range=-1.0)
+
+
 def test_speeds_are_the_decoded_speeds_and_refuse_a_wrong_size():
     env = gym.make("MCA-LimitCycle-v0")
     obs, _ = env.reset(seed=3)

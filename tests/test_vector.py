@@ -72,6 +72,17 @@ def test_a_whole_map_sensor_gives_the_single_envs_episodes():
     assert outcomes["collision"] > 0
 
 
+def test_a_gap_sensor_gives_the_single_envs_episodes():
+    rng = np.random.default_rng(5)  # the supervisor ids: the previous controller follows the gaps
+
+    def modes(t, obs):
+        return rng.integers(0, 3, 8) if t % 10 == 0 else np.argmax(obs[:, -3:], axis=1)
+
+    config = {"sensor": {"gap_range": 2.0}}
+    outcomes = _lockstep("MCA-LimitCycle-Supervisor-Dense-v0", 8, 40, 400, modes, config=config)
+    assert sum(outcomes.values()) > 0
+
+
 def test_slow_random_actions_reach_the_time_limit():
     rng = np.random.default_rng(2)
 

@@ -247,6 +247,20 @@ ppo-broad-glc-gaps-2m:
     <<: *flat_1m_64worlds
     n_timesteps: !!float 2e6
 
+# ppo-broad-glc-gaps with each obstacle slot's surface gap to its nearest neighbour in the
+# observation (sensor.gap_range 2 m: 5 more floats, 63 in all); --seed sets the seed
+# (docs/experiments/2026-12-24-glc-teacher-seen-gaps.md).
+ppo-broad-glc-gaps-seen:
+  options:
+    <<: *demos2400k_options
+    env_kwargs:
+      config:
+        reward: {time: -0.03}
+        randomization: *broad
+        sensor: {gap_range: 2.0}
+    warm_start: {<<: *demos2400k_warm, teacher: glc-closed-gaps, processes: 2}
+  hyperparameters: *flat_1m_64worlds
+
 # ppo-broad-demos2400k with a time penalty of -0.05 per step instead of -0.03; --seed sets the seed
 # (docs/experiments/2026-12-17-time-penalty.md).
 ppo-broad-time05:
