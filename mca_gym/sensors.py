@@ -53,7 +53,7 @@ class ObservationLayout:
     @cached_property
     def size(self) -> int:
         """Observation length."""
-        return self.slices["lidar"].stop + self._gap_entries + (3 if self.previous_mode else 0)
+        return max(field.stop for field in self.slices.values())
 
     @cached_property
     def _gap_entries(self) -> int:

@@ -224,25 +224,23 @@ ppo-broad-glc-map:
 # than 2 (R_R + M_s) + 0.4 m apart (teacher: glc-closed-gaps); --seed sets the seed
 # (docs/experiments/2026-12-24-glc-teacher-closed-gaps.md).
 ppo-broad-glc-gaps:
-  options:
+  options: &glc_gaps_options
     <<: *demos2400k_options
-    warm_start: {<<: *demos2400k_warm, teacher: glc-closed-gaps, processes: 2}
+    warm_start: &glc_gaps_warm {<<: *demos2400k_warm, teacher: glc-closed-gaps, processes: 2}
   hyperparameters: *flat_1m_64worlds
 
 # ppo-broad-glc-gaps with the cloning term during PPO weighted 0.3 instead of 1.0; --seed sets the
 # seed (docs/experiments/2026-12-24-glc-teacher-cloning-weight.md).
 ppo-broad-glc-gaps-coef03:
   options:
-    <<: *demos2400k_options
-    warm_start: {<<: *demos2400k_warm, teacher: glc-closed-gaps, processes: 2, coef: 0.3}
+    <<: *glc_gaps_options
+    warm_start: {<<: *glc_gaps_warm, coef: 0.3}
   hyperparameters: *flat_1m_64worlds
 
 # ppo-broad-glc-gaps trained twice as long (2M PPO steps; the learning rate decays over them);
 # --seed sets the seed (docs/experiments/2026-12-24-glc-teacher-two-million-steps.md).
 ppo-broad-glc-gaps-2m:
-  options:
-    <<: *demos2400k_options
-    warm_start: {<<: *demos2400k_warm, teacher: glc-closed-gaps, processes: 2}
+  options: *glc_gaps_options
   hyperparameters:
     <<: *flat_1m_64worlds
     n_timesteps: !!float 2e6
@@ -252,13 +250,12 @@ ppo-broad-glc-gaps-2m:
 # (docs/experiments/2026-12-24-glc-teacher-seen-gaps.md).
 ppo-broad-glc-gaps-seen:
   options:
-    <<: *demos2400k_options
+    <<: *glc_gaps_options
     env_kwargs:
       config:
         reward: {time: -0.03}
         randomization: *broad
         sensor: {gap_range: 2.0}
-    warm_start: {<<: *demos2400k_warm, teacher: glc-closed-gaps, processes: 2}
   hyperparameters: *flat_1m_64worlds
 
 # ppo-broad-demos2400k with a time penalty of -0.05 per step instead of -0.03; --seed sets the seed
