@@ -332,8 +332,9 @@ def settle(
     previous: np.ndarray,
     distance: np.ndarray,
     clearance: np.ndarray,
+    narrow: np.ndarray,
     goal_radius: float,
-    weights: tuple[float, float, float, float, float, float],
+    weights: tuple[float, float, float, float, float, float, float],
     w_threshold: float,
     counts: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
     flags: tuple[np.ndarray, np.ndarray, np.ndarray],
@@ -343,21 +344,22 @@ def settle(
 
     Updates in place the counts (steps, path length [m], steering reversals, last steering
     sign) by :func:`mca_gym.metrics.track_step` and the flags (success, collision, out of
-    bounds) of :class:`mca_gym.metrics.BatchTracker`, and writes terms (T, N) with T >= 5: rows
-    0-4 the :func:`mca_gym.rewards.step_terms` of each world (``weights``: ``rewards.weights_of``),
+    bounds) of :class:`mca_gym.metrics.BatchTracker`, and writes terms (T, N) with T >= 6: rows
+    0-5 the :func:`mca_gym.rewards.step_terms` of each world (``weights``: ``rewards.weights_of``),
     0 outside ``active``. ``previous`` and ``distance`` are the goal distances before and after
     the step [m], ``clearance`` the gap [m] from the disc to the nearest obstacle surface after
-    it. Returns (terminated (N,): reached the goal, touched an obstacle or left the arena; the
-    sum of terms 0-4 (N,), left to right).
+    it, ``narrow`` the :func:`mca_gym.rewards.narrow_gap_factor` after it. Returns (terminated
+    (N,): reached the goal, touched an obstacle or left the arena; the sum of terms 0-5 (N,),
+    left to right).
     """
     steps, path_length, reversals, last_sign = counts
     success, collision, out_of_bounds = flags
-    p, t, c, g, x, x_distance = weights
+    p, t, c, g, x, x_distance, ng = weights
     terminated = np.zeros(len(active), dtype=np.bool_)
     reward = np.zeros(len(active))
     for n in range(len(active)):
         if not active[n]:
-            terms[:5, n] = 0.0
+            terms[:6, n] = 0.0
             continue
         steps[n], path_length[n], reversals[n], last_sign[n] = track_step(
             steps[n], path_length[n], reversals[n], last_sign[n], travelled[n], w[n], w_threshold
@@ -366,9 +368,9 @@ def settle(
         out_of_bounds[n] = not collided[n] and not inside[n]
         failed = collision[n] or out_of_bounds[n]
         success[n] = not failed and distance[n] <= goal_radius
-        terms[0, n], terms[1, n], terms[2, n], terms[3, n], terms[4, n] = step_terms(
-            p, t, c, g, x, x_distance, previous[n], distance[n], failed, success[n], clearance[n]
+        terms[0, n], terms[1, n], terms[2, n], terms[3, n], terms[4, n], terms[5, n] = step_terms(
+            p, t, c, g, x, x_distance, ng, previous[n], distance[n], failed, success[n], clearance[n], narrow[n]
         )
         terminated[n] = success[n] or failed
-        reward[n] = terms[0, n] + terms[1, n] + terms[2, n] + terms[3, n] + terms[4, n]
+        reward[n] = terms[0, n] + terms[1, n] + terms[2, n] + terms[3, n] + terms[4, n] + terms[5, n]
     return terminated, reward

@@ -103,9 +103,23 @@ class RewardConfig:
     robot's disc to the nearest obstacle surface (0 by default: the shipped tasks have no such term)."""
     proximity_distance: float = 0.2
     """Clearance [m] from which ``proximity`` applies (the limit cycles' default safety margin)."""
+    narrow_gap: float = 0.0
+    """Per step, times how far the robot's centre is into a narrow gap (``mca_gym.rewards.narrow_gap_factor``:
+    1 on the segment between the two centres, 0 from a detour of ``narrow_gap_distance`` on); 0 by
+    default: the shipped tasks have no such term."""
+    narrow_gap_width: float = 0.8
+    """A pair of obstacles makes a narrow gap when their surfaces are less than 2 R_R + this [m] apart
+    (touching and overlapping pairs too). 0.8 m = 2 x 0.2 m (the expert's safety margin) + 0.4 m:
+    the gaps the ``glc-closed-gaps`` teacher goes round."""
+    narrow_gap_distance: float = 0.5
+    """Detour [m] from which ``narrow_gap`` applies: how much longer the way from one centre of the pair
+    to the other through the robot's centre is than the straight one."""
 
     def __post_init__(self) -> None:
-        check.fields(self, {"proximity_distance": check.SCALE})  # weights: any finite value, of either sign
+        # weights: any finite value, of either sign
+        check.fields(
+            self, {name: check.SCALE for name in ("proximity_distance", "narrow_gap_width", "narrow_gap_distance")}
+        )
 
 
 @dataclass(frozen=True)

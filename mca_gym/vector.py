@@ -40,7 +40,7 @@ from mca_gym.batch import drive, settle
 from mca_gym.config import MAX_EPISODE_STEPS, EnvConfig, make_env_config
 from mca_gym.metrics import BatchTracker, ControllerTracker, EpisodeMetrics, episode_metrics
 from mca_gym.randomization import check_generation, draw_scenario
-from mca_gym.rewards import TERMS, weights_of
+from mca_gym.rewards import TERMS, narrow_gap_factors, weights_of
 from mca_gym.scenarios import Scenario, resolve_scenario
 from mca_gym.sensors import BatchSensors
 from mca_gym.vector_info import end_info, merge, step_info
@@ -105,6 +105,8 @@ class MCAVectorEnv(VectorEnv):
         self._distance = np.zeros(n)
         self._clearance = np.full(n, np.inf)
         """Gap [m] from each robot's disc to its nearest obstacle surface, at the last observation."""
+        self._narrow = np.zeros(n)
+        """:func:`mca_gym.rewards.narrow_gap_factor` of each robot at the last observation (0 if unweighted)."""
         self._tracker = BatchTracker(n, self.config.robot.w_max)
         robot = self.config.robot
         self._limits = (float(robot.v_max), float(robot.w_max), float(robot.a_max), float(robot.alpha_max))
@@ -322,8 +324,8 @@ class MCAVectorEnv(VectorEnv):
         self._observe(observe)
         terms = np.empty((len(TERMS), self.num_envs))
         terminated, reward = settle(
-            active, collided, inside, travelled, self._w, previous, self._distance, self._clearance, cfg.goal_radius,
-            self._weights, t.w_threshold, (t.steps, t.path_length, t.steering_reversals, t.last_sign),
+            active, collided, inside, travelled, self._w, previous, self._distance, self._clearance, self._narrow,
+            cfg.goal_radius, self._weights, t.w_threshold, (t.steps, t.path_length, t.steering_reversals, t.last_sign),
             (t.success, t.collision, t.out_of_bounds), terms,
         )  # fmt: skip
         return self._obs, dict(zip(TERMS, terms, strict=True)), reward, terminated
@@ -337,6 +339,12 @@ class MCAVectorEnv(VectorEnv):
         )  # fmt: skip
         clearance = self._tracker.observe_clearance(mask, surface, self._robot_radius)
         self._clearance = np.where(mask, clearance, self._clearance)
+        reward = self.config.reward
+        if reward.narrow_gap != 0.0:
+            narrow_gap_factors(
+                self._narrow, mask, self._pose, self._centres, self._radii, self._valid, self._robot_radius,
+                reward.narrow_gap_width, reward.narrow_gap_distance,
+            )  # fmt: skip
 
     def _zero_terms(self) -> dict[str, np.ndarray]:
         return {name: np.zeros(self.num_envs) for name in self._reward_names}

@@ -289,17 +289,19 @@ def test_settle_is_the_single_env_step_per_world_and_leaves_the_inactive_ones():
     active, collided, inside = rng.random(n) < 0.8, rng.random(n) < 0.1, rng.random(n) < 0.9
     travelled, w = rng.uniform(0, 0.05, n), rng.uniform(-2, 2, n)
     previous, distance, clearance = rng.uniform(0, 2, n), rng.uniform(0, 2, n), rng.uniform(-0.1, 1, n)
-    weights = weights_of(RewardConfig(proximity=-0.3))
+    narrow = rng.uniform(0, 1, n)
+    weights = weights_of(RewardConfig(proximity=-0.3, narrow_gap=-0.2))
     counts = (rng.integers(0, 50, n), rng.uniform(0, 5, n), rng.integers(0, 5, n), rng.integers(-1, 2, n))
     flags = tuple(rng.random(n) < 0.5 for _ in range(3))
     before = [c.copy() for c in counts], [f.copy() for f in flags]
-    terms = np.full((6, n), np.nan)
+    terms = np.full((7, n), np.nan)
     terminated, reward = settle(
-        active, collided, inside, travelled, w, previous, distance, clearance, 0.25, weights, 0.2, counts, flags, terms
-    )
+        active, collided, inside, travelled, w, previous, distance, clearance, narrow, 0.25, weights, 0.2, counts,
+        flags, terms,
+    )  # fmt: skip
     for k in range(n):
         if not active[k]:
-            assert (terms[:5, k] == 0.0).all() and reward[k] == 0.0 and not terminated[k]
+            assert (terms[:6, k] == 0.0).all() and reward[k] == 0.0 and not terminated[k]
             assert all(c[k] == b[k] for c, b in zip(counts, before[0], strict=True))
             assert all(f[k] == b[k] for f, b in zip(flags, before[1], strict=True))
             continue
@@ -310,11 +312,12 @@ def test_settle_is_the_single_env_step_per_world_and_leaves_the_inactive_ones():
         out = bool(not collided[k] and not inside[k])
         success = bool(not (collided[k] or out) and distance[k] <= 0.25)
         assert (flags[0][k], flags[1][k], flags[2][k]) == (success, collided[k], out)
-        expected = step_terms(*weights, previous[k], distance[k], bool(collided[k] or out), success, clearance[k])
-        assert tuple(terms[:5, k]) == expected  # bit for bit
-        assert reward[k] == (((expected[0] + expected[1]) + expected[2]) + expected[3]) + expected[4]
+        failed = bool(collided[k] or out)
+        expected = step_terms(*weights, previous[k], distance[k], failed, success, clearance[k], narrow[k])
+        assert tuple(terms[:6, k]) == expected  # bit for bit
+        assert reward[k] == ((((expected[0] + expected[1]) + expected[2]) + expected[3]) + expected[4]) + expected[5]
         assert terminated[k] == (success or collided[k] or out)
-    assert np.isnan(terms[5]).all()  # rows past the task's five are the caller's
+    assert np.isnan(terms[6]).all()  # rows past the task's six are the caller's
 
 
 def test_chord_and_sensors_match_the_scalar_forms():

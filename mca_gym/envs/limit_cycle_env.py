@@ -15,7 +15,7 @@ from mca_gym.config import EnvConfig, make_env_config
 from mca_gym.controllers.mode import Mode
 from mca_gym.metrics import ControllerTracker, EpisodeMetrics, EpisodeTracker
 from mca_gym.randomization import check_generation, draw_scenario
-from mca_gym.rewards import TERMS, task_terms, weights_of
+from mca_gym.rewards import TERMS, narrow_gap_factor, task_terms, weights_of
 from mca_gym.robot import limit_command
 from mca_gym.scenarios import Scenario, resolve_scenario
 from mca_gym.sensors import ObservationLayout, Sensors
@@ -60,8 +60,9 @@ class MCALimitCycleEnv(gym.Env):
     Sum of the named terms in ``info["reward_terms"]`` (weights in ``RewardConfig``):
     ``progress`` = 1.0 x (previous - current goal distance [m]); ``time`` = -0.01 per step;
     ``collision`` = -10 on touching an obstacle or leaving the arena; ``goal`` = +10 on success;
-    ``proximity`` = 0 x max(0, 1 - clearance / 0.2 m) per step (``mca_gym.rewards``; a weight for
-    reward shaping, 0 in every registered id).
+    ``proximity`` = 0 x max(0, 1 - clearance / 0.2 m) per step; ``narrow_gap`` = 0 x how far the
+    robot is into a gap narrower than 2 R_R + 0.8 m between two obstacles (``mca_gym.rewards``;
+    weights for reward shaping, 0 in every registered id).
     The reward depends on the state and the action only, never on who drives.
 
     ## Starting State
@@ -235,7 +236,11 @@ class MCALimitCycleEnv(gym.Env):
         self._scenario = scenario
         self._optimal_length = None
         self._world = World(scenario)
-        self._sensors.set_scene(scenario.obstacle_array, scenario.goal, scenario.bounds, scenario.robot_radius)
+        obstacles = scenario.obstacle_array
+        self._sensors.set_scene(obstacles, scenario.goal, scenario.bounds, scenario.robot_radius)
+        self._obstacles = (
+            np.ascontiguousarray(obstacles[:, :2]), np.ascontiguousarray(obstacles[:, 2]), np.ones(len(obstacles), bool)
+        )  # fmt: skip
         robot = self.config.robot
         self._tracker = EpisodeTracker(self.config.dt, robot.w_max, scenario.robot_radius, robot.v_max, robot.a_max)
         self._v = self._w = 0.0
@@ -257,8 +262,20 @@ class MCALimitCycleEnv(gym.Env):
         tracker.out_of_bounds = not collided and not self._world.inside_bounds(pose[0], pose[1])
         tracker.success = not (collided or tracker.out_of_bounds) and self._distance <= cfg.goal_radius
         failed = collided or tracker.out_of_bounds
-        terms = task_terms(self._weights, previous, self._distance, failed, tracker.success, self._clearance)
+        narrow = self._narrow_gap(pose)
+        terms = task_terms(self._weights, previous, self._distance, failed, tracker.success, self._clearance, narrow)
         return obs, terms, tracker.success or failed
+
+    def _narrow_gap(self, pose: tuple[float, float, float]) -> float:
+        """:func:`mca_gym.rewards.narrow_gap_factor` at ``pose``; 0 when its term's weight is 0 (not computed)."""
+        reward = self.config.reward
+        if reward.narrow_gap == 0.0:
+            return 0.0
+        centres, radii, valid = self._obstacles
+        return narrow_gap_factor(
+            pose[0], pose[1], centres, radii, valid, self.scenario.robot_radius, reward.narrow_gap_width,
+            reward.narrow_gap_distance,
+        )  # fmt: skip
 
     def _observe(self, pose: tuple[float, float, float]) -> np.ndarray:
         x, y, theta = pose

@@ -258,6 +258,19 @@ ppo-broad-glc-gaps-seen:
         sensor: {gap_range: 2.0}
   hyperparameters: *flat_1m_64worlds
 
+# ppo-broad-glc-gaps-seen with the reward term narrow_gap -0.2: per step, times how far the robot is
+# into a gap narrower than 2 R_R + 0.8 m between two obstacles (within a detour of 0.5 m), the gaps
+# the teacher goes round; --seed sets the seed (docs/experiments/2026-12-25-glc-teacher-narrow-gap-cost.md).
+ppo-broad-glc-gaps-narrow:
+  options:
+    <<: *glc_gaps_options
+    env_kwargs:
+      config:
+        reward: {time: -0.03, narrow_gap: -0.2}
+        randomization: *broad
+        sensor: {gap_range: 2.0}
+  hyperparameters: *flat_1m_64worlds
+
 # ppo-broad-demos2400k with a time penalty of -0.05 per step instead of -0.03; --seed sets the seed
 # (docs/experiments/2026-12-17-time-penalty.md).
 ppo-broad-time05:
