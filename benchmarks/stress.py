@@ -13,6 +13,8 @@ policy (``ppo-supervisor`` on the supervisor id, which draws the same maps). Per
 success with its 95% Wilson interval, the failures by kind, the path ratio over the exact optimum
 (successes), switches per episode ("-" for a policy without controllers), and against the expert
 the episodes only one of the two finishes, with McNemar's exact p (``mca_gym.stats.sign_test``).
+A model trained with other sensor settings is run with them by ``--env-kwargs``; the sensors draw
+nothing, so the maps stay the same.
 """
 
 from __future__ import annotations
@@ -60,8 +62,37 @@ REFERENCE = "expert"
 """The policy every other is paired with."""
 
 
-def run_set(name: str, policies: list[str], episodes: int, seed: int, num_envs: int) -> dict[str, Any]:
-    """``train.evaluate`` of ``policies`` (the expert first) on ``episodes`` maps of set ``name``."""
+def set_kwargs(name: str, extra: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Set ``name``'s ``gym.make`` kwargs with ``extra`` merged in, mapping by mapping.
+
+    ``extra`` may add what a set leaves alone (the sensor settings a model was trained with, say);
+    a ValueError names any value it would change that the set fixes, so no set loses its change.
+    """
+    return _merged(STRESS_SETS[name].env_kwargs, extra or {}, name, "")
+
+
+def _merged(base: dict[str, Any], extra: dict[str, Any], name: str, path: str) -> dict[str, Any]:
+    merged = dict(base)
+    for key, value in extra.items():
+        if isinstance(merged.get(key), dict) and isinstance(value, dict):
+            merged[key] = _merged(merged[key], value, name, f"{path}{key}.")
+        elif key in merged:
+            raise ValueError(
+                f"--env-kwargs sets {path}{key} = {value!r}, which stress set {name!r} fixes to {merged[key]!r}; "
+                "leave it out (the set's change is what the benchmark measures)"
+            )
+        else:
+            merged[key] = value
+    return merged
+
+
+def run_set(
+    name: str, policies: list[str], episodes: int, seed: int, num_envs: int, extra: dict[str, Any] | None = None
+) -> dict[str, Any]:
+    """``train.evaluate`` of ``policies`` (the expert first) on ``episodes`` maps of set ``name``.
+
+    ``extra``: more ``gym.make`` kwargs for every policy's env (:func:`set_kwargs`).
+    """
     ordered = [REFERENCE] + [p for p in policies if p != REFERENCE]
     args = Args(
         policy=tuple(ordered),
@@ -70,7 +101,7 @@ def run_set(name: str, policies: list[str], episodes: int, seed: int, num_envs: 
         named=False,
         progress=False,
         num_envs=num_envs,
-        env_kwargs=json.dumps(STRESS_SETS[name].env_kwargs),
+        env_kwargs=json.dumps(set_kwargs(name, extra)),
     )
     return evaluate(args)
 
@@ -109,9 +140,23 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=1000, help="maps per set (seeds --seed ..)")
     parser.add_argument("--seed", type=int, default=0, help="seed of each set's first map")
     parser.add_argument("--num-envs", type=int, default=50, help="worlds stepped at once (train.evaluate --num-envs)")
+    parser.add_argument(
+        "--env-kwargs",
+        type=json.loads,
+        default={},
+        help="JSON of more gym.make kwargs for every policy, merged into each set's (a model's sensor settings, "
+        'e.g. \'{"config": {"sensor": {"gap_range": 2.0}}}\'); refused where it changes what a set fixes',
+    )
     args = parser.parse_args()
+    if not isinstance(args.env_kwargs, dict):
+        parser.error(f"--env-kwargs must be a JSON object, got {args.env_kwargs!r}")
+    for name in args.sets:  # every merge checked before any episode runs
+        try:
+            set_kwargs(name, args.env_kwargs)
+        except ValueError as error:
+            parser.error(str(error))
     for name in args.sets:
-        result = run_set(name, args.policy, args.episodes, args.seed, args.num_envs)
+        result = run_set(name, args.policy, args.episodes, args.seed, args.num_envs, args.env_kwargs)
         print(f"## {name}: {STRESS_SETS[name].description}; seeds {args.seed}..{args.seed + args.episodes - 1}\n")
         print(table(result) + "\n", flush=True)
 

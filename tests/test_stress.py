@@ -8,7 +8,7 @@ import pytest
 
 pytest.importorskip("tqdm")  # the train extra (train.evaluate's progress bar)
 
-from mca_gym.benchmarks.stress import STRESS_SETS, run_set, table  # noqa: E402
+from mca_gym.benchmarks.stress import STRESS_SETS, run_set, set_kwargs, table  # noqa: E402
 
 import mca_gym  # noqa: F401, E402
 
@@ -67,3 +67,26 @@ def test_table_pairs_each_policy_with_the_expert() -> None:
     only_expert = sum(a and not b for a, b in zip(won, lost, strict=True))
     assert f"| {only_expert} / " in random_row
     assert "| - |" in random_row  # the random policy has no controllers: no switch count
+
+
+def test_more_kwargs_add_to_a_set_and_never_change_what_it_fixes() -> None:
+    sensor = {"config": {"sensor": {"gap_range": 2.0}}}
+    merged = set_kwargs("tight-gaps", sensor)
+    assert merged["config"]["sensor"] == {"gap_range": 2.0}
+    assert merged["config"]["generator"] == STRESS_SETS["tight-gaps"].env_kwargs["config"]["generator"]
+    assert "sensor" not in STRESS_SETS["tight-gaps"].env_kwargs["config"]  # the set itself is untouched
+    assert set_kwargs("crowded") == STRESS_SETS["crowded"].env_kwargs
+    with pytest.raises(ValueError, match="config.generator.robot_radius"):
+        set_kwargs("large-robot", {"config": {"generator": {"robot_radius": 0.3}}})
+    with pytest.raises(ValueError, match="config.density"):
+        set_kwargs("tight-gaps", {"config": {"density": "default"}})
+    plain, seen = (
+        gym.make("MCA-LimitCycle-v0", **kwargs) for kwargs in (set_kwargs("crowded"), set_kwargs("crowded", sensor))
+    )
+    for seed in range(3):  # the sensor draws nothing: the same maps
+        plain.reset(seed=seed)
+        seen.reset(seed=seed)
+        assert plain.unwrapped.scenario == seen.unwrapped.scenario
+    assert seen.observation_space.shape[0] == plain.observation_space.shape[0] + 5  # one gap entry per slot
+    result = run_set("crowded", ["random"], episodes=2, seed=0, num_envs=2, extra=sensor)
+    assert [len(result["records"][name]) for name in ("expert", "random")] == [2, 2]
