@@ -271,6 +271,21 @@ ppo-broad-glc-gaps-narrow:
         sensor: {gap_range: 2.0}
   hyperparameters: *flat_1m_64worlds
 
+# ppo-broad-demos2400k (the shipped flat recipe) on wider size ranges: robot radius 0.1-0.45 m
+# instead of 0.1-0.35 m and obstacle radii x 0.7-1.6 instead of x 0.7-1.3; --seed sets the seed
+# (docs/experiments/2026-12-25-wider-sizes.md).
+ppo-broad-sizes:
+  options:
+    <<: *demos2400k_options
+    env_kwargs:
+      config:
+        reward: {time: -0.03}
+        randomization:
+          <<: *broad
+          robot_radius: [0.1, 0.45]
+          radius_factor: [0.7, 1.6]
+  hyperparameters: *flat_1m
+
 # ppo-broad-demos2400k with a time penalty of -0.05 per step instead of -0.03; --seed sets the seed
 # (docs/experiments/2026-12-17-time-penalty.md).
 ppo-broad-time05:
