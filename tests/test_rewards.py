@@ -84,16 +84,20 @@ def test_registered_ids_have_no_shaping_terms():
             env.reset()
 
 
-def test_proximity_term_follows_the_clearance_in_the_single_and_the_vector_env():
-    n, seed = 8, 40
-    singles = [gym.make("MCA-LimitCycle-v0", **SHAPED) for _ in range(n)]
-    vec = gym.make_vec("MCA-LimitCycle-v0", num_envs=n, **SHAPED)
+def _lockstep(env_id: str, kwargs: dict, seed: int, rng_seed: int, n: int = 8, steps: int = 400):
+    """n single envs and a vector env of n, made with ``kwargs``, stepped with the same forward actions.
+
+    Yields, for every single-env step: (the single env, its index, reward, info, the vector env's
+    rewards and info of that step).
+    """
+    singles = [gym.make(env_id, **kwargs) for _ in range(n)]
+    vec = gym.make_vec(env_id, num_envs=n, **kwargs)
     for i, env in enumerate(singles):
         env.reset(seed=seed + i)
     vec.reset(seed=seed)
-    rng = np.random.default_rng(1)
-    pending, shaped = np.zeros(n, dtype=bool), 0
-    for _ in range(400):
+    rng = np.random.default_rng(rng_seed)
+    pending = np.zeros(n, dtype=bool)
+    for _ in range(steps):
         actions = rng.uniform(-1.0, 1.0, (n, 2)).astype(np.float32)
         actions[:, 0] = np.abs(actions[:, 0])
         _, rewards, _, _, info_v = vec.step(actions)
@@ -103,41 +107,29 @@ def test_proximity_term_follows_the_clearance_in_the_single_and_the_vector_env()
                 pending[i] = False
                 continue
             _, reward, terminated, truncated, info = env.step(actions[i])
-            term = info["reward_terms"]["proximity"]
-            assert term == pytest.approx(-0.5 * max(0.0, 1.0 - _clearance(env) / 0.4), abs=1e-9)
-            assert info_v["reward_terms"]["proximity"][i] == term and rewards[i] == pytest.approx(reward, abs=1e-9)
-            assert reward == pytest.approx(sum(info["reward_terms"].values()))
-            shaped += term < 0.0
+            yield env, i, reward, info, rewards, info_v
             pending[i] = terminated or truncated
+
+
+def test_proximity_term_follows_the_clearance_in_the_single_and_the_vector_env():
+    shaped = 0
+    for env, i, reward, info, rewards, info_v in _lockstep("MCA-LimitCycle-v0", SHAPED, 40, 1):
+        term = info["reward_terms"]["proximity"]
+        assert term == pytest.approx(-0.5 * max(0.0, 1.0 - _clearance(env) / 0.4), abs=1e-9)
+        assert info_v["reward_terms"]["proximity"][i] == term and rewards[i] == pytest.approx(reward, abs=1e-9)
+        assert reward == pytest.approx(sum(info["reward_terms"].values()))
+        shaped += term < 0.0
     assert shaped > 50  # the term was exercised
 
 
 def test_narrow_gap_term_follows_the_geometry_in_the_single_and_the_vector_env():
-    shaping = {"narrow_gap": -0.2, "narrow_gap_width": 3.0, "narrow_gap_distance": 1.5}
-    kwargs = {"config": {"reward": shaping}}
-    n, seed = 8, 60
-    singles = [gym.make("MCA-LimitCycle-Dense-v0", **kwargs) for _ in range(n)]
-    vec = gym.make_vec("MCA-LimitCycle-Dense-v0", num_envs=n, **kwargs)
-    for i, env in enumerate(singles):
-        env.reset(seed=seed + i)
-    vec.reset(seed=seed)
-    rng = np.random.default_rng(2)
-    pending, shaped = np.zeros(n, dtype=bool), 0
-    for _ in range(400):
-        actions = rng.uniform(-1.0, 1.0, (n, 2)).astype(np.float32)
-        actions[:, 0] = np.abs(actions[:, 0])
-        _, rewards, _, _, info_v = vec.step(actions)
-        for i, env in enumerate(singles):
-            if pending[i]:  # next-step autoreset: the vector env resets this sub-env now
-                env.reset()
-                pending[i] = False
-                continue
-            _, reward, terminated, truncated, info = env.step(actions[i])
-            scenario, (x, y, _) = env.unwrapped.scenario, env.unwrapped.pose
-            expected = _factor(x, y, scenario.obstacle_array, scenario.robot_radius, 3.0, 1.5)
-            term = info["reward_terms"]["narrow_gap"]
-            assert term == -0.2 * expected
-            assert info_v["reward_terms"]["narrow_gap"][i] == term and rewards[i] == reward  # bit for bit
-            shaped += term < 0.0
-            pending[i] = terminated or truncated
+    kwargs = {"config": {"reward": {"narrow_gap": -0.2, "narrow_gap_width": 3.0, "narrow_gap_distance": 1.5}}}
+    shaped = 0
+    for env, i, reward, info, rewards, info_v in _lockstep("MCA-LimitCycle-Dense-v0", kwargs, 60, 2):
+        scenario, (x, y, _) = env.unwrapped.scenario, env.unwrapped.pose
+        expected = _factor(x, y, scenario.obstacle_array, scenario.robot_radius, 3.0, 1.5)
+        term = info["reward_terms"]["narrow_gap"]
+        assert term == -0.2 * expected
+        assert info_v["reward_terms"]["narrow_gap"][i] == term and rewards[i] == reward  # bit for bit
+        shaped += term < 0.0
     assert shaped > 50  # the term was exercised
