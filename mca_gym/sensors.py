@@ -174,6 +174,11 @@ class Sensors:
         self._bounds = np.array([bounds], dtype=float)
         self._robot_radius = np.array([robot_radius], dtype=float)
 
+    @property
+    def scene(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The cached geometry, one world: centres (1, M, 2), radii (1, M), valid (1, M), robot radius (1,) [m]."""
+        return self._centres, self._radii, self._valid, self._robot_radius
+
     def observe(self, x: float, y: float, theta: float, v: float, w: float) -> tuple[np.ndarray, float, float]:
         """Observation (float32, in [-1, 1]), distance [m] to the nearest obstacle surface, goal distance [m]."""
         out = np.empty(self.layout.size, dtype=np.float32)

@@ -236,11 +236,7 @@ class MCALimitCycleEnv(gym.Env):
         self._scenario = scenario
         self._optimal_length = None
         self._world = World(scenario)
-        obstacles = scenario.obstacle_array
-        self._sensors.set_scene(obstacles, scenario.goal, scenario.bounds, scenario.robot_radius)
-        self._obstacles = (
-            np.ascontiguousarray(obstacles[:, :2]), np.ascontiguousarray(obstacles[:, 2]), np.ones(len(obstacles), bool)
-        )  # fmt: skip
+        self._sensors.set_scene(scenario.obstacle_array, scenario.goal, scenario.bounds, scenario.robot_radius)
         robot = self.config.robot
         self._tracker = EpisodeTracker(self.config.dt, robot.w_max, scenario.robot_radius, robot.v_max, robot.a_max)
         self._v = self._w = 0.0
@@ -271,9 +267,9 @@ class MCALimitCycleEnv(gym.Env):
         reward = self.config.reward
         if reward.narrow_gap == 0.0:
             return 0.0
-        centres, radii, valid = self._obstacles
+        centres, radii, valid, robot_radius = self._sensors.scene  # the geometry the observation reads
         return narrow_gap_factor(
-            pose[0], pose[1], centres, radii, valid, self.scenario.robot_radius, reward.narrow_gap_width,
+            pose[0], pose[1], centres[0], radii[0], valid[0], robot_radius[0], reward.narrow_gap_width,
             reward.narrow_gap_distance,
         )  # fmt: skip
 
