@@ -5,6 +5,7 @@ episode_start, deterministic)``. Names: ``expert`` (limit-cycle MCA, Lyapunov at
 ``expert-pid`` (same, PID attraction), ``expert-local`` (same, with the purely local side rule
 ``direction_rule="visible-extent"`` instead of the shortest path through the sensed map),
 ``expert-afresh`` (same, deciding each cluster's side afresh at every step, ``hold_direction=False``),
+``expert-close`` (same, with the safety margin M_s = :data:`CLOSE_MARGIN` instead of 0.2 m),
 ``glc`` (gLC* plan on the known map, followed by the reactive controllers), ``glc-expert-margin``
 (the same, planning with the expert's safety margin M_s = 0.2 m instead of the teaching code's
 0.14 m), ``glc-closed-gaps`` (``glc-expert-margin`` planning round every pair of obstacles whose
@@ -24,6 +25,7 @@ from typing import Any
 import numpy as np
 from mca_gym.baselines.ppo import SHIPPED, load_ppo  # torch and SB3 are imported only when a model loads
 
+from mca_gym.controllers.limit_cycle import LimitCycleConfig
 from mca_gym.controllers.supervisor import SupervisorConfig
 from mca_gym.policies import ExpertPolicy
 
@@ -60,6 +62,9 @@ POLICIES: dict[str, Callable[[Any], Any]] = {
     "expert-pid": lambda env: ExpertPolicy.for_env(env, attraction="pid"),
     "expert-local": lambda env: ExpertPolicy.for_env(env, config=SupervisorConfig(direction_rule="visible-extent")),
     "expert-afresh": lambda env: ExpertPolicy.for_env(env, config=SupervisorConfig(hold_direction=False)),
+    "expert-close": lambda env: ExpertPolicy.for_env(
+        env, config=SupervisorConfig(limit_cycle=LimitCycleConfig(safety_margin=CLOSE_MARGIN))
+    ),
     "random": lambda env: RandomPolicy(getattr(env, "single_action_space", env.action_space), seed=0),
     "glc": lambda env: _glc(env),
     "glc-expert-margin": lambda env: _glc(env, expert_margin=True),
@@ -72,6 +77,10 @@ POLICIES: dict[str, Callable[[Any], Any]] = {
 """Factories ``env -> policy``; later modules add entries with :func:`register_policy`."""
 
 
+CLOSE_MARGIN = 0.15
+"""Safety margin M_s [m] of ``expert-close``: its limit cycles pass 0.05 m closer to every obstacle
+than the expert's (``LimitCycleConfig.safety_margin``, 0.2 m), so its paths are shorter."""
+
 GAP_CLOSING = 0.4
 """Width [m] that ``glc-closed-gaps`` adds to the narrowest gap gLC* could thread, 2 (R_R + M_s):
 narrower gaps between two obstacle surfaces are closed."""
@@ -81,7 +90,6 @@ def _glc(env: Any, expert_margin: bool = False, gap_closing: float | None = None
     """gLC*'s policy; with ``expert_margin``, planning with the expert's M_s (``LimitCycleConfig.safety_margin``)."""
     from mca_gym.baselines.glc import GLCPolicy  # the planner's follower reads the map: built on demand
 
-    from mca_gym.controllers.limit_cycle import LimitCycleConfig
     from mca_gym.planning.config import GLCConfig
 
     config = GLCConfig(safety_margin=LimitCycleConfig().safety_margin) if expert_margin else None

@@ -163,3 +163,15 @@ def test_memory_clear_starts_new_episodes_in_the_given_rows_only():
     memory.clear(np.array([False, True, False]))
     assert memory.count.tolist() == [2, 0, 2] and memory.active.tolist() == [1, -1, 1]
     assert memory.best_distance.tolist() == [4.0, np.inf, 4.0] and len(memory) == 3
+
+
+def test_expert_close_runs_its_limit_cycles_with_the_smaller_safety_margin():
+    from mca_gym.baselines import CLOSE_MARGIN, make_policy
+
+    lone = gym.make("MCA-LimitCycle-v0", scenario="report-one-obstacle")
+    close, expert = make_policy("expert-close", lone), make_policy("expert", lone)
+    assert close.config.limit_cycle.safety_margin == CLOSE_MARGIN < expert.config.limit_cycle.safety_margin
+    a, b = (run_episode(lone, policy).metrics for policy in (expert, close))
+    # the same one avoidance (two switches), on a circle 0.05 m nearer the obstacle: a nearer pass, a shorter path
+    assert a.success and b.success and a.switches == b.switches == 2
+    assert 0.0 < b.min_clearance < a.min_clearance - 0.03 and b.path_length < a.path_length

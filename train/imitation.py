@@ -48,7 +48,16 @@ from mca_gym import validation as check
 
 SUPERVISOR_ONLY = ("fit_after_random", "switch_weight", "lag")
 """WarmStart fields that act on controller switches, so only on the supervisor task."""
-TEACHERS = ("expert", "expert-pid", "expert-local", "expert-afresh", "glc", "glc-expert-margin", "glc-closed-gaps")
+TEACHERS = (
+    "expert",
+    "expert-pid",
+    "expert-local",
+    "expert-afresh",
+    "expert-close",
+    "glc",
+    "glc-expert-margin",
+    "glc-closed-gaps",
+)
 """Policies (names of ``mca_gym.baselines.make_policy``) that can teach: they act from any state they
 are put in and expose their controller per env (``mca_gym.policies.ControllerState``)."""
 
@@ -88,9 +97,10 @@ class WarmStart:
     same seed (other episodes, other draws); DAgger rounds run in this process."""
     teacher: str = "expert"
     """Policy that drives the demonstrations and labels every state (one of ``TEACHERS``): ``expert``,
-    the MCA on the observation, or ``glc``, gLC* planning on each world's known map, which the
-    learner does not observe (``glc-expert-margin``: with the expert's safety margin;
-    ``glc-closed-gaps``: that, going round the pairs of obstacles with narrow gaps between them)."""
+    the MCA on the observation, a variant of it (``expert-close``: a 0.15 m safety margin), or
+    ``glc``, gLC* planning on each world's known map, which the learner does not observe
+    (``glc-expert-margin``: with the expert's safety margin; ``glc-closed-gaps``: that, going round
+    the pairs of obstacles with narrow gaps between them)."""
 
     def __post_init__(self) -> None:
         check.fields(
