@@ -5,7 +5,7 @@ episode_start, deterministic)``. Names: ``expert`` (limit-cycle MCA, Lyapunov at
 ``expert-pid`` (same, PID attraction), ``expert-local`` (same, with the purely local side rule
 ``direction_rule="visible-extent"`` instead of the shortest path through the sensed map),
 ``expert-afresh`` (same, deciding each cluster's side afresh at every step, ``hold_direction=False``),
-``expert-close`` (same, with the safety margin M_s = :data:`CLOSE_MARGIN` instead of 0.2 m),
+``expert-margin:M`` (same, with the safety margin M_s = M [m] instead of 0.2 m),
 ``glc`` (gLC* plan on the known map, followed by the reactive controllers), ``glc-expert-margin``
 (the same, planning with the expert's safety margin M_s = 0.2 m instead of the teaching code's
 0.14 m), ``glc-closed-gaps`` (``glc-expert-margin`` planning round every pair of obstacles whose
@@ -62,9 +62,6 @@ POLICIES: dict[str, Callable[[Any], Any]] = {
     "expert-pid": lambda env: ExpertPolicy.for_env(env, attraction="pid"),
     "expert-local": lambda env: ExpertPolicy.for_env(env, config=SupervisorConfig(direction_rule="visible-extent")),
     "expert-afresh": lambda env: ExpertPolicy.for_env(env, config=SupervisorConfig(hold_direction=False)),
-    "expert-close": lambda env: ExpertPolicy.for_env(
-        env, config=SupervisorConfig(limit_cycle=LimitCycleConfig(safety_margin=CLOSE_MARGIN))
-    ),
     "random": lambda env: RandomPolicy(getattr(env, "single_action_space", env.action_space), seed=0),
     "glc": lambda env: _glc(env),
     "glc-expert-margin": lambda env: _glc(env, expert_margin=True),
@@ -76,10 +73,6 @@ POLICIES: dict[str, Callable[[Any], Any]] = {
 }
 """Factories ``env -> policy``; later modules add entries with :func:`register_policy`."""
 
-
-CLOSE_MARGIN = 0.15
-"""Safety margin M_s [m] of ``expert-close``: its limit cycles pass 0.05 m closer to every obstacle
-than the expert's (``LimitCycleConfig.safety_margin``, 0.2 m), so its paths are shorter."""
 
 GAP_CLOSING = 0.4
 """Width [m] that ``glc-closed-gaps`` adds to the narrowest gap gLC* could thread, 2 (R_R + M_s):
@@ -110,6 +103,10 @@ def _shipped_ppo(name: str, env: Any) -> Any:
 ENSEMBLES = {"ppo-ensemble", "ppo-supervisor-ensemble"}
 """Prefixes of ensembles of one's own model zips, flat or supervisor: ``ppo-ensemble:A.zip,B.zip,C.zip``."""
 
+MARGIN = "expert-margin"
+"""Prefix of the expert with another safety margin: ``expert-margin:0.15`` runs the limit cycles at
+M_s = 0.15 m (``LimitCycleConfig.safety_margin``; the expert's is 0.2 m), so closer to every obstacle."""
+
 SUPERVISOR_POLICIES = {"ppo-supervisor", "ppo-supervisor-ensemble"}
 """Policies that pick a controller (Discrete(3)) and so run on the supervisor variant of an id."""
 
@@ -120,14 +117,30 @@ def _split(name: str) -> tuple[str, str | None]:
     An ensemble's path is its comma-separated list of model zips.
     """
     base, sep, path = name.partition(":")
-    return (base, path) if sep and (base in SHIPPED or base in ENSEMBLES) else (name, None)
+    return (base, path) if sep and (base in SHIPPED or base in ENSEMBLES or base == MARGIN) else (name, None)
+
+
+def _margin(name: str, text: str) -> float:
+    """The safety margin [m] of ``expert-margin:M``, checked: a finite number >= 0."""
+    try:
+        margin = float(text)
+    except ValueError:
+        margin = float("nan")
+    if not np.isfinite(margin) or margin < 0:
+        raise ValueError(f"policy {name!r}: the safety margin must be a number of metres >= 0, e.g. {MARGIN}:0.15")
+    return margin
 
 
 def is_policy(name: str) -> bool:
-    """A registered name, ``ppo:PATH`` / ``ppo-supervisor:PATH`` (a model zip of one's own), or an ensemble of zips."""
+    """A registered name, ``ppo:PATH`` (a model zip of one's own), an ensemble of zips, or ``expert-margin:M``."""
     base, path = _split(name)
     if base in ENSEMBLES:
         return bool(path)
+    if base == MARGIN:
+        try:
+            return _margin(name, path or "") >= 0
+        except ValueError:
+            return False
     return base in POLICIES and (path is None or bool(path))
 
 
@@ -150,7 +163,7 @@ def register_policy(name: str, factory: Callable[[Any], Any]) -> None:
 
 
 def make_policy(name: str, env: Any) -> Any:
-    """Build the named policy for ``env``; ``ppo:PATH`` loads the PPO model zip at PATH."""
+    """Build the named policy for ``env``; ``ppo:PATH`` loads a model zip, ``expert-margin:M`` sets M_s [m]."""
     base, path = _split(name)
     if base in ENSEMBLES:
         from mca_gym.baselines.ensemble import load_ensemble
@@ -158,6 +171,9 @@ def make_policy(name: str, env: Any) -> Any:
         if not path:
             raise ValueError(f"policy {name!r} names no models; write {base}:A.zip,B.zip,C.zip")
         return load_ensemble(path.split(","), env=env)
+    if base == MARGIN:
+        config = SupervisorConfig(limit_cycle=LimitCycleConfig(safety_margin=_margin(name, path or "")))
+        return ExpertPolicy.for_env(env, config=config)
     if path:
         return load_ppo(path, env=env)
     if name not in POLICIES:
@@ -167,6 +183,7 @@ def make_policy(name: str, env: Any) -> Any:
 
 __all__ = [
     "ENSEMBLES",
+    "MARGIN",
     "POLICIES",
     "SUPERVISOR_POLICIES",
     "RandomPolicy",

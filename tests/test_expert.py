@@ -165,13 +165,18 @@ def test_memory_clear_starts_new_episodes_in_the_given_rows_only():
     assert memory.best_distance.tolist() == [4.0, np.inf, 4.0] and len(memory) == 3
 
 
-def test_expert_close_runs_its_limit_cycles_with_the_smaller_safety_margin():
-    from mca_gym.baselines import CLOSE_MARGIN, make_policy
+def test_expert_margin_runs_its_limit_cycles_with_the_margin_it_is_named_with():
+    from mca_gym.baselines import is_policy, make_policy
 
     lone = gym.make("MCA-LimitCycle-v0", scenario="report-one-obstacle")
-    close, expert = make_policy("expert-close", lone), make_policy("expert", lone)
-    assert close.config.limit_cycle.safety_margin == CLOSE_MARGIN < expert.config.limit_cycle.safety_margin
+    close, expert = make_policy("expert-margin:0.15", lone), make_policy("expert", lone)
+    assert close.config.limit_cycle.safety_margin == 0.15 and expert.config.limit_cycle.safety_margin == 0.2
     a, b = (run_episode(lone, policy).metrics for policy in (expert, close))
     # the same one avoidance (two switches), on a circle 0.05 m nearer the obstacle: a nearer pass, a shorter path
     assert a.success and b.success and a.switches == b.switches == 2
     assert 0.0 < b.min_clearance < a.min_clearance - 0.03 and b.path_length < a.path_length
+    assert is_policy("expert-margin:0") and is_policy("expert-margin:0.175")
+    for bad in ("expert-margin", "expert-margin:", "expert-margin:-0.1", "expert-margin:nan", "expert-margin:wide"):
+        assert not is_policy(bad)
+    with pytest.raises(ValueError, match="safety margin must be a number of metres >= 0"):
+        make_policy("expert-margin:-0.1", lone)

@@ -168,6 +168,7 @@ def test_lag_runs_the_old_controller_where_the_expert_switches():
         ({"lag": 0.5}, "needs warm_start.steps"),
         ({"fit_after_random": False}, "needs warm_start.steps"),
         ({"steps": 10, "teacher": "dwa"}, "warm_start.teacher must be one of expert, "),
+        ({"steps": 10, "teacher": "expert-margin:-0.05"}, r"or expert-margin:M \(a safety margin M >= 0"),
     ],
 )
 def test_warm_start_config_refuses_what_could_not_work(fields, match):
@@ -263,6 +264,19 @@ def test_a_glc_teacher_labels_its_own_episodes_in_one_world_and_in_many():
             differ += not np.allclose(expert_action, label)
             obs, *_ = env.step(action)
         assert differ > 0  # the labels are the planner's, not the expert's
+
+
+def test_the_expert_with_another_margin_labels_with_its_own_limit_cycles():
+    model = PPO("MlpPolicy", gym.make("MCA-LimitCycle-v0"), n_steps=64, seed=0, device="cpu")
+    data = {}
+    for teacher in ("expert", "expert-margin:0.15"):
+        config = imitation.WarmStart(steps=400, epochs=1, noise=0.0, teacher=teacher, num_envs=2)
+        reports, data[teacher] = imitation.warm_start(model, "MCA-LimitCycle-v0", config, seed=0)
+        assert [r.driver for r in reports] == [teacher] and len(data[teacher]) == 400
+    # the same first states, then labels that part where an obstacle comes within the influence circles
+    labels = [np.array(data[t].labels) for t in ("expert", "expert-margin:0.15")]
+    np.testing.assert_array_equal(labels[0][:2], labels[1][:2])
+    assert not np.array_equal(labels[0], labels[1])
 
 
 def test_warm_start_reports_its_teacher_as_round_zeros_driver():

@@ -44,6 +44,7 @@ import numpy as np
 from mca_gym.train.cloning import fit
 from mca_gym.train.rollouts import Demonstrations, roll_out_in_processes, teaching
 
+from mca_gym import baselines
 from mca_gym import validation as check
 
 SUPERVISOR_ONLY = ("fit_after_random", "switch_weight", "lag")
@@ -53,13 +54,18 @@ TEACHERS = (
     "expert-pid",
     "expert-local",
     "expert-afresh",
-    "expert-close",
     "glc",
     "glc-expert-margin",
     "glc-closed-gaps",
 )
 """Policies (names of ``mca_gym.baselines.make_policy``) that can teach: they act from any state they
-are put in and expose their controller per env (``mca_gym.policies.ControllerState``)."""
+are put in and expose their controller per env (``mca_gym.policies.ControllerState``). The expert
+with another safety margin, ``expert-margin:M``, teaches too."""
+
+
+def is_teacher(name: str) -> bool:
+    """One of :data:`TEACHERS`, or ``expert-margin:M`` with a margin M >= 0 [m]."""
+    return name in TEACHERS or (name.startswith(f"{baselines.MARGIN}:") and baselines.is_policy(name))
 
 
 @dataclass(frozen=True)
@@ -97,7 +103,7 @@ class WarmStart:
     same seed (other episodes, other draws); DAgger rounds run in this process."""
     teacher: str = "expert"
     """Policy that drives the demonstrations and labels every state (one of ``TEACHERS``): ``expert``,
-    the MCA on the observation, a variant of it (``expert-close``: a 0.15 m safety margin), or
+    the MCA on the observation, a variant of it (``expert-margin:0.15``: a 0.15 m safety margin), or
     ``glc``, gLC* planning on each world's known map, which the learner does not observe
     (``glc-expert-margin``: with the expert's safety margin; ``glc-closed-gaps``: that, going round
     the pairs of obstacles with narrow gaps between them)."""
@@ -123,8 +129,11 @@ class WarmStart:
             for name, value in (("noise", self.noise), ("dagger_rounds", self.dagger_rounds), ("coef", self.coef))
             if value
         ] + [name for name in SUPERVISOR_ONLY if getattr(self, name) != getattr(WarmStart, name)]
-        if self.teacher not in TEACHERS:
-            raise ValueError(f"warm_start.teacher must be one of {', '.join(TEACHERS)}, got {self.teacher!r}")
+        if not is_teacher(self.teacher):
+            raise ValueError(
+                f"warm_start.teacher must be one of {', '.join(TEACHERS)} or {baselines.MARGIN}:M "
+                f"(a safety margin M >= 0 in metres), got {self.teacher!r}"
+            )
         if needs_demonstrations and not self.steps:
             raise ValueError(f"warm_start.{needs_demonstrations[0]} needs warm_start.steps > 0 (the demonstrations)")
 

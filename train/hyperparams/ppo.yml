@@ -287,12 +287,20 @@ ppo-broad-sizes:
   hyperparameters: *flat_1m
 
 # ppo-broad-demos2400k (the shipped flat recipe) taught by the expert with a 0.15 m safety margin
-# instead of 0.2 m (warm_start.teacher: expert-close); --seed sets the seed
+# instead of 0.2 m (warm_start.teacher: expert-margin:0.15); --seed sets the seed
 # (docs/experiments/2026-12-25-close-margin-teacher.md).
 ppo-broad-close-teacher:
   options:
     <<: *demos2400k_options
-    warm_start: {<<: *demos2400k_warm, teacher: expert-close}
+    warm_start: {<<: *demos2400k_warm, teacher: 'expert-margin:0.15'}
+  hyperparameters: *flat_1m
+
+# ppo-broad-close-teacher with the teacher's safety margin 0.175 m (warm_start.teacher:
+# expert-margin:0.175); --seed sets the seed (docs/experiments/2026-12-25-close-margin-teacher.md).
+ppo-broad-close-teacher-175:
+  options:
+    <<: *demos2400k_options
+    warm_start: {<<: *demos2400k_warm, teacher: 'expert-margin:0.175'}
   hyperparameters: *flat_1m
 
 # ppo-broad-demos2400k with a time penalty of -0.05 per step instead of -0.03; --seed sets the seed
