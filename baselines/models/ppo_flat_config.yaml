@@ -20,14 +20,14 @@ hyperparams:
 args:
   env_id: MCA-LimitCycle-v0
   total_timesteps: null
-  seed: 0
+  seed: 1
   n_envs: null
   vec_env: batched
   env_kwargs: '{"config": {"reward": {"time": -0.03}, "randomization": {"dense_probability":
     0.5, "robot_radius": [0.1, 0.35], "radius_factor": [0.7, 1.3], "arena": [8.0,
     11.0], "start_goal_distance": [4.0, 7.0]}}}'
   hyperparams: /work/main/train/hyperparams/ppo.yml
-  runs_dir: /work/d2400/runs
+  runs_dir: /tmp/s42/c175/runs
   eval_freq: 50000
   eval_episodes: 100
   checkpoint_freq: 50000
@@ -43,18 +43,53 @@ args:
     switch_weight: 1.0
     lag: 0.0
     num_envs: 64
-  recipe: ppo-broad-demos2400k
-  progress: true
+    processes: 1
+    teacher: expert-margin:0.175
+  recipe: ppo-broad-close-teacher-175
+  progress: false
   device: cpu
-  torch_threads: 1
+  torch_threads: null
+  critic_thread: true
 n_envs: 2
 total_timesteps: 1000000
 mca_gym: 0.1.0
+environment:
+  python: 3.11.7
+  packages:
+    torch: 2.13.0+cpu
+    numpy: 2.4.6
+    numba: 0.68.1
+    llvmlite: 0.50.0
+    stable-baselines3: 2.9.2
+    gymnasium: 1.4.0
+    pymunk: 7.4.0
+  cpu: AMD EPYC
+  torch_cpu_capability: AVX512
+  numpy_cpu_features:
+  - AVX
+  - AVX2
+  - AVX512BF16
+  - AVX512BITALG
+  - AVX512BW
+  - AVX512CD
+  - AVX512DQ
+  - AVX512F
+  - AVX512IFMA
+  - AVX512VBMI
+  - AVX512VBMI2
+  - AVX512VL
+  - AVX512VNNI
+  - AVX512VPOPCNTDQ
+  - AVX512_CLX
+  - AVX512_CNL
+  - AVX512_ICL
+  - AVX512_SKX
+  - FMA3
 warm_start:
 - round: 0
-  driver: expert
+  driver: expert-margin:0.175
   transitions: 2400000
-  episodes: 12498
-  success_rate: 0.9763962233957433
-  fit_loss: -0.9760684847831727
-warm_start_seconds: 332.02230739593506
+  episodes: 12630
+  success_rate: 0.9790182106096595
+  fit_loss: -1.2488833010196685
+warm_start_seconds: 201.3055944442749

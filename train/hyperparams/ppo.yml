@@ -298,7 +298,7 @@ ppo-broad-close-teacher:
 # ppo-broad-close-teacher with the teacher's safety margin 0.175 m (warm_start.teacher:
 # expert-margin:0.175); --seed sets the seed (docs/experiments/2026-12-25-close-margin-teacher.md).
 ppo-broad-close-teacher-175:
-  options:
+  options: &close175_options
     <<: *demos2400k_options
     warm_start: {<<: *demos2400k_warm, teacher: 'expert-margin:0.175'}
   hyperparameters: *flat_1m
@@ -340,10 +340,14 @@ ppo-broad-net512:
       net_arch: [512, 512]
       log_std_init: -0.5
 
-# The shipped flat model: ppo-broad-demos2400k with seed 0, chosen on 2,000 unused episodes by the
-# rule of docs/experiments/2026-12-17-flat-selection-on-a-larger-set.md.
+# The shipped flat model: ppo-broad-close-teacher-175 with seed 1, chosen and checked on unused
+# episodes by the rule of docs/experiments/2026-12-25-close-margin-teacher.md. The model shipped
+# before it (2026-12-17 to 2026-12-25) is ppo-broad-demos2400k with seed 0.
 ppo:
-  <<: *broad_demos2400k
+  options:
+    <<: *close175_options
+    seed: 1
+  hyperparameters: *flat_1m
 
 # The supervisor on the broad distribution (docs/experiments/2026-12-15-broad-distribution.md);
 # shipped, with seed 2, until 2026-12-17.
