@@ -138,9 +138,10 @@ def is_policy(name: str) -> bool:
         return bool(path)
     if base == MARGIN:
         try:
-            return _margin(name, path or "") >= 0
+            _margin(name, path or "")
         except ValueError:
             return False
+        return True
     return base in POLICIES and (path is None or bool(path))
 
 

@@ -44,13 +44,19 @@ def pairs_per_second(env_id: str, env_kwargs: dict, config: imitation.WarmStart,
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--recipe", default="ppo", help="recipe whose env id, env kwargs, teacher and noise are used")
-    parser.add_argument("--teacher", choices=imitation.TEACHERS, help="teacher instead of the recipe's")
+    parser.add_argument(
+        "--teacher", help=f"teacher instead of the recipe's: one of {', '.join(imitation.TEACHERS)}, or expert-margin:M"
+    )
     parser.add_argument("--num-envs", type=int, nargs="+", default=[1, 64], help="worlds driven at once")
     parser.add_argument("--processes", type=int, nargs="+", default=[1], help="processes driving worlds at once")
     parser.add_argument("--pairs", type=int, default=30_000, help="labelled pairs per measurement")
     parser.add_argument("--rounds", type=int, default=3, help="measurements per configuration, alternating")
     parser.add_argument("--seed", type=int, default=500_000, help="first episode seed and the noise's seed")
     args = parser.parse_args()
+    if args.teacher is not None and not imitation.is_teacher(args.teacher):
+        parser.error(
+            f"--teacher: {args.teacher!r} cannot teach; use one of {', '.join(imitation.TEACHERS)} or expert-margin:M"
+        )
     recipe = recipe_args(HYPERPARAMS, args.recipe)
     kwargs = parse_env_kwargs(recipe.env_kwargs)
     teacher = args.teacher or recipe.warm_start.teacher

@@ -49,15 +49,7 @@ from mca_gym import validation as check
 
 SUPERVISOR_ONLY = ("fit_after_random", "switch_weight", "lag")
 """WarmStart fields that act on controller switches, so only on the supervisor task."""
-TEACHERS = (
-    "expert",
-    "expert-pid",
-    "expert-local",
-    "expert-afresh",
-    "glc",
-    "glc-expert-margin",
-    "glc-closed-gaps",
-)
+TEACHERS = ("expert", "expert-pid", "expert-local", "expert-afresh", "glc", "glc-expert-margin", "glc-closed-gaps")
 """Policies (names of ``mca_gym.baselines.make_policy``) that can teach: they act from any state they
 are put in and expose their controller per env (``mca_gym.policies.ControllerState``). The expert
 with another safety margin, ``expert-margin:M``, teaches too."""

@@ -286,7 +286,7 @@ ppo-broad-sizes:
           radius_factor: [0.7, 1.6]
   hyperparameters: *flat_1m
 
-# ppo-broad-demos2400k (the shipped flat recipe) taught by the expert with a 0.15 m safety margin
+# ppo-broad-demos2400k (the flat recipe shipped until 2026-12-25) taught by the expert with a 0.15 m safety margin
 # instead of 0.2 m (warm_start.teacher: expert-margin:0.15); --seed sets the seed
 # (docs/experiments/2026-12-25-close-margin-teacher.md).
 ppo-broad-close-teacher:
