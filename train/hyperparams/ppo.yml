@@ -309,7 +309,19 @@ ppo-broad-close-teacher-175:
 ppo-broad-close-gap-weight:
   options:
     <<: *close175_options
-    warm_start: {<<: *demos2400k_warm, teacher: 'expert-margin:0.175', gap_weight: 5.0, gap_width: 0.8, gap_distance: 1.0}
+    warm_start: &gap_weight_warm
+      <<: *demos2400k_warm
+      teacher: 'expert-margin:0.175'
+      gap_weight: 5.0
+      gap_width: 0.8
+      gap_distance: 1.0
+  hyperparameters: *flat_1m
+
+# ppo-broad-close-gap-weight with gap_weight 15 instead of 5; --seed sets the seed (the same file).
+ppo-broad-close-gap-weight-15:
+  options:
+    <<: *close175_options
+    warm_start: {<<: *gap_weight_warm, gap_weight: 15.0}
   hyperparameters: *flat_1m
 
 # ppo-broad-demos2400k with a time penalty of -0.05 per step instead of -0.03; --seed sets the seed
