@@ -11,7 +11,8 @@ episode_start, deterministic)``. Names: ``expert`` (limit-cycle MCA, Lyapunov at
 0.14 m), ``glc-closed-gaps`` (``glc-expert-margin`` planning round every pair of obstacles whose
 surfaces are less than 2 (R_R + M_s) + :data:`GAP_CLOSING` apart), ``ppo`` and
 ``ppo-supervisor`` (the shipped PPO models of ``baselines/models``; ``ppo:PATH`` and
-``ppo-supervisor:PATH`` load a model zip of one's own; ``ppo-ensemble:A,B,C`` and
+``ppo-supervisor:PATH`` load a model zip of one's own; ``ppo-margin:M`` is the shipped ``ppo``
+reading its robot's radius M [m] larger, :class:`~mca_gym.baselines.ppo.RadiusMargin`; ``ppo-ensemble:A,B,C`` and
 ``ppo-supervisor-ensemble:A,B,...`` combine several, ``baselines.ensemble``), ``random`` (uniform actions, seeded),
 and the reactive classics ``dwa`` (Dynamic Window Approach, ``baselines.dwa``) and ``apf``
 (potential fields with virtual-obstacle escape, ``baselines.apf``).
@@ -23,7 +24,7 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-from mca_gym.baselines.ppo import SHIPPED, load_ppo  # torch and SB3 are imported only when a model loads
+from mca_gym.baselines.ppo import SHIPPED, RadiusMargin, load_ppo  # torch and SB3 load only with a model
 
 from mca_gym.controllers.limit_cycle import LimitCycleConfig
 from mca_gym.controllers.supervisor import SupervisorConfig
@@ -107,6 +108,13 @@ MARGIN = "expert-margin"
 """Prefix of the expert with another safety margin: ``expert-margin:0.15`` runs the limit cycles at
 M_s = 0.15 m (``LimitCycleConfig.safety_margin``; the expert's is 0.2 m), so closer to every obstacle."""
 
+PPO_MARGIN = "ppo-margin"
+"""Prefix of the shipped flat ``ppo`` with a radius margin: ``ppo-margin:0.025`` acts as if its robot's
+radius were 0.025 m larger than the observation says (:class:`~mca_gym.baselines.ppo.RadiusMargin`)."""
+
+MARGINS = {MARGIN: "the safety margin", PPO_MARGIN: "the radius margin"}
+"""Prefixes whose argument is a margin [m], with what it is."""
+
 SUPERVISOR_POLICIES = {"ppo-supervisor", "ppo-supervisor-ensemble"}
 """Policies that pick a controller (Discrete(3)) and so run on the supervisor variant of an id."""
 
@@ -117,26 +125,27 @@ def _split(name: str) -> tuple[str, str | None]:
     An ensemble's path is its comma-separated list of model zips.
     """
     base, sep, path = name.partition(":")
-    return (base, path) if sep and (base in SHIPPED or base in ENSEMBLES or base == MARGIN) else (name, None)
+    return (base, path) if sep and (base in SHIPPED or base in ENSEMBLES or base in MARGINS) else (name, None)
 
 
 def _margin(name: str, text: str) -> float:
-    """The safety margin [m] of ``expert-margin:M``, checked: a finite number >= 0."""
+    """The margin [m] of ``expert-margin:M`` or ``ppo-margin:M``, checked: a finite number >= 0."""
     try:
         margin = float(text)
     except ValueError:
         margin = float("nan")
     if not np.isfinite(margin) or margin < 0:
-        raise ValueError(f"policy {name!r}: the safety margin must be a number of metres >= 0, e.g. {MARGIN}:0.15")
+        base = _split(name)[0]
+        raise ValueError(f"policy {name!r}: {MARGINS[base]} must be a number of metres >= 0, e.g. {base}:0.025")
     return margin
 
 
 def is_policy(name: str) -> bool:
-    """A registered name, ``ppo:PATH`` (a model zip of one's own), an ensemble of zips, or ``expert-margin:M``."""
+    """A registered name, ``ppo:PATH`` (a model zip of one's own), an ensemble of zips, or a margin's name."""
     base, path = _split(name)
     if base in ENSEMBLES:
         return bool(path)
-    if base == MARGIN:
+    if base in MARGINS:
         try:
             _margin(name, path or "")
         except ValueError:
@@ -175,6 +184,10 @@ def make_policy(name: str, env: Any) -> Any:
     if base == MARGIN:
         config = SupervisorConfig(limit_cycle=LimitCycleConfig(safety_margin=_margin(name, path or "")))
         return ExpertPolicy.for_env(env, config=config)
+    if base == PPO_MARGIN:
+        import mca_gym
+
+        return RadiusMargin(_shipped_ppo("ppo", env), mca_gym.observation_layout(env), _margin(name, path or ""))
     if path:
         return load_ppo(path, env=env)
     if name not in POLICIES:
@@ -185,6 +198,7 @@ def make_policy(name: str, env: Any) -> Any:
 __all__ = [
     "ENSEMBLES",
     "MARGIN",
+    "PPO_MARGIN",
     "POLICIES",
     "SUPERVISOR_POLICIES",
     "RandomPolicy",

@@ -83,6 +83,29 @@ class PPOPolicy:
         return (action[:n] if obs.ndim == 2 else action[0]), state
 
 
+class RadiusMargin:
+    """A flat policy that reads its robot as ``margin`` metres larger than the observation says.
+
+    The observation's ``robot_radius`` entry is raised by ``margin / radius_scale`` (clipped to the
+    observation space's bound of 1) before ``inner`` sees it; nothing else changes, and the env,
+    its collisions and its metrics stay the real robot's. A policy trained on a range of robot
+    radii keeps more clearance and judges every gap ``2 margin`` narrower, at some cost in path
+    length (the flat model card gives the trade-off). ``margin = 0`` is ``inner`` itself, bit for bit.
+    """
+
+    def __init__(self, inner: Any, layout: Any, margin: float) -> None:
+        if not np.isfinite(margin) or margin < 0:
+            raise ValueError(f"the radius margin must be a finite number of metres >= 0, got {margin!r}")
+        self.inner = inner
+        self.entry = layout.slices["robot_radius"].start
+        self.shift = np.float32(margin / layout.sensor.radius_scale)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        obs = np.array(observation, dtype=np.float32, copy=True)
+        obs[..., self.entry] = np.minimum(obs[..., self.entry] + self.shift, np.float32(1.0))
+        return self.inner.predict(obs, state, episode_start, deterministic)
+
+
 def spaces_match(ours: Any, theirs: Any) -> bool:
     """Two gymnasium spaces of the same kind and shape (a model fits an env, or another model)."""
     return ours.shape == theirs.shape and type(ours) is type(theirs)

@@ -110,3 +110,55 @@ def test_the_flat_ppo_gives_the_same_records_for_any_number_of_worlds(one_torch_
         records = run_episodes(envs, baselines.make_policy("ppo", envs), seeds)
         by_size[n] = [(repr(r.metrics), r.trajectory.tolist(), r.v.tolist(), r.w.tolist()) for r in records]
     assert by_size[1] == by_size[6]  # bit for bit
+
+
+def test_a_radius_margin_of_zero_is_the_shipped_flat_policy(one_torch_thread):
+    from mca_gym.evaluation import run_episodes
+
+    seeds = list(range(310, 314))
+    records = {}
+    for name in ("ppo", "ppo-margin:0", "ppo-margin:0.05"):
+        envs = gym.make_vec("MCA-LimitCycle-Dense-v0", num_envs=4, autoreset_mode="Disabled")
+        records[name] = [
+            (repr(r.metrics), r.trajectory.tolist())
+            for r in run_episodes(envs, baselines.make_policy(name, envs), seeds)
+        ]
+    assert records["ppo-margin:0"] == records["ppo"]  # bit for bit
+    assert records["ppo-margin:0.05"] != records["ppo"]  # the policy reads the radius and acts on it
+
+
+def test_a_radius_margin_raises_the_observed_robot_radius_and_nothing_else():
+    import numpy as np
+    from mca_gym.baselines.ppo import RadiusMargin
+
+    import mca_gym
+
+    class Seen:
+        def predict(self, observation, state=None, episode_start=None, deterministic=True):
+            self.observation = observation
+            return np.zeros((len(observation), 2), np.float32), state
+
+    envs = gym.make_vec("MCA-LimitCycle-v0", num_envs=3, config={"generator": {"robot_radius": 0.3}})
+    obs, _ = envs.reset(seed=5)
+    layout, inner = mca_gym.observation_layout(envs), Seen()
+    before = obs.copy()
+    RadiusMargin(inner, layout, 0.05).predict(obs)
+    np.testing.assert_array_equal(obs, before)  # the caller's array is left alone
+    seen = layout.decode(inner.observation)
+    np.testing.assert_allclose(seen["robot_radius"], 0.35, atol=1e-6)
+    entry = layout.slices["robot_radius"].start
+    np.testing.assert_array_equal(np.delete(inner.observation, entry, axis=1), np.delete(obs, entry, axis=1))
+    RadiusMargin(inner, layout, 5.0).predict(obs)  # beyond the observation's scale: its bound, not more
+    assert (inner.observation[:, entry] == 1.0).all()
+    for bad in (-0.01, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="radius margin"):
+            RadiusMargin(inner, layout, bad)
+
+
+def test_a_bad_radius_margin_is_refused_by_name():
+    envs = gym.make_vec("MCA-LimitCycle-v0", num_envs=2)
+    assert baselines.is_policy("ppo-margin:0.025") and baselines.is_policy("ppo-margin:0")
+    for bad in ("ppo-margin", "ppo-margin:", "ppo-margin:-0.1", "ppo-margin:nan", "ppo-margin:wide"):
+        assert not baselines.is_policy(bad)
+    with pytest.raises(ValueError, match="the radius margin must be a number of metres >= 0"):
+        baselines.make_policy("ppo-margin:-0.1", envs)
