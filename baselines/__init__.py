@@ -12,7 +12,8 @@ episode_start, deterministic)``. Names: ``expert`` (limit-cycle MCA, Lyapunov at
 surfaces are less than 2 (R_R + M_s) + :data:`GAP_CLOSING` apart), ``ppo`` and
 ``ppo-supervisor`` (the shipped PPO models of ``baselines/models``; ``ppo:PATH`` and
 ``ppo-supervisor:PATH`` load a model zip of one's own; ``ppo-margin:M`` is the shipped ``ppo``
-reading its robot's radius M [m] larger, :class:`~mca_gym.baselines.ppo.RadiusMargin`; ``ppo-ensemble:A,B,C`` and
+reading its robot's radius M [m] larger, :class:`~mca_gym.baselines.ppo.RadiusMargin`, and
+``ppo-margin:M:PATH`` a flat model zip of one's own doing so; ``ppo-ensemble:A,B,C`` and
 ``ppo-supervisor-ensemble:A,B,...`` combine several, ``baselines.ensemble``), ``random`` (uniform actions, seeded),
 and the reactive classics ``dwa`` (Dynamic Window Approach, ``baselines.dwa``) and ``apf``
 (potential fields with virtual-obstacle escape, ``baselines.apf``).
@@ -109,8 +110,10 @@ MARGIN = "expert-margin"
 M_s = 0.15 m (``LimitCycleConfig.safety_margin``; the expert's is 0.2 m), so closer to every obstacle."""
 
 PPO_MARGIN = "ppo-margin"
-"""Prefix of the shipped flat ``ppo`` with a radius margin: ``ppo-margin:0.025`` acts as if its robot's
-radius were 0.025 m larger than the observation says (:class:`~mca_gym.baselines.ppo.RadiusMargin`)."""
+"""Prefix of a flat PPO policy with a radius margin: ``ppo-margin:0.025`` is the shipped ``ppo`` acting as
+if its robot's radius were 0.025 m larger than the observation says
+(:class:`~mca_gym.baselines.ppo.RadiusMargin`); ``ppo-margin:0.025:runs/x/model.zip`` is that model zip
+doing so."""
 
 MARGINS = {MARGIN: "the safety margin", PPO_MARGIN: "the radius margin"}
 """Prefixes whose argument is a margin [m], with what it is."""
@@ -140,14 +143,25 @@ def _margin(name: str, text: str) -> float:
     return margin
 
 
+def _margin_parts(base: str, path: str | None) -> tuple[str, str | None]:
+    """The margin's text and, for ``ppo-margin:M:PATH``, the model zip: ``("0.02", "runs/x/model.zip")``."""
+    if base != PPO_MARGIN:
+        return path or "", None
+    text, sep, model = (path or "").partition(":")
+    return text, (model if sep else None)
+
+
 def is_policy(name: str) -> bool:
     """A registered name, ``ppo:PATH`` (a model zip of one's own), an ensemble of zips, or a margin's name."""
     base, path = _split(name)
     if base in ENSEMBLES:
         return bool(path)
     if base in MARGINS:
+        text, model = _margin_parts(base, path)
+        if model == "":
+            return False
         try:
-            _margin(name, path or "")
+            _margin(name, text)
         except ValueError:
             return False
         return True
@@ -187,7 +201,13 @@ def make_policy(name: str, env: Any) -> Any:
     if base == PPO_MARGIN:
         import mca_gym
 
-        return RadiusMargin(_shipped_ppo("ppo", env), mca_gym.observation_layout(env), _margin(name, path or ""))
+        text, model = _margin_parts(base, path)
+        if model == "":
+            raise ValueError(
+                f"policy {name!r} names no model zip; write {base}:M:PATH, or {base}:M for the shipped ppo"
+            )
+        inner = load_ppo(model, env=env) if model else _shipped_ppo("ppo", env)
+        return RadiusMargin(inner, mca_gym.observation_layout(env), _margin(name, text))
     if path:
         return load_ppo(path, env=env)
     if name not in POLICIES:

@@ -117,7 +117,9 @@ def test_a_radius_margin_of_zero_is_the_shipped_flat_policy(one_torch_thread):
 
     seeds = list(range(310, 314))
     records = {}
-    for name in ("ppo", "ppo-margin:0", "ppo-margin:0.05"):
+    from mca_gym.baselines.ppo import SHIPPED
+
+    for name in ("ppo", "ppo-margin:0", "ppo-margin:0.05", f"ppo-margin:0.05:{SHIPPED['ppo']}"):
         envs = gym.make_vec("MCA-LimitCycle-Dense-v0", num_envs=4, autoreset_mode="Disabled")
         records[name] = [
             (repr(r.metrics), r.trajectory.tolist())
@@ -125,6 +127,7 @@ def test_a_radius_margin_of_zero_is_the_shipped_flat_policy(one_torch_thread):
         ]
     assert records["ppo-margin:0"] == records["ppo"]  # bit for bit
     assert records["ppo-margin:0.05"] != records["ppo"]  # the policy reads the radius and acts on it
+    assert records[f"ppo-margin:0.05:{SHIPPED['ppo']}"] == records["ppo-margin:0.05"]  # a zip of one's own
 
 
 def test_a_radius_margin_raises_the_observed_robot_radius_and_nothing_else():
@@ -158,7 +161,17 @@ def test_a_radius_margin_raises_the_observed_robot_radius_and_nothing_else():
 def test_a_bad_radius_margin_is_refused_by_name():
     envs = gym.make_vec("MCA-LimitCycle-v0", num_envs=2)
     assert baselines.is_policy("ppo-margin:0.025") and baselines.is_policy("ppo-margin:0")
-    for bad in ("ppo-margin", "ppo-margin:", "ppo-margin:-0.1", "ppo-margin:nan", "ppo-margin:wide"):
+    assert baselines.is_policy("ppo-margin:0.025:runs/x/model.zip")
+    for bad in (
+        "ppo-margin",
+        "ppo-margin:",
+        "ppo-margin:-0.1",
+        "ppo-margin:nan",
+        "ppo-margin:wide",
+        "ppo-margin:0.02:",
+    ):
         assert not baselines.is_policy(bad)
+    with pytest.raises(ValueError, match="names no model zip"):
+        baselines.make_policy("ppo-margin:0.02:", envs)
     with pytest.raises(ValueError, match="the radius margin must be a number of metres >= 0"):
         baselines.make_policy("ppo-margin:-0.1", envs)
