@@ -14,8 +14,6 @@ from stable_baselines3.common.logger import Logger  # noqa: E402
 
 import mca_gym  # noqa: E402
 from mca_gym.policies import ExpertPolicy  # noqa: E402
-from mca_gym.rewards import narrow_gap_factor  # noqa: E402
-from mca_gym.scenarios import Scenario  # noqa: E402
 
 
 @pytest.mark.parametrize("env_id", ["MCA-LimitCycle-v0", "MCA-LimitCycle-Supervisor-v0"])
@@ -171,10 +169,6 @@ def test_lag_runs_the_old_controller_where_the_expert_switches():
         ({"fit_after_random": False}, "needs warm_start.steps"),
         ({"steps": 10, "teacher": "dwa"}, "warm_start.teacher must be one of expert, "),
         ({"steps": 10, "teacher": "expert-margin:-0.05"}, r"or expert-margin:M \(a safety margin M >= 0"),
-        ({"steps": 10, "gap_weight": -1.0}, "WarmStart.gap_weight"),
-        ({"steps": 10, "gap_weight": 5.0, "gap_distance": 0.0}, "WarmStart.gap_distance"),
-        ({"steps": 10, "gap_weight": 5.0, "gap_width": float("inf")}, "WarmStart.gap_width"),
-        ({"gap_weight": 5.0}, "needs warm_start.steps"),
     ],
 )
 def test_warm_start_config_refuses_what_could_not_work(fields, match):
@@ -313,40 +307,3 @@ def test_demonstrations_in_processes_are_each_processs_share_on_its_seeds():
     second = gym.make_vec("MCA-LimitCycle-v0", num_envs=2, autoreset_mode="Disabled").reset(seed=[41, 43])[0]
     np.testing.assert_array_equal(np.array(data.observations[:2]), first)  # process 0's worlds: seeds 40 and 42
     np.testing.assert_array_equal(np.array(data.observations[151:153]), second)  # process 1's: 41 and 43
-
-
-def test_gap_weights_are_the_narrow_gap_factor_of_what_the_robot_observes():
-    """From the observation alone (robot frame, 5 slots), the factor the map gives in the world frame."""
-    pair = ((3.0, 1.6, 0.6), (3.0, -1.0, 0.6), (8.0, 3.0, 0.5))  # surfaces 1.4 m apart: 2 R_R + 0.9 m
-    config = imitation.WarmStart(steps=10, gap_weight=5.0, gap_width=1.0, gap_distance=1.0)
-    observations, expected = [], []
-    for x, y, theta in ((3.0, 0.3, 0.4), (2.6, 0.1, -1.0), (2.2, 0.0, 0.0), (0.0, 0.0, 2.0)):
-        scenario = Scenario(obstacles=pair, start=(x, y, theta), goal=(9.0, 0.0), robot_radius=0.25)
-        obs, _ = gym.make("MCA-LimitCycle-v0", scenario=scenario).reset(seed=0)
-        observations.append(obs)
-        o = np.array(pair)
-        expected.append(narrow_gap_factor(x, y, o[:, :2], o[:, 2], np.ones(3, bool), 0.25, 1.0, 1.0))
-    env = gym.make("MCA-LimitCycle-v0")
-    weights = rollouts.gap_weights(mca_gym.observation_layout(env), observations, config, chunk=3)
-    np.testing.assert_allclose(weights, 1.0 + 5.0 * np.array(expected), atol=1e-5)
-    assert weights[0] == pytest.approx(6.0, abs=1e-5)  # on the segment between the two centres
-    assert 1.0 < weights[2] < weights[1] < 6.0 and weights[3] == 1.0  # falls off with the detour
-    narrower = imitation.WarmStart(steps=10, gap_weight=5.0, gap_width=0.8, gap_distance=1.0)
-    assert set(rollouts.gap_weights(mca_gym.observation_layout(env), observations, narrower)) == {1.0}  # not narrow
-
-
-def test_warm_start_multiplies_the_pair_weights_by_the_gap_weights():
-    """The same demonstrations; each pair's weight times 1 + gap_weight x its factor (mean 1 in the fit)."""
-    model = PPO("MlpPolicy", gym.make("MCA-LimitCycle-v0"), n_steps=64, seed=0, device="cpu")
-    data = {}
-    for w in (0.0, 5.0):
-        config = imitation.WarmStart(steps=600, epochs=1, noise=0.2, gap_weight=w, num_envs=4)
-        data[w] = imitation.warm_start(model, "MCA-LimitCycle-Dense-v0", config, seed=0)[1]
-    np.testing.assert_array_equal(np.array(data[0.0].observations), np.array(data[5.0].observations))
-    assert set(data[0.0].weights) == {1.0}
-    env = gym.make("MCA-LimitCycle-Dense-v0")
-    expected = rollouts.gap_weights(mca_gym.observation_layout(env), data[0.0].observations, config)
-    np.testing.assert_allclose(data[5.0].weights, expected)
-    assert (expected > 1.0).any() and (expected == 1.0).any()
-    _, _, fitted = data[5.0].training_set()
-    assert fitted.mean() == pytest.approx(1.0)

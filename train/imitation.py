@@ -19,10 +19,7 @@ No-Regret Online Learning", AISTATS 2011). Two answers are implemented:
 How much each pair counts is ``mca_gym.train.rollouts.pair_weight``'s: on the supervisor task the
 expert's own switches and each episode's first pick (no previous controller in the observation) can
 weigh more, as keyframe-focused imitation weighs the frames where the expert's action changes (Wen
-et al., ICML 2021), and the pair right after a random controller ran can be left out. On either
-task the pairs observed in or near a narrow gap between two obstacles can weigh more
-(``WarmStart.gap_weight``, ``mca_gym.train.rollouts.gap_weights``): the rare states where the
-teacher decides between threading a gap and going round the pair.
+et al., ICML 2021), and the pair right after a random controller ran can be left out.
 
 ``mca_gym.train.cloning.CloningRegulariser`` keeps the demonstrations in play during PPO: after
 each PPO update it takes as many gradient steps on the labels' weighted negative log-likelihood
@@ -45,9 +42,9 @@ from typing import Any
 
 import numpy as np
 from mca_gym.train.cloning import fit
-from mca_gym.train.rollouts import Demonstrations, gap_weights, roll_out_in_processes, teaching
+from mca_gym.train.rollouts import Demonstrations, roll_out_in_processes, teaching
 
-from mca_gym import baselines, observation_layout
+from mca_gym import baselines
 from mca_gym import validation as check
 
 SUPERVISOR_ONLY = ("fit_after_random", "switch_weight", "lag")
@@ -85,15 +82,6 @@ class WarmStart:
     switch_weight: float = 1.0
     """Supervisor task: weight of the pairs where the expert switches controller, and of each
     episode's first pair."""
-    gap_weight: float = 0.0
-    """Each pair's weight is multiplied by 1 + ``gap_weight`` x how far the observed robot is into a
-    narrow gap between two of its observed obstacles (``rollouts.gap_weights``; 0: no such factor)."""
-    gap_width: float = 0.8
-    """A pair of observed obstacles is narrow for ``gap_weight`` when its surfaces are less than
-    2 R_R + ``gap_width`` [m] apart (touching and overlapping pairs included)."""
-    gap_distance: float = 1.0
-    """``gap_weight``'s factor falls from 1 on the segment between a narrow pair's centres to 0 at a
-    detour of ``gap_distance`` [m] (``mca_gym.rewards.narrow_gap_factor``)."""
     lag: float = 0.0
     """Supervisor task: probability that, where the expert switches, the previous controller runs
     one more step (repeated, so lags are geometric)."""
@@ -123,9 +111,6 @@ class WarmStart:
                 "critic_warmup_steps": check.NON_NEGATIVE,
                 "coef": check.Interval(0.0, 1e6),
                 "switch_weight": check.Interval(0.0, 1e6, low_open=True),
-                "gap_weight": check.Interval(0.0, 1e6),
-                "gap_width": check.NON_NEGATIVE,
-                "gap_distance": check.POSITIVE,
                 "lag": check.Interval(0.0, 1.0, high_open=True),  # 1 would never let the expert switch
                 "num_envs": check.Interval(1, 4096),
                 "processes": check.Interval(1, 64),
@@ -133,12 +118,7 @@ class WarmStart:
         )
         needs_demonstrations = [
             name
-            for name, value in (
-                ("noise", self.noise),
-                ("dagger_rounds", self.dagger_rounds),
-                ("coef", self.coef),
-                ("gap_weight", self.gap_weight),
-            )
+            for name, value in (("noise", self.noise), ("dagger_rounds", self.dagger_rounds), ("coef", self.coef))
             if value
         ] + [name for name in SUPERVISOR_ONLY if getattr(self, name) != getattr(WarmStart, name)]
         if not is_teacher(self.teacher):
@@ -183,8 +163,7 @@ def warm_start(
     (DART noise, lags; draws from a generator seeded with ``seed``); each DAgger round the clone
     drives ``config.steps`` steps, in one env or in ``config.num_envs`` worlds at once
     (``mca_gym.train.rollouts``). Every state is labelled by the teacher: its (v, w) action (flat
-    task) or its controller (supervisor task), weighted by ``rollouts.pair_weight`` (and
-    ``rollouts.gap_weights`` with ``config.gap_weight``). After every
+    task) or its controller (supervisor task), weighted by ``rollouts.pair_weight``. After every
     round the actor is refitted for ``config.epochs`` epochs on all labels so far. The rollouts also feed
     VecNormalize's observation statistics, so the clone sees observations scaled as PPO will.
     Episodes use seeds from ``seed + 500_000`` on, apart from training's and evaluation's.
@@ -202,15 +181,13 @@ def warm_start(
     reports = []
     next_seed = seed + 500_000
     for round_ in range(config.dagger_rounds + 1):
-        clone, first = None if round_ == 0 else model, len(data)
+        clone = None if round_ == 0 else model
         if clone is None and config.processes > 1:
             episodes, successes, next_seed = roll_out_in_processes(env_id, env_kwargs, config, seed, next_seed, data)
         else:
             episodes, successes, next_seed = roll_out(
                 env, teacher, clone, supervisor, config.steps, next_seed, data, perturbation, config
             )
-        if config.gap_weight:
-            data.scale_weights(first, gap_weights(observation_layout(env), data.observations[first:], config))
         loss = fit(model, data, config.epochs, seed + round_, new=config.steps)
         reports.append(
             RoundReport(

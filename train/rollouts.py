@@ -3,8 +3,7 @@
 :func:`roll_out` drives one ``gym.make`` env, :func:`roll_out_worlds` the N worlds of a batched
 vector env; both record (observation, label, weight) pairs into :class:`Demonstrations`. What
 runs instead of the teacher's choice is :class:`Perturbation`'s (DART noise, supervisor lags),
-how much each pair counts :func:`pair_weight`'s and :func:`gap_weights`'. The methods and their
-sources: ``mca_gym.train.imitation``.
+how much each pair counts :func:`pair_weight`'s. The methods and their sources: ``mca_gym.train.imitation``.
 """
 
 from __future__ import annotations
@@ -19,9 +18,6 @@ import gymnasium as gym
 import numpy as np
 from mca_gym.baselines import make_policy
 from mca_gym.train.cloning import normalizer_of, scaled
-
-from mca_gym.rewards import narrow_gap_factors
-from mca_gym.sensors import ObservationLayout
 
 if TYPE_CHECKING:
     from mca_gym.train.imitation import WarmStart
@@ -49,12 +45,6 @@ class Demonstrations:
         self.observations.extend(observations)
         self.labels.extend(labels)
         self.weights.extend(weights)
-
-    def scale_weights(self, first: int, factors: np.ndarray) -> None:
-        """Multiply the weights of the pairs from index ``first`` on by ``factors`` (one per pair, in order)."""
-        if len(factors) != len(self) - first:
-            raise ValueError(f"{len(factors)} factors for {len(self) - first} pairs")
-        self.weights[first:] = (np.asarray(self.weights[first:]) * factors).tolist()
 
     def training_set(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The fitted pairs: float32 observations (raw), labels, and weights scaled to mean 1.
@@ -164,27 +154,6 @@ def pair_weight(config: WarmStart | None, ran_before: str | None, first_pick: bo
     if first_pick or switched:
         return config.switch_weight
     return 1.0
-
-
-def gap_weights(layout: ObservationLayout, observations: Any, config: WarmStart, chunk: int = 100_000) -> np.ndarray:
-    """Per observation (raw, in order): 1 + ``config.gap_weight`` x its narrow-gap factor.
-
-    The factor is :func:`mca_gym.rewards.narrow_gap_factor` of the robot (the origin of its own
-    frame) among the observation's obstacle slots, decoded by ``layout``: 1 on the segment between
-    the centres of a pair whose surfaces are less than 2 R_R + ``config.gap_width`` [m] apart, 0
-    from a detour of ``config.gap_distance`` [m] on, and 0 with no such pair in view. A function of
-    what the learner observes, so of the state a pair labels. Decoded ``chunk`` rows at a time.
-    """
-    out = np.zeros(len(observations))
-    for start in range(0, len(observations), chunk):
-        fields = layout.decode(np.asarray(observations[start : start + chunk], dtype=np.float32))
-        obstacles, rows = fields["obstacles"], len(fields["robot_radius"])
-        narrow_gap_factors(
-            out[start : start + rows], np.ones(rows, dtype=np.bool_), np.zeros((rows, 3)),
-            np.ascontiguousarray(obstacles[..., :2]), np.ascontiguousarray(obstacles[..., 2]), fields["obstacle_mask"],
-            fields["robot_radius"], config.gap_width, config.gap_distance,
-        )  # fmt: skip
-    return 1.0 + config.gap_weight * out
 
 
 def roll_out(

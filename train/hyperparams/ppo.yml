@@ -303,27 +303,6 @@ ppo-broad-close-teacher-175:
     warm_start: {<<: *demos2400k_warm, teacher: 'expert-margin:0.175'}
   hyperparameters: *flat_1m
 
-# ppo-broad-close-teacher-175 with each pair's cloning weight times 1 + 5 x how far the observed robot
-# is into a narrow gap (surfaces < 2 R_R + 0.8 m apart; 0 from a detour of 1 m); --seed sets the
-# seed (docs/experiments/2026-12-25-gap-weighted-cloning.md).
-ppo-broad-close-gap-weight:
-  options:
-    <<: *close175_options
-    warm_start: &gap_weight_warm
-      <<: *demos2400k_warm
-      teacher: 'expert-margin:0.175'
-      gap_weight: 5.0
-      gap_width: 0.8
-      gap_distance: 1.0
-  hyperparameters: *flat_1m
-
-# ppo-broad-close-gap-weight with gap_weight 15 instead of 5; --seed sets the seed (the same file).
-ppo-broad-close-gap-weight-15:
-  options:
-    <<: *close175_options
-    warm_start: {<<: *gap_weight_warm, gap_weight: 15.0}
-  hyperparameters: *flat_1m
-
 # ppo-broad-demos2400k with a time penalty of -0.05 per step instead of -0.03; --seed sets the seed
 # (docs/experiments/2026-12-17-time-penalty.md).
 ppo-broad-time05:
