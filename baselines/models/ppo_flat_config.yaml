@@ -20,7 +20,7 @@ hyperparams:
 args:
   env_id: MCA-LimitCycle-v0
   total_timesteps: null
-  seed: 1
+  seed: 0
   n_envs: null
   vec_env: batched
   env_kwargs: '{"config": {"reward": {"time": -0.03}, "randomization": {"dense_probability":
@@ -89,7 +89,7 @@ warm_start:
 - round: 0
   driver: expert-margin:0.175
   transitions: 2400000
-  episodes: 12630
-  success_rate: 0.9790182106096595
-  fit_loss: -1.2488833010196685
-warm_start_seconds: 201.3055944442749
+  episodes: 12618
+  success_rate: 0.9789982564590268
+  fit_loss: -1.2218630909919739
+warm_start_seconds: 206.7335696220398

@@ -340,13 +340,14 @@ ppo-broad-net512:
       net_arch: [512, 512]
       log_std_init: -0.5
 
-# The shipped flat model: ppo-broad-close-teacher-175 with seed 1, chosen and checked on unused
-# episodes by the rule of docs/experiments/2026-12-25-close-margin-teacher.md. The model shipped
-# before it (2026-12-17 to 2026-12-25) is ppo-broad-demos2400k with seed 0.
+# The shipped flat model: ppo-broad-close-teacher-175 with seed 0, confirmed and checked on unused
+# episodes by the rule of docs/experiments/2026-12-25-radius-margin.md (round 3). The models shipped
+# before it: the same recipe with seed 1 (2026-12-25), ppo-broad-demos2400k with seed 0
+# (2026-12-17 to 2026-12-25).
 ppo:
   options:
     <<: *close175_options
-    seed: 1
+    seed: 0
   hyperparameters: *flat_1m
 
 # The supervisor on the broad distribution (docs/experiments/2026-12-15-broad-distribution.md);
