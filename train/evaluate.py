@@ -63,8 +63,10 @@ class Args:
 
     policy: tuple[str, ...] = DEFAULT_POLICIES
     """Registered policy names (``baselines.POLICIES``), ``ppo:PATH`` / ``ppo-supervisor:PATH`` for a
-    model zip of your own (a train.ppo run's model.zip or checkpoint), or ``ppo-ensemble:A,B,C`` /
-    ``ppo-supervisor-ensemble:A,B,...`` for several zips voting as one (``baselines.ensemble``)."""
+    model zip of your own (a train.ppo run's model.zip or checkpoint), ``ppo-ensemble:A,B,C`` /
+    ``ppo-supervisor-ensemble:A,B,...`` for several zips voting as one (``baselines.ensemble``),
+    ``expert-margin:M`` for the expert with a safety margin of M [m], or ``ppo-margin:M[:PATH]`` for
+    a flat model reading its robot's radius M [m] larger (``baselines.ppo.RadiusMargin``)."""
     env_id: str = "MCA-LimitCycle-v0"
     """Registered env id of the suite."""
     episodes: int = 200
@@ -107,8 +109,9 @@ def evaluate(args: Args) -> dict[str, Any]:
     if unknown:
         raise SystemExit(
             f"unknown policy {unknown}; available: {sorted(baselines.POLICIES)}, or ppo:PATH / "
-            "ppo-supervisor:PATH for a model zip written by train.ppo, or ppo-ensemble:A,B,C / "
-            "ppo-supervisor-ensemble:A,B,... for several"
+            "ppo-supervisor:PATH for a model zip written by train.ppo, ppo-ensemble:A,B,C / "
+            "ppo-supervisor-ensemble:A,B,... for several, or expert-margin:M / ppo-margin:M[:PATH] "
+            "with a margin M >= 0 [m]"
         )
     if args.torch_threads < 1:
         raise SystemExit(f"--torch-threads must be >= 1, got {args.torch_threads}")
