@@ -143,12 +143,16 @@ def _margin(name: str, text: str) -> float:
     return margin
 
 
-def _margin_parts(base: str, path: str | None) -> tuple[str, str | None]:
-    """The margin's text and, for ``ppo-margin:M:PATH``, the model zip: ``("0.02", "runs/x/model.zip")``."""
-    if base != PPO_MARGIN:
-        return path or "", None
-    text, sep, model = (path or "").partition(":")
-    return text, (model if sep else None)
+def _margin_spec(name: str, base: str, path: str | None) -> tuple[float, str | None]:
+    """The checked margin [m] and, for ``ppo-margin:M:PATH``, the model zip: ``(0.02, "runs/x/model.zip")``.
+
+    Raises:
+        ValueError: the margin is not a number of metres >= 0, or ``ppo-margin:M:`` names no zip.
+    """
+    text, sep, model = (path or "").partition(":") if base == PPO_MARGIN else (path or "", "", "")
+    if sep and not model:
+        raise ValueError(f"policy {name!r} names no model zip; write {base}:M:PATH, or {base}:M for the shipped ppo")
+    return _margin(name, text), (model or None)
 
 
 def is_policy(name: str) -> bool:
@@ -157,11 +161,8 @@ def is_policy(name: str) -> bool:
     if base in ENSEMBLES:
         return bool(path)
     if base in MARGINS:
-        text, model = _margin_parts(base, path)
-        if model == "":
-            return False
         try:
-            _margin(name, text)
+            _margin_spec(name, base, path)
         except ValueError:
             return False
         return True
@@ -196,18 +197,14 @@ def make_policy(name: str, env: Any) -> Any:
             raise ValueError(f"policy {name!r} names no models; write {base}:A.zip,B.zip,C.zip")
         return load_ensemble(path.split(","), env=env)
     if base == MARGIN:
-        config = SupervisorConfig(limit_cycle=LimitCycleConfig(safety_margin=_margin(name, path or "")))
+        config = SupervisorConfig(limit_cycle=LimitCycleConfig(safety_margin=_margin_spec(name, base, path)[0]))
         return ExpertPolicy.for_env(env, config=config)
     if base == PPO_MARGIN:
         import mca_gym
 
-        text, model = _margin_parts(base, path)
-        if model == "":
-            raise ValueError(
-                f"policy {name!r} names no model zip; write {base}:M:PATH, or {base}:M for the shipped ppo"
-            )
+        margin, model = _margin_spec(name, base, path)
         inner = load_ppo(model, env=env) if model else _shipped_ppo("ppo", env)
-        return RadiusMargin(inner, mca_gym.observation_layout(env), _margin(name, text))
+        return RadiusMargin(inner, mca_gym.observation_layout(env), margin)
     if path:
         return load_ppo(path, env=env)
     if name not in POLICIES:

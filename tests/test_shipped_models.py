@@ -113,12 +113,12 @@ def test_the_flat_ppo_gives_the_same_records_for_any_number_of_worlds(one_torch_
 
 
 def test_a_radius_margin_of_zero_is_the_shipped_flat_policy(one_torch_thread):
+    from mca_gym.baselines.ppo import SHIPPED
+
     from mca_gym.evaluation import run_episodes
 
     seeds = list(range(310, 314))
     records = {}
-    from mca_gym.baselines.ppo import SHIPPED
-
     for name in ("ppo", "ppo-margin:0", "ppo-margin:0.05", f"ppo-margin:0.05:{SHIPPED['ppo']}"):
         envs = gym.make_vec("MCA-LimitCycle-Dense-v0", num_envs=4, autoreset_mode="Disabled")
         records[name] = [
