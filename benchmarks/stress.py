@@ -55,6 +55,11 @@ STRESS_SETS: dict[str, StressSet] = {
         "(the generator's 0.3 m; the limit cycles' safety margin is 0.2 m)",
         {"config": {"density": "dense", "generator": {"path_clearance": 0.1}}},
     ),
+    "traps": StressSet(
+        "the obstructing obstacle replaced by a cup of 5-10 overlapping discs open toward the start, the straight "
+        "line to the goal ending in its pocket (training: single discs and chance clusters)",
+        {"config": {"generator": {"trap_probability": 1.0}}},
+    ),
 }
 """Name -> the set's generator change; the env id is ``MCA-LimitCycle-v0``."""
 

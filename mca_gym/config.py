@@ -144,6 +144,11 @@ class GeneratorConfig:
     """Free space around start and goal, beyond the robot radius [m]."""
     cluster_probability: float = 0.0
     """Probability that an obstacle is placed touching or overlapping an earlier one."""
+    trap_probability: float = 0.0
+    """Probability that the obstructing obstacle is a trap instead: a cup of 5-10 overlapping discs
+    of its radius r on an arc of radius 2r-3r spanning 180-240 degrees, open toward the start, so
+    the straight line to the goal ends in its pocket (``mca_gym.scenario_draw.TRAP_*``). Needs
+    ``obstruct``; the cup counts as one of the ``n_obstacles``."""
     obstruct: bool = True
     """Require at least one obstacle to obstruct the straight start-goal segment."""
     robot_radius: float = 0.2
@@ -161,6 +166,7 @@ class GeneratorConfig:
                 "n_obstacles": _COUNT,
                 "radius": Interval(0.0, check.MAX_COORDINATE, low_open=True),
                 "cluster_probability": check.PROBABILITY,
+                "trap_probability": check.PROBABILITY,
                 "robot_radius": Interval(0.0, check.MAX_COORDINATE, low_open=True),
                 "max_tries": Interval(1, 10_000_000),
             },
@@ -172,6 +178,11 @@ class GeneratorConfig:
             raise ValueError(f"GeneratorConfig.radius must be (lo, hi) with lo <= hi, got {self.radius}")
         if self.obstruct and hi == 0:
             raise ValueError("GeneratorConfig.obstruct=True needs at least one obstacle; set n_obstacles hi >= 1")
+        if self.trap_probability > 0 and not (self.obstruct and lo >= 1):
+            raise ValueError(
+                f"GeneratorConfig.trap_probability = {self.trap_probability} makes the obstructing obstacle a trap; "
+                "it needs obstruct=True and n_obstacles lo >= 1"
+            )
         x0, y0, x1, y1 = self.bounds
         m = self.edge_margin
         if not (x1 - x0 > 2 * m and y1 - y0 > 2 * m):
@@ -180,7 +191,9 @@ class GeneratorConfig:
                 "the edges (edge_margin); widen the arena or lower edge_margin"
             )
         # a cluster obstacle lies at most 2 r_max from the one it touches, and chains start inside the arena
-        farthest = max(abs(b) for b in self.bounds) + 2 * hi * self.radius[1]
+        # (a trap's discs reach 4.5 r_max from the start-goal segment: offset 0.5 r, arc 3 r, own radius r)
+        chain = 2 * hi + (5 if self.trap_probability > 0 else 0)
+        farthest = max(abs(b) for b in self.bounds) + chain * self.radius[1]
         if farthest > check.MAX_COORDINATE:
             raise ValueError(
                 f"GeneratorConfig could place obstacles {farthest:g} m from the origin (bounds {list(self.bounds)}, "

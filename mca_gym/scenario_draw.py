@@ -21,6 +21,16 @@ FOUND, UNDECIDED, EXHAUSTED = 1, -1, 0
 """Outcomes of :func:`draw`: a feasible map, a candidate the caller must decide (a disc as wide as
 the arena), no feasible map within the tries given."""
 
+TRAP_ARC = (2.0, 3.0)
+"""A trap's arc radius, as a multiple of its discs' radius r (drawn uniformly): the pocket inside
+the discs has a free radius of r to 2r."""
+TRAP_HALF_SPAN = (math.pi / 2, 2 * math.pi / 3)
+"""Half the angle a trap's arc spans [rad] (drawn uniformly): 180-240 degrees, open toward the start."""
+TRAP_SPACING = 1.5
+"""Distance between neighbouring trap discs' centres, as a multiple of r: at most, so they overlap."""
+TRAP_MAX_DISCS = 1 + math.ceil(2 * TRAP_HALF_SPAN[1] / (2 * math.asin(TRAP_SPACING / (2 * TRAP_ARC[1]))))
+"""The most discs a trap has (10)."""
+
 
 def draw(rng: np.random.Generator, cfg: GeneratorConfig, tries: int) -> tuple[int, int, np.ndarray, np.ndarray]:
     """Draw candidates until one is feasible or undecided, for at most ``tries`` candidates.
@@ -38,7 +48,7 @@ def _settings(cfg: GeneratorConfig) -> tuple[float | int | bool, ...]:
         x0, y0, x1, y1, float(cfg.edge_margin), float(cfg.robot_radius + cfg.start_goal_clearance),
         float(cfg.min_start_goal_distance), int(cfg.n_obstacles[0]), int(cfg.n_obstacles[1]),
         float(cfg.radius[0]), float(cfg.radius[1]), bool(cfg.obstruct), float(cfg.cluster_probability),
-        float(cfg.robot_radius + cfg.path_clearance),
+        float(cfg.robot_radius + cfg.path_clearance), float(cfg.trap_probability),
     )  # fmt: skip
 
 
@@ -46,6 +56,41 @@ def _settings(cfg: GeneratorConfig) -> tuple[float | int | bool, ...]:
 def _uniform(rng: np.random.Generator, low: float, high: float) -> float:
     """``rng.uniform(low, high)`` as NumPy computes it: low + (high - low) U[0, 1)."""
     return low + (high - low) * rng.random()
+
+
+@njit(cache=True, error_model="numpy")
+def _place_trap(
+    rng: np.random.Generator,
+    obstacles: np.ndarray,
+    px: float,
+    py: float,
+    ux: float,
+    uy: float,
+    r: float,
+    sx: float,
+    sy: float,
+    gx: float,
+    gy: float,
+    free_radius: float,
+) -> int:
+    """Write a trap into ``obstacles[:m]`` and return m, or 0 if a disc comes within ``free_radius`` of start or goal.
+
+    The trap is m overlapping discs of radius r on an arc of radius ``TRAP_ARC`` x r around the
+    point (px, py), spanning twice ``TRAP_HALF_SPAN`` symmetrically about the direction (ux, uy) to
+    the goal: a cup open toward the start, with the robot's straight line to the goal ending in its
+    pocket. Draws the arc's radius, then its half-span.
+    """
+    arc = r * _uniform(rng, TRAP_ARC[0], TRAP_ARC[1])
+    half = _uniform(rng, TRAP_HALF_SPAN[0], TRAP_HALF_SPAN[1])
+    m = 1 + math.ceil(2 * half / (2 * math.asin(TRAP_SPACING * r / (2 * arc))))
+    heading = math.atan2(uy, ux)
+    for j in range(m):
+        angle = heading - half + 2 * half * j / (m - 1)
+        cx, cy = px + arc * math.cos(angle), py + arc * math.sin(angle)
+        if min(math.hypot(cx - sx, cy - sy), math.hypot(cx - gx, cy - gy)) < r + free_radius:
+            return 0
+        obstacles[j, 0], obstacles[j, 1], obstacles[j, 2] = cx, cy, r
+    return m
 
 
 @njit(cache=True, error_model="numpy")
@@ -65,6 +110,7 @@ def _draw(
     obstruct: bool,
     cluster_probability: float,
     inflation: float,
+    trap_probability: float,
     tries: int,
 ) -> tuple[int, int, np.ndarray, np.ndarray]:
     """The loop of ``sample_scenario``; see :func:`draw`."""
@@ -72,7 +118,7 @@ def _draw(
     span_ix, span_iy = (x1 - margin) - ix, (y1 - margin) - iy  # as rng.uniform forms them
     span_ax, span_ay = x1 - x0, y1 - y0
     ends = np.empty(5)
-    obstacles = np.empty((max(n_high, 1), 3))
+    obstacles = np.empty((max(n_high, 1) + (TRAP_MAX_DISCS - 1 if trap_probability > 0.0 else 0), 3))
     for attempt in range(tries):
         u = rng.random(2)
         sx, sy = ix + span_ix * u[0], iy + span_iy * u[1]
@@ -83,9 +129,10 @@ def _draw(
         if length < min_distance:
             continue
         n = rng.integers(n_low, n_high + 1)
+        target = n  # a trap's discs count as one obstacle of the n
         placed = 0
         for k in range(8 * max(n, 1)):
-            if placed == n:
+            if placed == target:
                 break
             r = _uniform(rng, r_low, r_high)
             if k == 0 and obstruct:  # centred on the middle of the start-goal segment, at most r/2 off it
@@ -93,6 +140,12 @@ def _draw(
                 offset = _uniform(rng, -0.5, 0.5) * r
                 ux, uy = (gx - sx) / length, (gy - sy) / length
                 cx, cy = sx + t * (gx - sx) + offset * -uy, sy + t * (gy - sy) + offset * ux
+                if trap_probability > 0.0 and rng.random() < trap_probability:
+                    m = _place_trap(rng, obstacles, cx, cy, ux, uy, r, sx, sy, gx, gy, free_radius)
+                    if m == 0:
+                        break  # a disc of the trap covers start or goal: redraw them
+                    placed, target = m, n + m - 1
+                    continue
             elif placed and rng.random() < cluster_probability:  # touching or overlapping an earlier one
                 anchor = rng.integers(0, placed)  # NumPy's integers(placed)
                 angle, overlap = _uniform(rng, -math.pi, math.pi), _uniform(rng, 0.6, 1.0)
@@ -107,7 +160,7 @@ def _draw(
                 continue
             obstacles[placed, 0], obstacles[placed, 1], obstacles[placed, 2] = cx, cy, r
             placed += 1
-        if placed < n:
+        if placed < target:
             continue
         ends[0], ends[1], ends[2], ends[3], ends[4] = sx, sy, theta, gx, gy
         found = obstacles[:placed].copy()

@@ -1,3 +1,5 @@
+import dataclasses
+import hashlib
 import math
 
 import gymnasium as gym
@@ -20,22 +22,79 @@ def _segment_blocked(s: Scenario) -> bool:
     return bool((gap < 0).any())
 
 
+def _check_guarantees(s: Scenario, cfg: GeneratorConfig, seed: int) -> None:
+    """The promises of ``sample_scenario`` but the obstacle count."""
+    obs = s.obstacle_array
+    assert np.all((obs[:, 2] >= cfg.radius[0]) & (obs[:, 2] <= cfg.radius[1]))
+    assert math.dist(s.start[:2], s.goal) >= cfg.min_start_goal_distance
+    assert s.bounds == cfg.bounds and s.robot_radius == cfg.robot_radius
+    for p in (s.start[:2], s.goal):
+        assert cfg.edge_margin <= p[0] <= 10 - cfg.edge_margin and cfg.edge_margin <= p[1] <= 10 - cfg.edge_margin
+        surface = np.hypot(obs[:, 0] - p[0], obs[:, 1] - p[1]) - obs[:, 2]
+        assert surface.min() >= cfg.robot_radius + cfg.start_goal_clearance
+    assert _segment_blocked(s), f"seed {seed}: nothing obstructs the straight line"
+    path = shortest_path(s.start[:2], s.goal, obs, cfg.robot_radius + cfg.path_clearance, s.bounds)
+    assert path.feasible, f"seed {seed}: no path with the promised clearance"
+
+
 @pytest.mark.parametrize("cfg", [DEFAULT, DENSE], ids=["default", "dense"])
 def test_generator_guarantees(cfg):
     for seed in range(100):
         s = sample_scenario(np.random.default_rng(seed), cfg)
-        obs = s.obstacle_array
-        assert cfg.n_obstacles[0] <= len(obs) <= cfg.n_obstacles[1]
-        assert np.all((obs[:, 2] >= cfg.radius[0]) & (obs[:, 2] <= cfg.radius[1]))
-        assert math.dist(s.start[:2], s.goal) >= cfg.min_start_goal_distance
-        assert s.bounds == cfg.bounds and s.robot_radius == cfg.robot_radius
-        for p in (s.start[:2], s.goal):
-            assert cfg.edge_margin <= p[0] <= 10 - cfg.edge_margin and cfg.edge_margin <= p[1] <= 10 - cfg.edge_margin
-            surface = np.hypot(obs[:, 0] - p[0], obs[:, 1] - p[1]) - obs[:, 2]
-            assert surface.min() >= cfg.robot_radius + cfg.start_goal_clearance
-        assert _segment_blocked(s), f"seed {seed}: nothing obstructs the straight line"
-        path = shortest_path(s.start[:2], s.goal, obs, cfg.robot_radius + cfg.path_clearance, s.bounds)
-        assert path.feasible, f"seed {seed}: no path with the promised clearance"
+        assert cfg.n_obstacles[0] <= len(s.obstacles) <= cfg.n_obstacles[1]
+        _check_guarantees(s, cfg, seed)
+
+
+def _cup(obs: np.ndarray) -> np.ndarray:
+    """The leading obstacles of one radius, each overlapping the one before: a trap's discs."""
+    m = 1
+    while m < len(obs) and obs[m, 2] == obs[0, 2] and math.dist(obs[m, :2], obs[m - 1, :2]) < 2 * obs[0, 2]:
+        m += 1
+    return obs[:m]
+
+
+@pytest.mark.parametrize(
+    "cfg", [GeneratorConfig(trap_probability=1.0), dataclasses.replace(DENSE, trap_probability=1.0)]
+)
+def test_traps_are_cups_open_toward_the_start(cfg):
+    for seed in range(100):
+        s = sample_scenario(np.random.default_rng(seed), cfg)
+        _check_guarantees(s, cfg, seed)
+        cup = _cup(s.obstacle_array)
+        r = cup[0, 2]
+        assert 5 <= len(cup) <= 10 and len(s.obstacles) - len(cup) + 1 <= cfg.n_obstacles[1]
+        steps = np.hypot(*np.diff(cup[:, :2], axis=0).T)
+        assert np.all(steps <= 1.5 * r + 1e-9)  # neighbours overlap: no gap to drive through
+        # the centres lie on one circle, of radius 2-3 r, about a point within r/2 of the start-goal segment
+        start, goal = np.array(s.start[:2]), np.array(s.goal)
+        u = (goal - start) / np.linalg.norm(goal - start)
+        centre = np.linalg.lstsq(  # of the circle through the discs' centres
+            2 * (cup[1:, :2] - cup[0, :2]), (cup[1:, :2] ** 2).sum(1) - (cup[0, :2] ** 2).sum(), rcond=None
+        )[0]
+        radii = np.hypot(*(cup[:, :2] - centre).T)
+        assert np.allclose(radii, radii[0]) and 2 * r - 1e-9 <= radii[0] <= 3 * r + 1e-9
+        along, across = (centre - start) @ u, u[0] * (centre - start)[1] - u[1] * (centre - start)[0]
+        assert 0.3 - 1e-9 <= along / math.dist(start, goal) <= 0.7 + 1e-9 and abs(across) <= 0.5 * r + 1e-9
+        bottom = cup[:, :2].mean(axis=0) - centre  # the arc is symmetric about the direction to the goal
+        assert bottom @ u > 0.99 * np.linalg.norm(bottom)  # its bottom faces the goal, its mouth the start
+
+
+DEFAULT_MAPS = "6503de30508eabc6e6ddf5181c3097df0c0644a68d219e13dd5d95b5f090531b"
+"""SHA-256 of the first 50 default and 50 dense maps from seed 3, rounded to 1e-9 m (before traps existed)."""
+
+
+def test_default_maps_stay_those_drawn_before_traps_existed_and_traps_need_an_obstruction():
+    digest = hashlib.sha256()
+    for cfg in (DEFAULT, DENSE):
+        rng = np.random.default_rng(3)
+        for _ in range(50):
+            s = sample_scenario(rng, cfg)
+            digest.update(np.round([*np.ravel(s.obstacles), *s.start, *s.goal], 9).tobytes())
+    assert digest.hexdigest() == DEFAULT_MAPS  # a zero trap probability draws nothing more
+    with pytest.raises(ValueError, match="trap_probability"):
+        GeneratorConfig(trap_probability=0.5, obstruct=False)
+    with pytest.raises(ValueError, match="trap_probability"):
+        GeneratorConfig(trap_probability=1.5)
 
 
 TIGHT = GeneratorConfig(start_goal_clearance=0.0, edge_margin=0.0, cluster_probability=0.9, n_obstacles=(6, 12))

@@ -41,6 +41,15 @@ def test_tight_gap_maps_are_dense_with_the_narrower_guarantee() -> None:
     assert min(len(s.obstacles) for s in _maps("tight-gaps")) >= 8
 
 
+def test_trap_maps_open_a_cup_toward_the_start() -> None:
+    for s in _maps("traps"):
+        obs = np.asarray(s.obstacles)
+        assert np.count_nonzero(obs[:, 2] == obs[0, 2]) >= 5  # the cup: 5-10 discs of one radius
+        centre = obs[: np.count_nonzero(obs[:, 2] == obs[0, 2]), :2].mean(axis=0)
+        to_goal, to_cup = np.subtract(s.goal, s.start[:2]), centre - s.start[:2]
+        assert 0 < to_cup @ to_goal < to_goal @ to_goal  # between start and goal
+
+
 @pytest.mark.parametrize("name", sorted(STRESS_SETS))
 def test_flat_and_supervisor_ids_draw_the_same_maps(name: str) -> None:
     supervisor = gym.make("MCA-LimitCycle-Supervisor-v0", **STRESS_SETS[name].env_kwargs)
