@@ -230,7 +230,9 @@ def sample_scenario(rng: np.random.Generator, cfg: GeneratorConfig | None = None
       ``mca_gym.connectivity.connected``). This is a proof, not a heuristic.
 
     With ``cluster_probability`` > 0, obstacles are placed touching or overlapping earlier ones,
-    forming the clusters where reactive methods struggle.
+    forming the clusters where reactive methods struggle. With ``trap_probability`` > 0, the
+    obstructing obstacle may be a trap instead: a cup of overlapping discs centred where it would
+    be, open toward the start (``GeneratorConfig.trap_probability``).
 
     Raises:
         RuntimeError: no feasible scenario within ``max_tries`` (the settings are too tight).
