@@ -131,28 +131,24 @@ def _split(name: str) -> tuple[str, str | None]:
     return (base, path) if sep and (base in SHIPPED or base in ENSEMBLES or base in MARGINS) else (name, None)
 
 
-def _margin(name: str, text: str) -> float:
-    """The margin [m] of ``expert-margin:M`` or ``ppo-margin:M``, checked: a finite number >= 0."""
+def _margin_spec(name: str, base: str, path: str | None) -> tuple[float, str | None]:
+    """The checked margin [m] of a margin's name, and the model zip of ``ppo-margin:M:PATH``.
+
+    ``expert-margin:0.15`` -> ``(0.15, None)``; ``ppo-margin:0.02:runs/x/model.zip`` -> ``(0.02, "runs/x/model.zip")``.
+
+    Raises:
+        ValueError: the margin is not a finite number of metres >= 0, or ``ppo-margin:M:`` names no zip.
+    """
+    text, sep, model = (path or "").partition(":") if base == PPO_MARGIN else (path or "", "", "")
+    if sep and not model:
+        raise ValueError(f"policy {name!r} names no model zip; write {base}:M:PATH, or {base}:M for the shipped ppo")
     try:
         margin = float(text)
     except ValueError:
         margin = float("nan")
     if not np.isfinite(margin) or margin < 0:
-        base = _split(name)[0]
         raise ValueError(f"policy {name!r}: {MARGINS[base]} must be a number of metres >= 0, e.g. {base}:0.025")
-    return margin
-
-
-def _margin_spec(name: str, base: str, path: str | None) -> tuple[float, str | None]:
-    """The checked margin [m] and, for ``ppo-margin:M:PATH``, the model zip: ``(0.02, "runs/x/model.zip")``.
-
-    Raises:
-        ValueError: the margin is not a number of metres >= 0, or ``ppo-margin:M:`` names no zip.
-    """
-    text, sep, model = (path or "").partition(":") if base == PPO_MARGIN else (path or "", "", "")
-    if sep and not model:
-        raise ValueError(f"policy {name!r} names no model zip; write {base}:M:PATH, or {base}:M for the shipped ppo")
-    return _margin(name, text), (model or None)
+    return margin, (model or None)
 
 
 def is_policy(name: str) -> bool:

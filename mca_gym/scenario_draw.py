@@ -59,6 +59,14 @@ def _uniform(rng: np.random.Generator, low: float, high: float) -> float:
 
 
 @njit(cache=True, error_model="numpy")
+def _crowds_ends(
+    cx: float, cy: float, r: float, sx: float, sy: float, gx: float, gy: float, free_radius: float
+) -> bool:
+    """A disc (cx, cy, r) comes within ``free_radius`` of start (sx, sy) or goal (gx, gy), centre to surface."""
+    return min(math.hypot(cx - sx, cy - sy), math.hypot(cx - gx, cy - gy)) < r + free_radius
+
+
+@njit(cache=True, error_model="numpy")
 def _place_trap(
     rng: np.random.Generator,
     obstacles: np.ndarray,
@@ -87,7 +95,7 @@ def _place_trap(
     for j in range(m):
         angle = heading - half + 2 * half * j / (m - 1)
         cx, cy = px + arc * math.cos(angle), py + arc * math.sin(angle)
-        if min(math.hypot(cx - sx, cy - sy), math.hypot(cx - gx, cy - gy)) < r + free_radius:
+        if _crowds_ends(cx, cy, r, sx, sy, gx, gy, free_radius):
             return 0
         obstacles[j, 0], obstacles[j, 1], obstacles[j, 2] = cx, cy, r
     return m
@@ -154,7 +162,7 @@ def _draw(
             else:
                 u = rng.random(2)
                 cx, cy = x0 + span_ax * u[0], y0 + span_ay * u[1]
-            if min(math.hypot(cx - sx, cy - sy), math.hypot(cx - gx, cy - gy)) < r + free_radius:
+            if _crowds_ends(cx, cy, r, sx, sy, gx, gy, free_radius):
                 if k == 0 and obstruct:
                     break  # the obstructing obstacle cannot be placed: redraw start and goal
                 continue
