@@ -5,7 +5,9 @@ episode_start, deterministic)``. Names: ``expert`` (limit-cycle MCA, Lyapunov at
 ``expert-pid`` (same, PID attraction), ``expert-local`` (same, with the purely local side rule
 ``direction_rule="visible-extent"`` instead of the shortest path through the sensed map),
 ``expert-afresh`` (same, deciding each cluster's side afresh at every step, ``hold_direction=False``),
-``expert-margin:M`` (same, with the safety margin M_s = M [m] instead of 0.2 m),
+``expert-no-stuck-flip`` (same, without rule 8's flip after ``stuck_time`` without progress,
+``stuck_time=None``), ``expert-margin:M`` (the expert with the safety margin M_s = M [m] instead of
+0.2 m; each variant above but ``expert-pid`` takes a margin alike, e.g. ``expert-no-stuck-flip-margin:M``),
 ``glc`` (gLC* plan on the known map, followed by the reactive controllers), ``glc-expert-margin``
 (the same, planning with the expert's safety margin M_s = 0.2 m instead of the teaching code's
 0.14 m), ``glc-closed-gaps`` (``glc-expert-margin`` planning round every pair of obstacles whose
@@ -59,11 +61,25 @@ class RandomPolicy:
         return (actions if np.ndim(observation) == 2 else actions[0]), state
 
 
+EXPERT_VARIANTS: dict[str, dict[str, Any]] = {
+    "expert": {},
+    "expert-local": {"direction_rule": "visible-extent"},
+    "expert-afresh": {"hold_direction": False},
+    "expert-no-stuck-flip": {"stuck_time": None},
+}
+"""The MCA expert and its ablations, as the fields of ``SupervisorConfig`` each one changes; each runs at
+another safety margin too, as ``NAME-margin:M`` (:data:`EXPERT_MARGINS`)."""
+
+
+def _expert(fields: dict[str, Any], safety_margin: float | None = None) -> Callable[[Any], Any]:
+    """Factory of the expert with ``SupervisorConfig(**fields)``, at ``safety_margin`` M_s [m] if given."""
+    limit_cycle = LimitCycleConfig() if safety_margin is None else LimitCycleConfig(safety_margin=safety_margin)
+    return lambda env: ExpertPolicy.for_env(env, config=SupervisorConfig(**fields, limit_cycle=limit_cycle))
+
+
 POLICIES: dict[str, Callable[[Any], Any]] = {
-    "expert": lambda env: ExpertPolicy.for_env(env),
+    **{name: _expert(fields) for name, fields in EXPERT_VARIANTS.items()},
     "expert-pid": lambda env: ExpertPolicy.for_env(env, attraction="pid"),
-    "expert-local": lambda env: ExpertPolicy.for_env(env, config=SupervisorConfig(direction_rule="visible-extent")),
-    "expert-afresh": lambda env: ExpertPolicy.for_env(env, config=SupervisorConfig(hold_direction=False)),
     "random": lambda env: RandomPolicy(getattr(env, "single_action_space", env.action_space), seed=0),
     "glc": lambda env: _glc(env),
     "glc-expert-margin": lambda env: _glc(env, expert_margin=True),
@@ -109,13 +125,16 @@ MARGIN = "expert-margin"
 """Prefix of the expert with another safety margin: ``expert-margin:0.15`` runs the limit cycles at
 M_s = 0.15 m (``LimitCycleConfig.safety_margin``; the expert's is 0.2 m), so closer to every obstacle."""
 
+EXPERT_MARGINS = {f"{name}-margin": fields for name, fields in EXPERT_VARIANTS.items()}
+"""Prefixes of the expert's variants at another safety margin (:data:`MARGIN` is the first), with their fields."""
+
 PPO_MARGIN = "ppo-margin"
 """Prefix of a flat PPO policy with a radius margin: ``ppo-margin:0.025`` is the shipped ``ppo`` acting as
 if its robot's radius were 0.025 m larger than the observation says
 (:class:`~mca_gym.baselines.ppo.RadiusMargin`); ``ppo-margin:0.025:runs/x/model.zip`` is that model zip
 doing so."""
 
-MARGINS = {MARGIN: "the safety margin", PPO_MARGIN: "the radius margin"}
+MARGINS = {**dict.fromkeys(EXPERT_MARGINS, "the safety margin"), PPO_MARGIN: "the radius margin"}
 """Prefixes whose argument is a margin [m], with what it is."""
 
 SUPERVISOR_POLICIES = {"ppo-supervisor", "ppo-supervisor-ensemble"}
@@ -192,9 +211,8 @@ def make_policy(name: str, env: Any) -> Any:
         if not path:
             raise ValueError(f"policy {name!r} names no models; write {base}:A.zip,B.zip,C.zip")
         return load_ensemble(path.split(","), env=env)
-    if base == MARGIN:
-        config = SupervisorConfig(limit_cycle=LimitCycleConfig(safety_margin=_margin_spec(name, base, path)[0]))
-        return ExpertPolicy.for_env(env, config=config)
+    if base in EXPERT_MARGINS:
+        return _expert(EXPERT_MARGINS[base], _margin_spec(name, base, path)[0])(env)
     if base == PPO_MARGIN:
         import mca_gym
 
@@ -210,6 +228,8 @@ def make_policy(name: str, env: Any) -> Any:
 
 __all__ = [
     "ENSEMBLES",
+    "EXPERT_MARGINS",
+    "EXPERT_VARIANTS",
     "MARGIN",
     "PPO_MARGIN",
     "POLICIES",

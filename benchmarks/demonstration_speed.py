@@ -45,7 +45,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--recipe", default="ppo", help="recipe whose env id, env kwargs, teacher and noise are used")
     parser.add_argument(
-        "--teacher", help=f"teacher instead of the recipe's: one of {', '.join(imitation.TEACHERS)}, or expert-margin:M"
+        "--teacher",
+        help=f"teacher instead of the recipe's: one of {', '.join(imitation.TEACHERS)}, or NAME-margin:M "
+        "(the expert variant NAME at a safety margin M [m])",
     )
     parser.add_argument("--num-envs", type=int, nargs="+", default=[1, 64], help="worlds driven at once")
     parser.add_argument("--processes", type=int, nargs="+", default=[1], help="processes driving worlds at once")
@@ -55,7 +57,8 @@ def main() -> None:
     args = parser.parse_args()
     if args.teacher is not None and not imitation.is_teacher(args.teacher):
         parser.error(
-            f"--teacher: {args.teacher!r} cannot teach; use one of {', '.join(imitation.TEACHERS)} or expert-margin:M"
+            f"--teacher: {args.teacher!r} cannot teach; use one of {', '.join(imitation.TEACHERS)} "
+            "or NAME-margin:M for an expert variant NAME"
         )
     recipe = recipe_args(HYPERPARAMS, args.recipe)
     kwargs = parse_env_kwargs(recipe.env_kwargs)

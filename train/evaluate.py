@@ -65,7 +65,8 @@ class Args:
     """Registered policy names (``baselines.POLICIES``), ``ppo:PATH`` / ``ppo-supervisor:PATH`` for a
     model zip of your own (a train.ppo run's model.zip or checkpoint), ``ppo-ensemble:A,B,C`` /
     ``ppo-supervisor-ensemble:A,B,...`` for several zips voting as one (``baselines.ensemble``),
-    ``expert-margin:M`` for the expert with a safety margin of M [m], or ``ppo-margin:M[:PATH]`` for
+    ``expert-margin:M`` for the expert with a safety margin of M [m] (``NAME-margin:M`` for its variant
+    ``NAME``, e.g. ``expert-no-stuck-flip-margin:M``), or ``ppo-margin:M[:PATH]`` for
     a flat model reading its robot's radius M [m] larger (``baselines.ppo.RadiusMargin``)."""
     env_id: str = "MCA-LimitCycle-v0"
     """Registered env id of the suite."""
@@ -110,7 +111,8 @@ def evaluate(args: Args) -> dict[str, Any]:
         raise SystemExit(
             f"unknown policy {unknown}; available: {sorted(baselines.POLICIES)}, or ppo:PATH / "
             "ppo-supervisor:PATH for a model zip written by train.ppo, ppo-ensemble:A,B,C / "
-            "ppo-supervisor-ensemble:A,B,... for several, or expert-margin:M / ppo-margin:M[:PATH] "
+            "ppo-supervisor-ensemble:A,B,... for several, or expert-margin:M (NAME-margin:M for an expert "
+            "variant NAME) / ppo-margin:M[:PATH] "
             "with a margin M >= 0 [m]"
         )
     if args.torch_threads < 1:

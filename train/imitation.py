@@ -49,15 +49,15 @@ from mca_gym import validation as check
 
 SUPERVISOR_ONLY = ("fit_after_random", "switch_weight", "lag")
 """WarmStart fields that act on controller switches, so only on the supervisor task."""
-TEACHERS = ("expert", "expert-pid", "expert-local", "expert-afresh", "glc", "glc-expert-margin", "glc-closed-gaps")
+TEACHERS = (*baselines.EXPERT_VARIANTS, "expert-pid", "glc", "glc-expert-margin", "glc-closed-gaps")
 """Policies (names of ``mca_gym.baselines.make_policy``) that can teach: they act from any state they
-are put in and expose their controller per env (``mca_gym.policies.ControllerState``). The expert
-with another safety margin, ``expert-margin:M``, teaches too."""
+are put in and expose their controller per env (``mca_gym.policies.ControllerState``). The expert's
+variants at another safety margin (``expert-margin:M``, ``expert-no-stuck-flip-margin:M``, ...) teach too."""
 
 
 def is_teacher(name: str) -> bool:
-    """One of :data:`TEACHERS`, or ``expert-margin:M`` with a margin M >= 0 [m]."""
-    return name in TEACHERS or (name.startswith(f"{baselines.MARGIN}:") and baselines.is_policy(name))
+    """One of :data:`TEACHERS`, or an expert variant's ``NAME-margin:M`` with a margin M >= 0 [m]."""
+    return name in TEACHERS or (name.partition(":")[0] in baselines.EXPERT_MARGINS and baselines.is_policy(name))
 
 
 @dataclass(frozen=True)
@@ -95,7 +95,8 @@ class WarmStart:
     same seed (other episodes, other draws); DAgger rounds run in this process."""
     teacher: str = "expert"
     """Policy that drives the demonstrations and labels every state (one of ``TEACHERS``): ``expert``,
-    the MCA on the observation, a variant of it (``expert-margin:0.15``: a 0.15 m safety margin), or
+    the MCA on the observation, a variant of it (``expert-margin:0.15``: a 0.15 m safety margin;
+    ``expert-no-stuck-flip-margin:0.175``: without rule 8's flip, at 0.175 m), or
     ``glc``, gLC* planning on each world's known map, which the learner does not observe
     (``glc-expert-margin``: with the expert's safety margin; ``glc-closed-gaps``: that, going round
     the pairs of obstacles with narrow gaps between them)."""
@@ -124,7 +125,7 @@ class WarmStart:
         if not is_teacher(self.teacher):
             raise ValueError(
                 f"warm_start.teacher must be one of {', '.join(TEACHERS)} or {baselines.MARGIN}:M "
-                f"(a safety margin M >= 0 in metres), got {self.teacher!r}"
+                f"(a safety margin M >= 0 in metres; NAME-margin:M for the variant NAME), got {self.teacher!r}"
             )
         if needs_demonstrations and not self.steps:
             raise ValueError(f"warm_start.{needs_demonstrations[0]} needs warm_start.steps > 0 (the demonstrations)")

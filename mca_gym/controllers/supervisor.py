@@ -49,7 +49,8 @@ Works in any fixed frame (the expert uses its odometry frame). Each rule names i
    M_s, not R_R + M_s: the arena ends where the robot *centre* leaves it.
    These are Kim & Kim's virtual obstacles, used only to pick the side.
 8. **Stuck** (spec 4.5): if avoidance makes no progress toward the goal (``stuck_progress``) for
-   ``stuck_time``, the current cluster's direction is flipped, once.
+   ``stuck_time``, the current cluster's direction is flipped, once. ``stuck_time=None`` (an
+   ablation, the policy ``expert-no-stuck-flip``) never flips for lack of progress.
 
 The rules are compiled (numba) and act on one world's row of an
 :class:`mca_gym.controllers.memory.MemoryArrays`; :class:`mca_gym.controllers.mca.MCA` runs them for
@@ -99,8 +100,8 @@ class SupervisorConfig:
     """h [m]: an active obstacle is dropped beyond R_I + h (spec 4.5)."""
     switch_hysteresis: float = 0.02
     """Another obstacle replaces the active one only if its safety circle is this much nearer [m]."""
-    stuck_time: float = 10.0
-    """Avoidance without progress for this long flips the direction once [s]."""
+    stuck_time: float | None = 10.0
+    """Avoidance without progress for this long flips the direction once [s] (rule 8); None: never."""
     stuck_progress: float = 0.25
     """Progress toward the goal that resets the stuck timer [m]."""
     lookahead: float = 0.3
@@ -145,6 +146,7 @@ class Rules(NamedTuple):
     exit_hysteresis: float
     switch_hysteresis: float
     stuck_time: float
+    """[s]; infinite when rule 8 is off."""
     stuck_progress: float
     lookahead: float
     match_tolerance: float
@@ -155,10 +157,11 @@ class Rules(NamedTuple):
 def rules_for(cfg: SupervisorConfig, dt: float, v_max: float, w_max: float, pid: bool) -> Rules:
     """The compiled rules' parameters for ``cfg``, a control step dt [s] and the speed limits."""
     a, lc = cfg.attraction, cfg.limit_cycle
+    stuck_time = math.inf if cfg.stuck_time is None else cfg.stuck_time
     return Rules(
         float(dt), float(v_max), float(w_max), bool(pid), (a.l1, a.l2, a.eps), pid_gains(a), cycle_gains(lc),
         lc.safety_margin, lc.influence_margin, lc.escape_rate, cfg.exit_hysteresis, cfg.switch_hysteresis,
-        cfg.stuck_time, cfg.stuck_progress, cfg.lookahead, cfg.match_tolerance, cfg.direction_rule == "shortest-side",
+        stuck_time, cfg.stuck_progress, cfg.lookahead, cfg.match_tolerance, cfg.direction_rule == "shortest-side",
     )  # fmt: skip
 
 

@@ -303,6 +303,15 @@ ppo-broad-close-teacher-175:
     warm_start: {<<: *demos2400k_warm, teacher: 'expert-margin:0.175'}
   hyperparameters: *flat_1m
 
+# ppo-broad-close-teacher-175 (the shipped flat recipe) taught by the same expert without rule 8's flip
+# after 10 s without progress (warm_start.teacher: expert-no-stuck-flip-margin:0.175); --seed sets
+# the seed (docs/experiments/2026-12-25-no-stuck-flip-teacher.md).
+ppo-broad-no-flip-teacher:
+  options:
+    <<: *demos2400k_options
+    warm_start: {<<: *demos2400k_warm, teacher: 'expert-no-stuck-flip-margin:0.175'}
+  hyperparameters: *flat_1m
+
 # ppo-broad-demos2400k with a time penalty of -0.05 per step instead of -0.03; --seed sets the seed
 # (docs/experiments/2026-12-17-time-penalty.md).
 ppo-broad-time05:
