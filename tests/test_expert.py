@@ -180,3 +180,46 @@ def test_expert_margin_runs_its_limit_cycles_with_the_margin_it_is_named_with():
         assert not is_policy(bad)
     with pytest.raises(ValueError, match="safety margin must be a number of metres >= 0"):
         make_policy("expert-margin:-0.1", lone)
+
+
+def test_stuck_time_none_switches_rule_8_off():
+    """``stuck_time=None`` never flips for lack of progress: it drives as a timer that never runs out.
+
+    Trap map 1 (the ``traps`` stress family): the straight line to the goal ends in a cup. With the
+    rule (10 s), the expert stalls inside, flips and goes back round; without it, it follows the cup's
+    wall out on the side it chose and arrives on a path 10 m shorter.
+    """
+    from mca_gym.benchmarks.stress import set_kwargs
+
+    from mca_gym.controllers.supervisor import SupervisorConfig
+
+    trap = gym.make("MCA-LimitCycle-v0", **set_kwargs("traps"))
+    runs = {
+        t: run_episode(trap, ExpertPolicy.for_env(trap, config=SupervisorConfig(stuck_time=t)), seed=1)
+        for t in (10.0, None, 1e6)
+    }
+    np.testing.assert_array_equal(runs[None].trajectory, runs[1e6].trajectory)
+    flipped, patient = runs[10.0].metrics, runs[None].metrics
+    assert flipped.success and patient.success and patient.path_length < flipped.path_length - 8.0
+    assert ExpertPolicy(config=SupervisorConfig(stuck_time=None)).mca.rules.stuck_time == np.inf
+    with pytest.raises(ValueError, match="stuck_time"):
+        SupervisorConfig(stuck_time=0.0)
+
+
+def test_every_expert_variant_takes_a_margin():
+    """``NAME-margin:M`` is the variant NAME (its SupervisorConfig fields) with the safety margin M [m]."""
+    from mca_gym.baselines import EXPERT_VARIANTS, is_policy, make_policy
+
+    from train.imitation import WarmStart, is_teacher
+
+    lone = gym.make("MCA-LimitCycle-v0", scenario="report-one-obstacle")
+    for name, fields in EXPERT_VARIANTS.items():
+        plain, close = make_policy(name, lone), make_policy(f"{name}-margin:0.15", lone)
+        assert plain.config.limit_cycle.safety_margin == 0.2 and close.config.limit_cycle.safety_margin == 0.15
+        for policy in (plain, close):
+            assert all(getattr(policy.config, field) == value for field, value in fields.items())
+        assert is_teacher(name) and is_teacher(f"{name}-margin:0.15") and not is_policy(f"{name}-margin:-1")
+    assert make_policy("expert-no-stuck-flip-margin:0.175", lone).config.stuck_time is None
+    assert WarmStart(steps=10, teacher="expert-no-stuck-flip-margin:0.175").teacher.endswith("0.175")
+    with pytest.raises(ValueError, match="NAME-margin:M for the variant NAME"):
+        WarmStart(steps=10, teacher="expert-pid-margin:0.15")
