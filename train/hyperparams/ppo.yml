@@ -437,6 +437,15 @@ ppo-supervisor-lag08:
     warm_start: {<<: *supervisor_warm, coef: 1.0, lag: 0.8}
   hyperparameters: *supervisor_net256_coef1_hp
 
+# ppo-supervisor-lag08 (the shipped supervisor's recipe) taught by the expert without rule 8's flip
+# after 10 s without progress (warm_start.teacher: expert-no-stuck-flip); --seed sets the seed
+# (docs/experiments/2026-12-25-no-stuck-flip-supervisor.md).
+ppo-supervisor-no-flip-teacher:
+  options:
+    <<: *supervisor_net256_coef1_options
+    warm_start: {<<: *supervisor_warm, coef: 1.0, lag: 0.8, teacher: expert-no-stuck-flip}
+  hyperparameters: *supervisor_net256_coef1_hp
+
 # The shipped supervisor: ppo-supervisor-lag08 with seed 1, the best of its three seeds on the
 # held-apart episodes, then better than the supervisor shipped before it on 2,000 unused episodes
 # (docs/experiments/2026-12-17-supervisor-longer-lags.md).
