@@ -28,8 +28,19 @@ TRAP_HALF_SPAN = (math.pi / 2, 2 * math.pi / 3)
 """Half the angle a trap's arc spans [rad] (drawn uniformly): 180-240 degrees, open toward the start."""
 TRAP_SPACING = 1.5
 """Distance between neighbouring trap discs' centres, as a multiple of r: at most, so they overlap."""
-TRAP_MAX_DISCS = 1 + math.ceil(2 * TRAP_HALF_SPAN[1] / (2 * math.asin(TRAP_SPACING / (2 * TRAP_ARC[1]))))
+
+
+def trap_discs(half_span: float, r: float, arc: float) -> int:
+    """How many discs of radius r [m] a trap's arc of radius ``arc`` [m] and half-span [rad] holds.
+
+    The ends are included and neighbouring centres are at most ``TRAP_SPACING`` r apart.
+    """
+    return 1 + math.ceil(2 * half_span / (2 * math.asin(TRAP_SPACING * r / (2 * arc))))
+
+
+TRAP_MAX_DISCS = trap_discs(TRAP_HALF_SPAN[1], 1.0, TRAP_ARC[1])
 """The most discs a trap has (10)."""
+_trap_discs = njit(cache=True, error_model="numpy")(trap_discs)
 
 
 def draw(rng: np.random.Generator, cfg: GeneratorConfig, tries: int) -> tuple[int, int, np.ndarray, np.ndarray]:
@@ -90,7 +101,7 @@ def _place_trap(
     """
     arc = r * _uniform(rng, TRAP_ARC[0], TRAP_ARC[1])
     half = _uniform(rng, TRAP_HALF_SPAN[0], TRAP_HALF_SPAN[1])
-    m = 1 + math.ceil(2 * half / (2 * math.asin(TRAP_SPACING * r / (2 * arc))))
+    m = _trap_discs(half, r, arc)
     heading = math.atan2(uy, ux)
     for j in range(m):
         angle = heading - half + 2 * half * j / (m - 1)
