@@ -66,6 +66,7 @@ EXPERT_VARIANTS: dict[str, dict[str, Any]] = {
     "expert-local": {"direction_rule": "visible-extent"},
     "expert-afresh": {"hold_direction": False},
     "expert-no-stuck-flip": {"stuck_time": None},
+    "expert-steady": {"stuck_time": None, "exit_hysteresis": 0.2, "lookahead": 0.15},
 }
 """The MCA expert and its ablations, as the fields of ``SupervisorConfig`` each one changes; each runs at
 another safety margin too, as ``NAME-margin:M`` (:data:`EXPERT_MARGINS`)."""

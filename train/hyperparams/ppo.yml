@@ -446,6 +446,15 @@ ppo-supervisor-no-flip-teacher:
     warm_start: {<<: *supervisor_warm, coef: 1.0, lag: 0.8, teacher: expert-no-stuck-flip}
   hyperparameters: *supervisor_net256_coef1_hp
 
+# ppo-supervisor-lag08 taught by the expert tuned for fewer switches (warm_start.teacher:
+# expert-steady: no stuck flip, exit hysteresis 0.2 m, lookahead 0.15 m); --seed sets the seed
+# (docs/experiments/2026-12-25-steady-teacher-supervisor.md).
+ppo-supervisor-steady-teacher:
+  options:
+    <<: *supervisor_net256_coef1_options
+    warm_start: {<<: *supervisor_warm, coef: 1.0, lag: 0.8, teacher: expert-steady}
+  hyperparameters: *supervisor_net256_coef1_hp
+
 # The shipped supervisor: ppo-supervisor-lag08 with seed 1, the best of its three seeds on the
 # held-apart episodes, then better than the supervisor shipped before it on 2,000 unused episodes
 # (docs/experiments/2026-12-17-supervisor-longer-lags.md).
