@@ -23,6 +23,7 @@ and the reactive classics ``dwa`` (Dynamic Window Approach, ``baselines.dwa``) a
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from typing import Any
 
@@ -67,15 +68,27 @@ EXPERT_VARIANTS: dict[str, dict[str, Any]] = {
     "expert-afresh": {"hold_direction": False},
     "expert-no-stuck-flip": {"stuck_time": None},
     "expert-steady": {"stuck_time": None, "exit_hysteresis": 0.2, "lookahead": 0.15},
+    "expert-wide-influence": {"influence_margin": 0.4},
 }
-"""The MCA expert and its ablations, as the fields of ``SupervisorConfig`` each one changes; each runs at
-another safety margin too, as ``NAME-margin:M`` (:data:`EXPERT_MARGINS`)."""
+"""The MCA expert and its ablations, as the fields each one changes of ``SupervisorConfig`` or of its
+``LimitCycleConfig``; each runs at another safety margin too, as ``NAME-margin:M`` (:data:`EXPERT_MARGINS`)."""
+
+LIMIT_CYCLE_FIELDS = frozenset(f.name for f in dataclasses.fields(LimitCycleConfig))
+"""Fields of an expert variant that belong to its avoidance controller (``SupervisorConfig.limit_cycle``)."""
+
+
+def expert_config(fields: dict[str, Any], safety_margin: float | None = None) -> SupervisorConfig:
+    """The expert's config with a variant's ``fields`` (:data:`EXPERT_VARIANTS`), at M_s = ``safety_margin`` [m]."""
+    cycle = {k: v for k, v in fields.items() if k in LIMIT_CYCLE_FIELDS}
+    if safety_margin is not None:
+        cycle["safety_margin"] = safety_margin
+    rules = {k: v for k, v in fields.items() if k not in LIMIT_CYCLE_FIELDS}
+    return SupervisorConfig(**rules, limit_cycle=LimitCycleConfig(**cycle))
 
 
 def _expert(fields: dict[str, Any], safety_margin: float | None = None) -> Callable[[Any], Any]:
-    """Factory of the expert with ``SupervisorConfig(**fields)``, at ``safety_margin`` M_s [m] if given."""
-    limit_cycle = LimitCycleConfig() if safety_margin is None else LimitCycleConfig(safety_margin=safety_margin)
-    return lambda env: ExpertPolicy.for_env(env, config=SupervisorConfig(**fields, limit_cycle=limit_cycle))
+    """Factory of the expert variant with ``fields`` (:func:`expert_config`)."""
+    return lambda env: ExpertPolicy.for_env(env, config=expert_config(fields, safety_margin))
 
 
 POLICIES: dict[str, Callable[[Any], Any]] = {

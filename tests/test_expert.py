@@ -208,7 +208,7 @@ def test_stuck_time_none_switches_rule_8_off():
 
 def test_every_expert_variant_takes_a_margin():
     """``NAME-margin:M`` is the variant NAME (its SupervisorConfig fields) with the safety margin M [m]."""
-    from mca_gym.baselines import EXPERT_VARIANTS, is_policy, make_policy
+    from mca_gym.baselines import EXPERT_VARIANTS, LIMIT_CYCLE_FIELDS, is_policy, make_policy
 
     from train.imitation import WarmStart, is_teacher
 
@@ -217,9 +217,13 @@ def test_every_expert_variant_takes_a_margin():
         plain, close = make_policy(name, lone), make_policy(f"{name}-margin:0.15", lone)
         assert plain.config.limit_cycle.safety_margin == 0.2 and close.config.limit_cycle.safety_margin == 0.15
         for policy in (plain, close):
-            assert all(getattr(policy.config, field) == value for field, value in fields.items())
+            for field, value in fields.items():
+                owner = policy.config.limit_cycle if field in LIMIT_CYCLE_FIELDS else policy.config
+                assert getattr(owner, field) == value
         assert is_teacher(name) and is_teacher(f"{name}-margin:0.15") and not is_policy(f"{name}-margin:-1")
     assert make_policy("expert-no-stuck-flip-margin:0.175", lone).config.stuck_time is None
+    wide = make_policy("expert-wide-influence-margin:0.175", lone).config.limit_cycle
+    assert (wide.safety_margin, wide.influence_margin) == (0.175, 0.4)
     assert WarmStart(steps=10, teacher="expert-no-stuck-flip-margin:0.175").teacher.endswith("0.175")
     with pytest.raises(ValueError, match="NAME-margin:M for the variant NAME"):
         WarmStart(steps=10, teacher="expert-pid-margin:0.15")

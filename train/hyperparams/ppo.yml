@@ -312,6 +312,16 @@ ppo-broad-no-flip-teacher:
     warm_start: {<<: *demos2400k_warm, teacher: 'expert-no-stuck-flip-margin:0.175'}
   hyperparameters: *flat_1m
 
+# ppo-broad-close-teacher-175 (the shipped flat recipe) taught by its teacher with an influence
+# radius R_I = R_c + 0.4 m instead of + 0.3 m (warm_start.teacher:
+# expert-wide-influence-margin:0.175); --seed sets the seed
+# (docs/experiments/2026-12-25-wide-influence-teacher.md).
+ppo-broad-wide-influence-teacher:
+  options:
+    <<: *demos2400k_options
+    warm_start: {<<: *demos2400k_warm, teacher: 'expert-wide-influence-margin:0.175'}
+  hyperparameters: *flat_1m
+
 # ppo-broad-demos2400k with a time penalty of -0.05 per step instead of -0.03; --seed sets the seed
 # (docs/experiments/2026-12-17-time-penalty.md).
 ppo-broad-time05:
