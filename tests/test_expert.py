@@ -207,7 +207,7 @@ def test_stuck_time_none_switches_rule_8_off():
 
 
 def test_every_expert_variant_takes_a_margin():
-    """``NAME-margin:M`` is the variant NAME (its fields of SupervisorConfig or LimitCycleConfig) at the margin M [m]."""
+    """``NAME-margin:M`` is the variant NAME (its SupervisorConfig or LimitCycleConfig fields) at margin M [m]."""
     from mca_gym.baselines import EXPERT_VARIANTS, LIMIT_CYCLE_FIELDS, is_policy, make_policy
 
     from train.imitation import WarmStart, is_teacher
