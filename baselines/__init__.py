@@ -78,7 +78,11 @@ LIMIT_CYCLE_FIELDS = frozenset(f.name for f in dataclasses.fields(LimitCycleConf
 
 
 def expert_config(fields: dict[str, Any], safety_margin: float | None = None) -> SupervisorConfig:
-    """The expert's config with a variant's ``fields`` (:data:`EXPERT_VARIANTS`), at M_s = ``safety_margin`` [m]."""
+    """The expert's config with a variant's ``fields`` (:data:`EXPERT_VARIANTS`) and M_s = ``safety_margin`` [m].
+
+    ``safety_margin`` None keeps the variant's (or the expert's 0.2 m); fields of ``LimitCycleConfig``
+    go to ``limit_cycle``, the others to ``SupervisorConfig``.
+    """
     cycle = {k: v for k, v in fields.items() if k in LIMIT_CYCLE_FIELDS}
     if safety_margin is not None:
         cycle["safety_margin"] = safety_margin

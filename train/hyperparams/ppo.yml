@@ -444,7 +444,7 @@ ppo-supervisor-net256-coef1:
 ppo-supervisor-lag08:
   options: &supervisor_lag08_options
     <<: *supervisor_net256_coef1_options
-    warm_start: {<<: *supervisor_warm, coef: 1.0, lag: 0.8}
+    warm_start: &supervisor_lag08_warm {<<: *supervisor_warm, coef: 1.0, lag: 0.8}
   hyperparameters: *supervisor_net256_coef1_hp
 
 # ppo-supervisor-lag08 (the shipped supervisor's recipe) taught by the expert without rule 8's flip
@@ -452,8 +452,8 @@ ppo-supervisor-lag08:
 # (docs/experiments/2026-12-25-no-stuck-flip-supervisor.md).
 ppo-supervisor-no-flip-teacher:
   options:
-    <<: *supervisor_net256_coef1_options
-    warm_start: {<<: *supervisor_warm, coef: 1.0, lag: 0.8, teacher: expert-no-stuck-flip}
+    <<: *supervisor_lag08_options
+    warm_start: {<<: *supervisor_lag08_warm, teacher: expert-no-stuck-flip}
   hyperparameters: *supervisor_net256_coef1_hp
 
 # ppo-supervisor-lag08 taught by the expert tuned for fewer switches (warm_start.teacher:
@@ -461,8 +461,8 @@ ppo-supervisor-no-flip-teacher:
 # (docs/experiments/2026-12-25-steady-teacher-supervisor.md).
 ppo-supervisor-steady-teacher:
   options:
-    <<: *supervisor_net256_coef1_options
-    warm_start: {<<: *supervisor_warm, coef: 1.0, lag: 0.8, teacher: expert-steady}
+    <<: *supervisor_lag08_options
+    warm_start: {<<: *supervisor_lag08_warm, teacher: expert-steady}
   hyperparameters: *supervisor_net256_coef1_hp
 
 # The shipped supervisor: ppo-supervisor-lag08 with seed 1, the best of its three seeds on the
